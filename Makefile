@@ -1,0 +1,34 @@
+# Two commands do all set-up on a fresh machine: `make run` and `make test` (README).
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+
+.PHONY: run test lint bench clean venv
+
+$(STAMP): requirements.txt setup.py
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --disable-pip-version-check --upgrade pip
+	$(PY) -m pip install -q --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install -q --disable-pip-version-check --no-deps -e .
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+## make run: the main job (paper's 3-D base case, SAC+NSS seat; bag under bags/, comfort report)
+run: $(STAMP)
+	$(VENV)/bin/compactor sim --model 3d --seat sac+nss
+
+## make test: the whole test suite (unit, node and multi-process graph tests)
+test: $(STAMP)
+	$(VENV)/bin/ruff check compactor_ros test benchmarks
+	$(PY) -m pytest -q test
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check compactor_ros test benchmarks
+
+bench: $(STAMP)
+	for f in benchmarks/bench_*.py; do $(PY) $$f || exit 1; done
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info

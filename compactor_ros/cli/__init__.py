@@ -1,0 +1,1 @@
+"""The ``compactor`` command line: one module per subcommand."""

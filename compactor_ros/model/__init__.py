@@ -1,0 +1,1 @@
+"""compactor_ros.model."""
