@@ -52,7 +52,7 @@ def test_user_file_unknown_key_and_bad_yaml(tmp_path):
     assert load_config(good).seat.mass == 70.0
     bad = tmp_path / "bad.yaml"
     bad.write_text("seat:\n  masss: 70\n")
-    with pytest.raises(ConfigError, match="seat.masss"):
+    with pytest.raises(ConfigError, match=r"seat\.masss"):
         load_config(bad)
     broken = tmp_path / "broken.yaml"
     broken.write_text("seat: [\n")
