@@ -1,0 +1,348 @@
+"""Run many independent simulations: in-process, in local worker processes, or on a Dask cluster.
+
+The three paths run the same top-level function on the same task objects and return the results in task
+order, so their outputs are identical (simulations are deterministic in config + seed). Nothing is cached:
+every task is simulated afresh. The only reuse is inside one call of :func:`run_configs`, where tasks whose
+configurations have equal :meth:`Config.digest` (identical resolved values, same code in the same process)
+are run once and shared; that is provably unchanged.
+
+A :class:`~compactor_ros.config.Config` is not sent to workers (it does not pickle); a task carries the
+flat resolved values and the digest, and the worker rebuilds the config with ``load_config`` and checks the
+digest, so a worker with a different schema or code fails loudly instead of answering a different question.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import IO, Any
+
+import numpy as np
+
+from compactor_ros.config import Config, load_config
+from compactor_ros.errors import CompactorError, ConfigError
+
+__all__ = [
+    "Progress",
+    "SimTask",
+    "default_workers",
+    "run_configs",
+    "run_sim_task",
+    "run_tasks",
+]
+
+
+class Progress:
+    """A one-line progress bar on stderr (a line per 10 % when stderr is not a terminal).
+
+    Parameters
+    ----------
+    total
+        Number of tasks.
+    label
+        Text before the bar.
+    stream
+        Output stream; ``sys.stderr`` if omitted.
+    enabled
+        ``False`` prints nothing.
+    """
+
+    def __init__(self, total: int, label: str = "runs", stream: IO[str] | None = None,
+                 enabled: bool = True) -> None:
+        self.total = max(int(total), 0)
+        self.label = label
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled and self.total > 0
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.t0 = time.perf_counter()
+        self.done = 0
+        self._last_decile = -1
+
+    def update(self, n: int = 1) -> None:
+        """Advance by ``n`` finished tasks and redraw."""
+        self.done = min(self.done + n, self.total)
+        if not self.enabled:
+            return
+        el = time.perf_counter() - self.t0
+        frac = self.done / self.total
+        eta = el / frac - el if frac > 0 else math.nan
+        eta_s = f"ETA {eta:4.0f} s" if math.isfinite(eta) else "ETA    ? s"
+        if self.tty:
+            width = 28
+            fill = round(frac * width)
+            bar = "#" * fill + "-" * (width - fill)
+            self.stream.write(f"\r{self.label} [{bar}] {self.done}/{self.total} {100 * frac:3.0f}% "
+                              f"{el:6.1f} s {eta_s}")
+            if self.done == self.total:
+                self.stream.write("\n")
+            self.stream.flush()
+        else:
+            dec = int(frac * 10 + 1e-9)
+            if dec != self._last_decile:
+                self._last_decile = dec
+                self.stream.write(f"{self.label}: {self.done}/{self.total} ({100 * frac:.0f} %) "
+                                  f"{el:.1f} s\n")
+                self.stream.flush()
+
+    def close(self) -> None:
+        """Finish the line if the bar stopped early (error or interrupt)."""
+        if self.enabled and self.tty and self.done < self.total:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _check_workers(workers: int) -> int:
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"--workers: must be a positive integer, got {workers!r}")
+    return workers
+
+
+def _mp_context() -> multiprocessing.context.BaseContext:
+    # 'fork' lets children inherit the parent's imported modules and already-compiled numba kernels
+    # (no per-worker import or JIT cost); elsewhere the platform default.
+    if sys.platform.startswith("linux"):
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context()
+
+
+def run_tasks(
+    fn: Callable[[Any], Any],
+    tasks: Sequence[Any],
+    *,
+    workers: int = 1,
+    dask: str | Any | None = None,
+    progress: bool | Progress = False,
+    label: str = "runs",
+) -> list[Any]:
+    """Apply a picklable top-level ``fn`` to every task; results in task order.
+
+    Parameters
+    ----------
+    fn
+        Module-level function (it must be importable by the workers).
+    tasks
+        Picklable task objects.
+    workers
+        Local worker processes; 1 runs in this process. Ignored with ``dask``.
+    dask
+        A Dask scheduler address (``tcp://host:8786``), a ``dask.distributed.Client`` or
+        ``LocalCluster``; ``None`` runs locally.
+    progress
+        ``True`` for a bar on stderr, or a ready :class:`Progress`.
+    label
+        Progress-bar label.
+
+    Returns
+    -------
+    list
+        ``[fn(t) for t in tasks]``, computed in parallel. The first exception raised by a task is
+        re-raised here and the remaining tasks are cancelled.
+    """
+    tasks = list(tasks)
+    bar = progress if isinstance(progress, Progress) else Progress(len(tasks), label, enabled=bool(progress))
+    try:
+        if dask is not None:
+            return _run_dask(fn, tasks, dask, bar)
+        workers = _check_workers(workers)
+        if workers == 1 or len(tasks) <= 1:
+            out = []
+            for t in tasks:
+                out.append(fn(t))
+                bar.update()
+            return out
+        return _run_pool(fn, tasks, min(workers, len(tasks)), bar)
+    finally:
+        bar.close()
+
+
+def _run_pool(fn: Callable[[Any], Any], tasks: list[Any], workers: int, bar: Progress) -> list[Any]:
+    results: list[Any] = [None] * len(tasks)
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context())
+    try:
+        futs = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
+        pending = set(futs)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_EXCEPTION)
+            for f in done:
+                results[futs[f]] = f.result()  # re-raises the task's exception
+                bar.update()
+    except BaseException:
+        ex.shutdown(wait=True, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
+    return results
+
+
+def _run_dask(fn: Callable[[Any], Any], tasks: list[Any], target: Any, bar: Progress) -> list[Any]:
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:  # pragma: no cover - dask[distributed] is a requirement
+        raise ConfigError("--dask needs the dask[distributed] package") from None
+    own = False
+    if isinstance(target, str):
+        try:
+            client = Client(target, timeout=30, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"--dask {target}: cannot connect to the scheduler ({exc})") from None
+        own = True
+    elif isinstance(target, Client):
+        client = target
+    elif hasattr(target, "scheduler_address"):  # a LocalCluster / SpecCluster object
+        client = Client(target, set_as_default=False)
+        own = True
+    else:
+        raise ConfigError(f"--dask: expected a scheduler address, got {target!r}")
+    try:
+        futs = client.map(fn, tasks, pure=False)
+        index = {f.key: i for i, f in enumerate(futs)}
+        results: list[Any] = [None] * len(tasks)
+        try:
+            for f in as_completed(futs):
+                results[index[f.key]] = f.result()
+                bar.update()
+        except BaseException:
+            client.cancel(futs)
+            raise
+        return results
+    finally:
+        if own:
+            client.close()
+
+
+# --- simulation tasks -------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SimTask:
+    """One simulation, as sent to a worker.
+
+    Attributes
+    ----------
+    values
+        Flat resolved config values (``Config.flat()``).
+    digest
+        ``Config.digest()`` of those values; the worker refuses to run if its rebuild differs.
+    psd_fmax
+        If > 0, also return the raw seat-acceleration Welch PSD up to this frequency [Hz].
+    """
+
+    values: dict[str, Any]
+    digest: str
+    psd_fmax: float = 0.0
+
+    @classmethod
+    def from_config(cls, cfg: Config, psd_fmax: float = 0.0) -> SimTask:
+        return cls(cfg.flat(), cfg.digest(), float(psd_fmax))
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
+
+
+def run_sim_task(task: SimTask) -> dict[str, Any]:
+    """Simulate one configuration and evaluate the seat by ISO 2631-1 (worker entry point).
+
+    Returns
+    -------
+    dict
+        ``digest``; ``metrics`` (``ComfortResult.to_dict()`` of the recorded seat acceleration, floor
+        given); ``summary`` (``SimResult.summary()``); ``wall_s`` [s]; with ``psd_fmax`` also ``psd``:
+        ``{"f": [Hz], "G": [m² s⁻³]}`` of the raw seat acceleration (iso2631.md §9 practice).
+    """
+    from compactor_ros.comfort import evaluate
+    from compactor_ros.sim import simulate
+
+    cfg = load_config(None, overrides=task.values)
+    if cfg.digest() != task.digest:
+        raise CompactorError("worker rebuilt a different configuration (digest mismatch): the worker's "
+                             "compactor_ros/config schema differs from the client's")
+    t0 = time.perf_counter()
+    res = simulate(cfg)
+    wall = time.perf_counter() - t0
+    fs = 1.0 / float(cfg.get("run.dt_exchange"))
+    seat = np.asarray(res.seat_acc, dtype=float)
+    metrics = evaluate(seat, fs, floor=np.asarray(res.floor_acc, dtype=float), cfg=cfg).to_dict()
+    out: dict[str, Any] = {
+        "digest": task.digest,
+        "metrics": _jsonable(metrics),
+        "summary": _jsonable(res.summary()),
+        "wall_s": float(getattr(res, "wall_s", wall) or wall),
+    }
+    if task.psd_fmax > 0:
+        f, g = _psd(seat, fs, cfg)
+        keep = f <= task.psd_fmax
+        out["psd"] = {"f": f[keep].tolist(), "G": g[keep].tolist()}
+    return out
+
+
+def _psd(x: np.ndarray, fs: float, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """Raw-acceleration Welch PSD with the config's segment and overlap (iso2631.md §9)."""
+    try:
+        from compactor_ros.comfort import welch_psd
+    except ImportError:  # pragma: no cover - comfort without welch_psd
+        welch_psd = None
+    if welch_psd is not None:
+        try:
+            f, g = welch_psd(x, fs, cfg=cfg)
+            return np.asarray(f, dtype=float), np.asarray(g, dtype=float)
+        except TypeError:
+            pass
+    from scipy.signal import welch
+
+    nper = min(len(x), round(float(cfg.get("comfort.psd_segment_s")) * fs))
+    nover = int(nper * float(cfg.get("comfort.psd_overlap")))
+    f, g = welch(x, fs, window="hann", nperseg=nper, noverlap=nover, detrend="constant", scaling="density")
+    return f, g
+
+
+def run_configs(
+    configs: Sequence[Config],
+    *,
+    workers: int = 1,
+    dask: str | Any | None = None,
+    progress: bool | Progress = False,
+    psd_fmax: float | Sequence[float] = 0.0,
+    label: str = "runs",
+) -> list[dict[str, Any]]:
+    """Simulate and evaluate every configuration; results in input order.
+
+    Configurations with equal digests are simulated once (within this call only). ``psd_fmax`` may be
+    one value or one per configuration.
+    """
+    configs = list(configs)
+    fmax = list(psd_fmax) if isinstance(psd_fmax, Sequence) else [float(psd_fmax)] * len(configs)
+    if len(fmax) != len(configs):
+        raise ValueError("psd_fmax: one value per configuration")
+    unique: dict[str, int] = {}
+    tasks: list[SimTask] = []
+    where: list[int] = []
+    for cfg, fm in zip(configs, fmax, strict=True):
+        d = cfg.digest()
+        if d in unique:
+            j = unique[d]
+            if fm > tasks[j].psd_fmax:
+                tasks[j] = SimTask(tasks[j].values, d, float(fm))
+        else:
+            unique[d] = len(tasks)
+            tasks.append(SimTask.from_config(cfg, fm))
+        where.append(unique[d])
+    results = run_tasks(run_sim_task, tasks, workers=workers, dask=dask, progress=progress, label=label)
+    return [results[j] for j in where]
+
+
+def default_workers() -> int:
+    """Worker processes used when ``--workers`` is not given: the machine's CPU count."""
+    return max(1, os.cpu_count() or 1)
