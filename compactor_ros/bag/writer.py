@@ -1,0 +1,251 @@
+"""BagWriter: rosbag2-conformant MCAP (profile ros2, ros2msg schemas, cdr, QoS metadata, metadata.yaml v9).
+
+Follows ``rosbag2_storage_mcap/src/mcap_storage.cpp`` (jazzy) as summarised in spec/ros2.md §9: full
+concatenated schemas, channel metadata ``offered_qos_profiles`` + ``topic_type_hash``, a ``rosbag2``
+metadata record, a Statistics record, uncompressed chunks. Every record goes straight to the OS when it is
+complete, so a writer killed with SIGKILL loses at most the chunk in progress. No rclpy: the caller hands
+in CDR bytes (raw subscriptions, or ``rclpy.serialization.serialize_message`` in cli code).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.writer import CompressionType, Writer
+
+from compactor_ros.bag.schema import SENSOR_QOS, full_definition, qos_metadata_yaml, qos_v9, type_hash
+from compactor_ros.errors import BagError
+
+__all__ = ["BagWriter"]
+
+_COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+
+
+class _DirectStream:
+    """Unbuffered append-only file: every write goes to the OS at once (mcap would wrap a RawIOBase
+    in a BufferedWriter, whose buffer a SIGKILL would lose)."""
+
+    def __init__(self, path: Path) -> None:
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        self._pos = 0
+
+    def write(self, data: Any) -> int:
+        view = memoryview(data)
+        n = 0
+        while n < len(view):
+            n += os.write(self._fd, view[n:])
+        self._pos += n
+        return n
+
+    def tell(self) -> int:
+        return self._pos
+
+    def flush(self) -> None:
+        pass
+
+    def fsync(self) -> None:
+        os.fsync(self._fd)
+
+    def close(self) -> None:
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+
+
+class _Topic:
+    __slots__ = ("channel_id", "count", "msgtype", "name", "qos", "type_hash")
+
+    def __init__(self, name: str, msgtype: str, qos: dict[str, Any], channel_id: int, thash: str) -> None:
+        self.name, self.msgtype, self.qos = name, msgtype, qos
+        self.channel_id, self.type_hash, self.count = channel_id, thash, 0
+
+
+class BagWriter:
+    """Write one rosbag2 bag: a directory with ``<name>_0.mcap`` and ``metadata.yaml``, or a bare ``.mcap``.
+
+    Parameters
+    ----------
+    path
+        Bag directory (created; must not exist) or a file path ending in ``.mcap`` (no metadata.yaml).
+    chunk_size
+        Uncompressed chunk size [bytes]; a chunk is written to disk as soon as it is full.
+    compression
+        ``"none"`` (what rosbag2 writes), ``"zstd"`` or ``"lz4"`` chunk compression.
+    ros_distro
+        Value of ``ros_distro`` in the metadata.
+
+    Use as a context manager, or call :meth:`close`. Times are nanoseconds (sim time in sim runs).
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, chunk_size: int = 1 << 20,
+                 compression: str = "none", ros_distro: str = "jazzy") -> None:
+        if compression not in _COMPRESSION:
+            raise BagError(f"compression '{compression}' is not one of {', '.join(_COMPRESSION)}")
+        if chunk_size < 1024:
+            raise BagError(f"chunk_size {chunk_size} bytes is too small (>= 1024)")
+        p = Path(path)
+        if p.exists():
+            raise BagError(f"bag already exists, refusing to overwrite: {p}")
+        if p.suffix == ".mcap":
+            self.directory: Path | None = None
+            self.mcap_path = p
+            parent = p.parent
+        else:
+            self.directory = p
+            self.mcap_path = p / f"{p.name}_0.mcap"
+            parent = p
+        try:
+            parent.mkdir(parents=True, exist_ok=self.directory is None)
+            self._raw = _DirectStream(self.mcap_path)
+        except FileExistsError:
+            raise BagError(f"bag already exists, refusing to overwrite: {p}") from None
+        except OSError as exc:
+            raise BagError(f"cannot create bag {p}: {exc.strerror}") from None
+        self.path = p
+        self.ros_distro = ros_distro
+        self._writer = Writer(self._raw, chunk_size=chunk_size,  # type: ignore[arg-type]
+                              compression=_COMPRESSION[compression])
+        self._writer.start(profile="ros2", library="compactor_ros")
+        self._compression = compression
+        self._schemas: dict[str, int] = {}
+        self._topics: dict[str, _Topic] = {}
+        self._t_min: int | None = None
+        self._t_max = 0
+        self._closed = False
+
+    # --- topics --------------------------------------------------------------------------------
+    def add_topic(self, name: str, msgtype: str, qos: dict[str, Any] | None = None) -> int:
+        """Register a topic (idempotent for the same type); returns its MCAP channel id."""
+        if self._closed:
+            raise BagError(f"bag {self.path} is closed")
+        if name in self._topics:
+            t = self._topics[name]
+            if t.msgtype != msgtype:
+                raise BagError(f"topic {name}: registered as {t.msgtype}, not {msgtype}")
+            return t.channel_id
+        qos = dict(qos if qos is not None else SENSOR_QOS)
+        if msgtype not in self._schemas:
+            text = full_definition(msgtype)
+            self._schemas[msgtype] = self._writer.register_schema(msgtype, "ros2msg", text.encode())
+        thash = type_hash(msgtype)
+        cid = self._writer.register_channel(
+            topic=name, message_encoding="cdr", schema_id=self._schemas[msgtype],
+            metadata={"offered_qos_profiles": qos_metadata_yaml(qos), "topic_type_hash": thash},
+        )
+        self._topics[name] = _Topic(name, msgtype, qos, cid, thash)
+        return cid
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic."""
+        return {n: t.count for n, t in self._topics.items()}
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self._topics.values())
+
+    # --- messages ------------------------------------------------------------------------------
+    def write(self, name: str, data: bytes, log_time: int, publish_time: int | None = None) -> None:
+        """Append one CDR-serialised message.
+
+        Parameters
+        ----------
+        name
+            A topic registered with :meth:`add_topic`.
+        data
+            CDR bytes (with the 4-byte encapsulation header).
+        log_time
+            Receive time [ns]; in sim runs the sim time of the message (its ``header.stamp``).
+        publish_time
+            Send time [ns]; defaults to ``log_time``.
+        """
+        t = self._topics.get(name)
+        if t is None:
+            raise BagError(f"topic {name} was not registered with add_topic()")
+        if self._closed:
+            raise BagError(f"bag {self.path} is closed")
+        log_time = int(log_time)
+        self._writer.add_message(t.channel_id, log_time, bytes(data),
+                                 int(publish_time) if publish_time is not None else log_time, 0)
+        t.count += 1
+        if self._t_min is None or log_time < self._t_min:
+            self._t_min = log_time
+        if log_time > self._t_max:
+            self._t_max = log_time
+
+    def flush(self) -> None:
+        """Close the chunk in progress and hand it to the OS (survives a later SIGKILL)."""
+        if not self._closed:
+            self._writer.flush()
+
+    # --- metadata ------------------------------------------------------------------------------
+    def metadata(self, custom_data: dict[str, str] | None = None) -> dict[str, Any]:
+        """The rosbag2 BagMetadata (version 9) of what has been written so far."""
+        start = self._t_min if self._t_min is not None else 0
+        duration = max(0, self._t_max - start) if self._t_min is not None else 0
+        count = self.message_count
+        name = self.mcap_path.name
+        return {
+            "version": 9,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": count,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": t.name,
+                        "type": t.msgtype,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": [qos_v9(t.qos)],
+                        "type_description_hash": t.type_hash,
+                    },
+                    "message_count": t.count,
+                }
+                for t in self._topics.values()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [name],
+            "files": [{"path": name, "starting_time": {"nanoseconds_since_epoch": start},
+                       "duration": {"nanoseconds": duration}, "message_count": count}],
+            "custom_data": dict(custom_data) if custom_data else None,
+            "ros_distro": self.ros_distro,
+        }
+
+    def close(self, custom_data: dict[str, str] | None = None) -> None:
+        """Finish the MCAP file (summary, Statistics, ``rosbag2`` metadata record) and write metadata.yaml.
+
+        Parameters
+        ----------
+        custom_data
+            Optional string key/values stored as ``custom_data`` (e.g. the resolved config, the seed).
+        """
+        if self._closed:
+            return
+        self._closed = True
+        meta = self.metadata(custom_data)
+        try:
+            self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
+                meta, sort_keys=False, default_flow_style=False)})
+            self._writer.finish()
+        finally:
+            self._raw.close()
+        if self.directory is not None:
+            tmp = self.directory / "metadata.yaml.tmp"
+            tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": meta}, sort_keys=False,
+                                          default_flow_style=False))
+            tmp.replace(self.directory / "metadata.yaml")
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
