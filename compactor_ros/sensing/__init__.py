@@ -1,0 +1,33 @@
+"""Real seat sensors (issue 7): stream supervision, deflection estimation, sensor models. Pure numerics.
+
+- ``faults``: :class:`SensorMonitor`, :class:`FaultIntervals`, :func:`mask_intervals`.
+- ``estimator``: :class:`DeflectionEstimator` (e, ė from seat and floor IMUs).
+- ``noise``: a "real sensor" model (noise, bias, jitter, rate, saturation, dropouts).
+
+Numbers come from the proposed ``sensing`` block of ``config/compactor.yaml`` through the ``from_config``
+constructors; the classes themselves take every threshold as an argument.
+"""
+
+from compactor_ros.sensing.estimator import DeflectionEstimator
+from compactor_ros.sensing.faults import (
+    FaultEpisode,
+    FaultEvent,
+    FaultIntervals,
+    FaultKind,
+    MonitorLimits,
+    SensorMonitor,
+    mask_intervals,
+    valid_segments,
+)
+
+__all__ = [
+    "DeflectionEstimator",
+    "FaultEpisode",
+    "FaultEvent",
+    "FaultIntervals",
+    "FaultKind",
+    "MonitorLimits",
+    "SensorMonitor",
+    "mask_intervals",
+    "valid_segments",
+]
