@@ -1,0 +1,645 @@
+"""ISO 2631-1 clause 6 metrics: offline ``evaluate`` (FFT, exact analog weighting) and ``ComfortAccumulator``.
+
+Both paths reduce the signal to the same running sums (Σa², Σa_w², Σa_w⁴, max|a_w|, MTVV, Welch PSD)
+and share one finishing step, so ``ComfortAccumulator.result()`` and ``evaluate()`` of the same samples
+differ only by the digital filter's deviation from the analog response (< 1 % to 80 Hz at 1 kHz, §4).
+
+Conventions (decided here, reported in every result):
+
+- ``acc`` is the vertical seat acceleration without gravity [m/s²]. ``a_rms`` is the plain r.m.s. of the
+  samples as given (paper eq. 23, r.m.s. of z̈_s): no mean is removed.
+- The weighting filter starts from rest at the first sample (ISO 8041 test-signal practice); nothing is
+  discarded unless the caller skips a warm-up.
+- MTVV uses the running r.m.s. method of ``comfort.running_method`` (default linear, eq. 2) with
+  τ = ``comfort.running_tau_s``; both MTVVs are reported.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import fft as sfft
+from scipy import signal
+
+from compactor_ros.comfort.psd import PsdResult, StreamingWelch, peak, peak_below, welch_psd
+from compactor_ros.comfort.weightings import Weighting, weighting
+from compactor_ros.errors import ConfigError
+
+__all__ = [
+    "COMFORT_CLASSES",
+    "COMFORT_CONVENTION",
+    "ComfortAccumulator",
+    "ComfortResult",
+    "a8",
+    "comfort_class",
+    "evaluate",
+    "running_rms",
+    "weight_signal",
+    "zone",
+]
+
+log = logging.getLogger(__name__)
+
+# --- constants of the standard (not model numbers; cited to their clause) -------------------------------
+#: Basic-method limit on the crest factor (ISO 2631-1 6.2.1).
+CREST_LIMIT = 9.0
+#: Additional methods are required above these ratios (ISO 2631-1 6.3.3, eqs. 6 and 7).
+MTVV_RATIO_LIMIT = 1.5
+VDV_RATIO_LIMIT = 1.75
+#: Reference duration of the daily exposure A(8) (ISO 2631-1 Annex B, EU 2002/44/EC) [s].
+T0_S = 8.0 * 3600.0
+#: k factors, seat surface (ISO 2631-1 7.2.3 health, 8.2.3 comfort): (x, y, z).
+K_HEALTH = (1.4, 1.4, 1.0)
+K_COMFORT = (1.0, 1.0, 1.0)
+#: Horizontal seat channels use Wd (ISO 2631-1 Table 1).
+HORIZONTAL_WEIGHTING = "Wd"
+#: EU 2002/44/EC VDV action and limit values [m s^-1.75] (not carried in config/compactor.yaml).
+EU_VDV_ACTION = 9.1
+EU_VDV_LIMIT = 21.0
+#: Annex C reactions, product convention: half-open classes [lower, upper) on the upper bounds of the
+#: printed (overlapping) ranges (iso2631.md §7) [m/s²].
+COMFORT_CLASSES: tuple[tuple[float, str], ...] = (
+    (0.315, "not uncomfortable"),
+    (0.63, "a little uncomfortable"),
+    (1.0, "fairly uncomfortable"),
+    (1.6, "uncomfortable"),
+    (2.5, "very uncomfortable"),
+    (math.inf, "extremely uncomfortable"),
+)
+COMFORT_CONVENTION = (
+    "ISO 2631-1 Annex C reactions on a_v; product convention: non-overlapping classes [lower, upper) "
+    "at 0.315/0.63/1.0/1.6/2.5 m/s^2 (upper bounds of the printed overlapping ranges)"
+)
+HEALTH_ZONE_SOURCE = ("ISO 2631-1 Annex B health guidance caution zone (Fig. B.1, eq. B.1; "
+                      "guidance, not a limit)")
+EU_SOURCE = "EU 2002/44/EC exposure action/limit value (regulation, not ISO)"
+#: Zero padding after the record for the FFT weighting: more than the filter memory (iso2631.md §4) [s].
+MIN_PAD_S = 10.0
+
+
+def _cfg(cfg: Any) -> Any:
+    if cfg is None:
+        from compactor_ros.config import load_config
+
+        cfg = load_config()
+    return cfg
+
+
+# --- building blocks ---------------------------------------------------------------------------------------
+def comfort_class(a_v: float) -> str:
+    """Annex C reaction for a vibration total value ``a_v`` [m/s²] (product convention, iso2631.md §7)."""
+    if not math.isfinite(a_v):
+        return "undefined"
+    for upper, text in COMFORT_CLASSES:
+        if a_v < upper:
+            return text
+    return COMFORT_CLASSES[-1][1]
+
+
+def a8(a_w: float, exposure_hours: float, k: float = 1.0) -> float:
+    """Daily exposure A(8) = k·a_w·√(T/T₀), T₀ = 8 h (ISO 2631-1 Annex B) [m/s²]."""
+    return k * a_w * math.sqrt(exposure_hours * 3600.0 / T0_S)
+
+
+def zone(value: float, lower: float, upper: float) -> str:
+    """'below' | 'inside' | 'above' a closed guidance zone [lower, upper]."""
+    if not math.isfinite(value):
+        return "undefined"
+    if value < lower:
+        return "below"
+    if value > upper:
+        return "above"
+    return "inside"
+
+
+def weight_signal(x: np.ndarray, fs: float, w: Weighting | str = "Wk") -> np.ndarray:
+    """Frequency-weighted signal via the rFFT and the exact analog H(j2πf), filter started from rest.
+
+    The record is zero-padded by more than the filter memory (≥ 10 s, ≥ 5 periods of the lowest corner)
+    so the circular convolution equals the linear one (iso2631.md §4).
+
+    Parameters
+    ----------
+    x
+        Acceleration [m/s²], uniform rate.
+    fs
+        Sample rate [Hz].
+    w
+        Weighting object or name.
+    """
+    w = weighting(w) if isinstance(w, str) else w
+    x = np.asarray(x, dtype=float)
+    corners = [c for c in (w.f1, w.f4, w.f5, w.f6) if math.isfinite(c)]
+    pad_s = max(MIN_PAD_S, 5.0 / min(corners)) if corners else MIN_PAD_S
+    n = sfft.next_fast_len(x.size + math.ceil(pad_s * fs), real=True)
+    X = sfft.rfft(x, n)
+    H = w.response(sfft.rfftfreq(n, 1.0 / fs))
+    return sfft.irfft(X * H, n)[: x.size]
+
+
+def running_rms(aw: np.ndarray, fs: float, tau: float = 1.0, method: str = "linear") -> np.ndarray:
+    """Running r.m.s. [m/s²] of a weighted signal (ISO 2631-1 6.3.1).
+
+    ``linear`` (eq. 2): mean of a_w² over the last n_τ = round(τ·fs) samples (zeros before the start);
+    ``exponential`` (eq. 3): I[n] = e^{−Δt/τ} I[n−1] + a_w²[n] Δt/τ, r.m.s. = √I.
+    """
+    sq = np.asarray(aw, dtype=float) ** 2
+    dt = 1.0 / fs
+    if method == "linear":
+        ntau = max(1, round(tau * fs))
+        c = np.cumsum(sq)
+        s = c.copy()
+        s[ntau:] -= c[:-ntau]
+        return np.sqrt(np.maximum(s, 0.0) / ntau)
+    if method == "exponential":
+        alpha = math.exp(-dt / tau)
+        return np.sqrt(signal.lfilter([dt / tau], [1.0, -alpha], sq))
+    raise ConfigError(f"comfort.running_method: unknown method {method!r} (linear | exponential)")
+
+
+# --- result --------------------------------------------------------------------------------------------
+@dataclass
+class _Sums:
+    """What both paths reduce a channel to."""
+
+    n: int
+    sum_a: float
+    sum_a2: float
+    sum_aw2: float
+    sum_aw4: float
+    max_abs_aw: float
+    mtvv_linear: float
+    mtvv_exponential: float
+
+
+@dataclass
+class ComfortResult:
+    """ISO 2631-1 evaluation of one vertical seat record; ``to_dict()`` is the JSON form.
+
+    Values in SI: accelerations [m/s²], VDV [m s^-1.75], PSD [m² s⁻³], frequencies [Hz], SEAT [%].
+    Arrays (``weighted``, ``running``) are kept by :func:`evaluate` only (None from the accumulator).
+    """
+
+    samples: int
+    fs_hz: float
+    weighting: str
+    a_mean: float
+    a_rms: float
+    a_w: float
+    vdv: float
+    mtvv: float
+    mtvv_method: str
+    mtvv_linear: float
+    mtvv_exponential: float
+    running_tau_s: float
+    crest_factor: float
+    psd: PsdResult
+    low_band_hz: float
+    exposure_hours: float
+    zone_bounds: dict[str, float]
+    eu_values: dict[str, float]
+    filter_start: str = "rest"
+    evaluation: str = "offline FFT, exact analog weighting"
+    floor_a_w: float | None = None
+    floor_vdv: float | None = None
+    a_wx: float | None = None
+    a_wy: float | None = None
+    weighted: np.ndarray | None = field(default=None, repr=False)
+    running: np.ndarray | None = field(default=None, repr=False)
+
+    # --- derived -------------------------------------------------------------------------------------
+    @property
+    def duration_s(self) -> float:
+        """Record length T = N/fs [s]."""
+        return self.samples / self.fs_hz
+
+    @property
+    def mtvv_ratio(self) -> float:
+        """MTVV / a_w (ISO 2631-1 eq. 6)."""
+        return self.mtvv / self.a_w if self.a_w > 0 else math.nan
+
+    @property
+    def vdv_ratio(self) -> float:
+        """VDV / (a_w·T^¼) (ISO 2631-1 eq. 7)."""
+        return self.vdv / (self.a_w * self.duration_s**0.25) if self.a_w > 0 else math.nan
+
+    @property
+    def a_v(self) -> float:
+        """Vibration total value for comfort (eq. 10, k = 1); a_v = a_wz for a vertical-only record."""
+        return _total(K_COMFORT, self.a_wx, self.a_wy, self.a_w)
+
+    @property
+    def a_v_health(self) -> float:
+        """Vibration total value with the health k factors 1.4, 1.4, 1.0 (eq. 10)."""
+        return _total(K_HEALTH, self.a_wx, self.a_wy, self.a_w)
+
+    @property
+    def a8(self) -> float:
+        """A(8) of the dominant axis, max(1.4·a_wx, 1.4·a_wy, a_wz)·√(T_exp/8 h) (Annex B; EU 2002/44/EC)."""
+        kx, ky, kz = K_HEALTH
+        dom = max(kx * (self.a_wx or 0.0), ky * (self.a_wy or 0.0), kz * self.a_w)
+        return a8(dom, self.exposure_hours)
+
+    @property
+    def vdv_exposure(self) -> float:
+        """VDV of the daily exposure, VDV·(T_exp/T)^¼ (eq. B.2 scaling) [m s^-1.75]."""
+        return self.vdv * (self.exposure_hours * 3600.0 / self.duration_s) ** 0.25
+
+    @property
+    def seat_value(self) -> float | None:
+        """SEAT = a_w,seat / a_w,floor [%] (ISO 10326-1; iso2631.md §8), None without a floor signal."""
+        if self.floor_a_w is None:
+            return None
+        return 100.0 * self.a_w / self.floor_a_w if self.floor_a_w > 0 else math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able summary (NaN becomes None)."""
+        f_pk, g_pk = peak(self.psd.f, self.psd.G)
+        f_lo, g_lo = peak_below(self.psd.f, self.psd.G, self.low_band_hz)
+        zb = self.zone_bounds
+        crest = self.crest_factor
+        d: dict[str, Any] = {
+            "samples": self.samples,
+            "duration_s": self.duration_s,
+            "fs_hz": self.fs_hz,
+            "weighting": self.weighting,
+            "filter_start": self.filter_start,
+            "evaluation": self.evaluation,
+            "a_mean": self.a_mean,
+            "a_rms": self.a_rms,
+            "a_rms_note": "plain r.m.s. of the samples as given (paper eq 23), gravity excluded, mean kept",
+            "a_w": self.a_w,
+            "vdv": self.vdv,
+            "evdv": 1.4 * self.a_w * self.duration_s**0.25,
+            "mtvv": self.mtvv,
+            "mtvv_method": f"{self.mtvv_method} running r.m.s., tau = {self.running_tau_s:g} s",
+            "mtvv_linear": self.mtvv_linear,
+            "mtvv_exponential": self.mtvv_exponential,
+            "crest_factor": crest,
+            "mtvv_ratio": self.mtvv_ratio,
+            "vdv_ratio": self.vdv_ratio,
+            "crest_factor_exceeds_9": bool(crest > CREST_LIMIT),
+            "mtvv_ratio_exceeds_1_5": bool(self.mtvv_ratio > MTVV_RATIO_LIMIT),
+            "vdv_ratio_exceeds_1_75": bool(self.vdv_ratio > VDV_RATIO_LIMIT),
+            "basic_method_adequate": bool(crest <= CREST_LIMIT and not self.mtvv_ratio > MTVV_RATIO_LIMIT
+                                          and not self.vdv_ratio > VDV_RATIO_LIMIT),
+            "psd_peak_hz": f_pk,
+            "psd_peak": g_pk,
+            "psd_peak_below_4hz_hz": f_lo,
+            "psd_peak_below_4hz": g_lo,
+            "psd_low_band_hz": self.low_band_hz,
+            "psd": self.psd.describe(),
+            "a_v": self.a_v,
+            "comfort": comfort_class(self.a_v),
+            "comfort_convention": COMFORT_CONVENTION,
+            "exposure_hours": self.exposure_hours,
+            "a8": self.a8,
+            "health_zone": zone(self.a8, zb["lower"], zb["upper"]),
+            "health_zone_bounds": [zb["lower"], zb["upper"]],
+            "vdv_exposure": self.vdv_exposure,
+            "vdv_zone": zone(self.vdv_exposure, zb["vdv_lower"], zb["vdv_upper"]),
+            "vdv_zone_bounds": [zb["vdv_lower"], zb["vdv_upper"]],
+            "health_zone_source": HEALTH_ZONE_SOURCE,
+            "eu_action_exceeded": bool(self.a8 > self.eu_values["action"]),
+            "eu_limit_exceeded": bool(self.a8 > self.eu_values["limit"]),
+            "eu_vdv_action_exceeded": bool(self.vdv_exposure > EU_VDV_ACTION),
+            "eu_vdv_limit_exceeded": bool(self.vdv_exposure > EU_VDV_LIMIT),
+            "eu_values": {"a8_action": self.eu_values["action"], "a8_limit": self.eu_values["limit"],
+                          "vdv_action": EU_VDV_ACTION, "vdv_limit": EU_VDV_LIMIT},
+            "eu_source": EU_SOURCE,
+            "seat_value": self.seat_value,
+            "seat_value_unit": "%",
+            "floor_a_w": self.floor_a_w,
+            "seat_vdv_ratio": (None if self.floor_vdv is None
+                               else (100.0 * self.vdv / self.floor_vdv if self.floor_vdv > 0 else math.nan)),
+        }
+        if self.a_wx is not None or self.a_wy is not None:
+            d.update({"a_wx": self.a_wx, "a_wy": self.a_wy, "a_v_health": self.a_v_health,
+                      "k_comfort": list(K_COMFORT), "k_health": list(K_HEALTH)})
+        return {k: _clean(v) for k, v in d.items()}
+
+
+def _total(k: tuple[float, float, float], ax: float | None, ay: float | None, az: float) -> float:
+    # vibration total value, ISO 2631-1 eq. 10
+    return math.sqrt((k[0] * (ax or 0.0)) ** 2 + (k[1] * (ay or 0.0)) ** 2 + (k[2] * az) ** 2)
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, np.generic):
+        return _clean(v.item())
+    return v
+
+
+def _finish(cfg: Any, fs: float, w: Weighting, s: _Sums, psd: PsdResult, exposure_hours: float | None,
+            floor: _Sums | None = None, **extra: Any) -> ComfortResult:
+    c = cfg.comfort
+    dt = 1.0 / fs
+    T = s.n * dt
+    a_w = math.sqrt(s.sum_aw2 * dt / T)          # eq. 1
+    vdv = (s.sum_aw4 * dt) ** 0.25               # eq. 5
+    method = c.running_method
+    mtvv = s.mtvv_linear if method == "linear" else s.mtvv_exponential  # eq. 4
+    floor_a_w = floor_vdv = None
+    if floor is not None:
+        floor_a_w = math.sqrt(floor.sum_aw2 * dt / T)
+        floor_vdv = (floor.sum_aw4 * dt) ** 0.25
+    hours = float(c.exposure_hours if exposure_hours is None else exposure_hours)
+    if not hours > 0:
+        raise ConfigError(f"exposure hours must be > 0, got {hours!r}")
+    return ComfortResult(
+        samples=s.n,
+        fs_hz=float(fs),
+        weighting=w.name,
+        a_mean=s.sum_a / s.n,
+        a_rms=math.sqrt(s.sum_a2 / s.n),         # paper eq. 23
+        a_w=a_w,
+        vdv=vdv,
+        mtvv=mtvv,
+        mtvv_method=method,
+        mtvv_linear=s.mtvv_linear,
+        mtvv_exponential=s.mtvv_exponential,
+        running_tau_s=float(c.running_tau_s),
+        crest_factor=s.max_abs_aw / a_w if a_w > 0 else math.nan,
+        psd=psd,
+        low_band_hz=float(c.low_band_hz),
+        exposure_hours=hours,
+        zone_bounds={"lower": c.health_zone_lower, "upper": c.health_zone_upper,
+                     "vdv_lower": c.vdv_zone_lower, "vdv_upper": c.vdv_zone_upper},
+        eu_values={"action": c.eu_action, "limit": c.eu_limit},
+        floor_a_w=floor_a_w,
+        floor_vdv=floor_vdv,
+        **extra,
+    )
+
+
+def _check_signal(x: Any, name: str, n: int | None = None) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1:
+        raise ConfigError(f"{name}: expected a 1-D array, got shape {a.shape}")
+    if a.size < 2:
+        raise ConfigError(f"{name}: need at least 2 samples, got {a.size}")
+    if n is not None and a.size != n:
+        raise ConfigError(f"{name}: {a.size} samples, but the seat signal has {n}")
+    if not np.all(np.isfinite(a)):
+        raise ConfigError(f"{name}: contains NaN or infinite values")
+    return a
+
+
+def _offline_sums(x: np.ndarray, aw: np.ndarray, fs: float,
+                  tau: float) -> tuple[_Sums, np.ndarray, np.ndarray]:
+    lin = running_rms(aw, fs, tau, "linear")
+    ex = running_rms(aw, fs, tau, "exponential")
+    aw2 = aw * aw
+    s = _Sums(
+        n=int(x.size),
+        sum_a=float(np.sum(x)),
+        sum_a2=float(np.sum(x * x)),
+        sum_aw2=float(np.sum(aw2)),
+        sum_aw4=float(np.sum(aw2 * aw2)),
+        max_abs_aw=float(np.max(np.abs(aw))),   # crest factor on |a_w| (iso2631.md §5)
+        mtvv_linear=float(np.max(lin)),
+        mtvv_exponential=float(np.max(ex)),
+    )
+    return s, lin, ex
+
+
+# --- offline -------------------------------------------------------------------------------------------
+def evaluate(
+    acc: Sequence[float] | np.ndarray,
+    fs: float,
+    *,
+    floor: Sequence[float] | np.ndarray | None = None,
+    x: Sequence[float] | np.ndarray | None = None,
+    y: Sequence[float] | np.ndarray | None = None,
+    cfg: Any = None,
+    exposure_hours: float | None = None,
+) -> ComfortResult:
+    """Evaluate a vertical seat acceleration record by ISO 2631-1 (offline, exact analog weighting).
+
+    Parameters
+    ----------
+    acc
+        Vertical seat acceleration without gravity [m/s²], uniform rate ``fs``.
+    fs
+        Sample rate [Hz].
+    floor
+        Cab-floor vertical acceleration at the seat base [m/s²], same samples: gives the SEAT value.
+    x, y
+        Horizontal seat accelerations [m/s²] (Wd); give the vibration total value a_v (eq. 10).
+    cfg
+        A :class:`compactor_ros.config.Config` (its ``comfort`` section); None loads the defaults.
+    exposure_hours
+        Daily exposure for A(8) [h]; None uses ``comfort.exposure_hours``.
+
+    Returns
+    -------
+    ComfortResult
+        All clause-6 quantities, PSD, A(8) with the guidance zone, comfort class, SEAT.
+    """
+    cfg = _cfg(cfg)
+    c = cfg.comfort
+    if not fs > 0 or not math.isfinite(fs):
+        raise ConfigError(f"sample rate must be a positive number [Hz], got {fs!r}")
+    a = _check_signal(acc, "seat acceleration")
+    if abs(float(np.mean(a))) > 0.5 * float(cfg.gravity):
+        log.warning("seat acceleration has a mean of %.3f m/s^2: is gravity still included?",
+                    float(np.mean(a)))
+    w = weighting(c.weighting)
+    aw = weight_signal(a, fs, w)
+    sums, lin, ex = _offline_sums(a, aw, fs, float(c.running_tau_s))
+    psd = welch_psd(a, fs, segment_s=float(c.psd_segment_s), overlap=float(c.psd_overlap))
+    floor_sums = None
+    if floor is not None:
+        fl = _check_signal(floor, "floor acceleration", a.size)
+        fw = weight_signal(fl, fs, w)
+        floor_sums = _Sums(fl.size, 0.0, 0.0, float(np.sum(fw**2)), float(np.sum(fw**4)), 0.0, 0.0, 0.0)
+    extra: dict[str, Any] = {}
+    wd = weighting(HORIZONTAL_WEIGHTING)
+    for name, ch in (("a_wx", x), ("a_wy", y)):
+        if ch is not None:
+            h = weight_signal(_check_signal(ch, f"{name[-1]} acceleration", a.size), fs, wd)
+            extra[name] = float(np.sqrt(np.mean(h * h)))
+    res = _finish(cfg, fs, w, sums, psd, exposure_hours, floor_sums, **extra)
+    res.weighted = aw
+    res.running = lin if res.mtvv_method == "linear" else ex
+    return res
+
+
+# --- streaming -----------------------------------------------------------------------------------------
+class _Channel:
+    """Biquad cascade + running sums of one weighted channel (O(1) per sample)."""
+
+    def __init__(self, w: Weighting, fs: float, tau: float) -> None:
+        self.biquads = [st.biquad for st in w.stages(fs)]
+        self.ntau = max(1, round(tau * fs))
+        self.ring = [0.0] * self.ntau       # a_w² of the last n_τ samples (linear running r.m.s.)
+        self.pos = 0
+        self.win = 0.0                      # Σ ring
+        self.alpha = math.exp(-1.0 / (fs * tau))
+        self.gain = 1.0 / (fs * tau)
+        self.expo = 0.0                     # exponential running mean square (eq. 3)
+        self.n = 0
+        self.sum2 = 0.0
+        self.sum4 = 0.0
+        self.max_abs = 0.0
+        self.mtvv2_lin = 0.0
+        self.mtvv2_exp = 0.0
+
+    def add(self, u: float) -> float:
+        for bq in self.biquads:             # transposed direct form II, inlined
+            y = bq.b0 * u + bq.z1
+            bq.z1 = bq.b1 * u - bq.a1 * y + bq.z2
+            bq.z2 = bq.b2 * u - bq.a2 * y
+            u = y
+        sq = u * u
+        self.n += 1
+        self.sum2 += sq
+        self.sum4 += sq * sq
+        if abs(u) > self.max_abs:
+            self.max_abs = abs(u)
+        p = self.pos
+        self.win += sq - self.ring[p]
+        self.ring[p] = sq
+        p += 1
+        if p == self.ntau:
+            p = 0
+            self.win = math.fsum(self.ring)  # cancel round-off drift once per window
+        self.pos = p
+        m = self.win / self.ntau
+        if m > self.mtvv2_lin:
+            self.mtvv2_lin = m
+        self.expo = self.alpha * self.expo + self.gain * sq
+        if self.expo > self.mtvv2_exp:
+            self.mtvv2_exp = self.expo
+        return u
+
+    def running(self, method: str) -> float:
+        return math.sqrt(max(self.win / self.ntau, 0.0) if method == "linear" else self.expo)
+
+
+class ComfortAccumulator:
+    """Streaming ISO 2631-1 evaluation, one sample at a time (for the metrics node and ``compactor sim``).
+
+    The weighting is the prewarped biquad cascade of :meth:`Weighting.sos`, started from rest. Memory is
+    O(1) in the record length except the Welch PSD (one segment plus the averaged periodogram) and the
+    linear running r.m.s. ring (τ·fs values). ``result()`` equals :func:`evaluate` of the same samples within
+    0.5 % (the digital/analog difference, iso2631.md §4).
+
+    Parameters
+    ----------
+    fs
+        Sample rate [Hz].
+    cfg
+        Config (``comfort`` section); None loads the defaults.
+    with_floor
+        Also weight a cab-floor signal passed to :meth:`add` (SEAT value).
+    """
+
+    _FLUSH = 2048
+
+    def __init__(self, fs: float, *, cfg: Any = None, with_floor: bool = False) -> None:
+        if not fs > 0 or not math.isfinite(fs):
+            raise ConfigError(f"sample rate must be a positive number [Hz], got {fs!r}")
+        self.cfg = _cfg(cfg)
+        c = self.cfg.comfort
+        self.fs = float(fs)
+        self.weighting = weighting(c.weighting)
+        self.tau = float(c.running_tau_s)
+        self.method = str(c.running_method)
+        self.with_floor = with_floor
+        self._seat = _Channel(self.weighting, self.fs, self.tau)
+        self._floor = _Channel(self.weighting, self.fs, self.tau) if with_floor else None
+        self._welch = StreamingWelch(self.fs, segment_s=float(c.psd_segment_s), overlap=float(c.psd_overlap))
+        self._pending: list[float] = []
+        self._sum_a = 0.0
+        self._sum_a2 = 0.0
+
+    @property
+    def samples(self) -> int:
+        """Samples added so far."""
+        return self._seat.n
+
+    def add(self, a: float, floor: float | None = None) -> float:
+        """Add one seat sample ``a`` [m/s², gravity excluded] (and a floor sample); returns a_w(t) [m/s²]."""
+        a = float(a)
+        if not math.isfinite(a):
+            raise ConfigError(f"seat acceleration sample is not finite: {a!r}")
+        self._sum_a += a
+        self._sum_a2 += a * a
+        self._pending.append(a)
+        if len(self._pending) >= self._FLUSH:
+            self._flush()
+        if self._floor is not None:
+            if floor is None:
+                raise ConfigError("ComfortAccumulator(with_floor=True).add() needs a floor sample")
+            self._floor.add(float(floor))
+        return self._seat.add(a)
+
+    def add_block(self, a: Sequence[float] | np.ndarray,
+                  floor: Sequence[float] | np.ndarray | None = None) -> None:
+        """Add many samples; same result as calling :meth:`add` for each."""
+        fl = None if floor is None else np.asarray(floor, float)
+        for i, v in enumerate(np.asarray(a, float)):
+            self.add(v, None if fl is None else fl[i])
+
+    def _flush(self) -> None:
+        if self._pending:
+            self._welch.add_block(np.asarray(self._pending))
+            self._pending.clear()
+
+    def reset(self) -> None:
+        """Forget everything; the filter returns to rest."""
+        self.__init__(self.fs, cfg=self.cfg, with_floor=self.with_floor)  # type: ignore[misc]
+
+    def snapshot(self) -> dict[str, Any]:
+        """Running values so far (cheap, for 1 Hz publishing): a_w, VDV, MTVV, crest factor, running r.m.s."""
+        ch = self._seat
+        n = ch.n
+        dt = 1.0 / self.fs
+        if n == 0:
+            return {"samples": 0, "duration_s": 0.0, "a_w": None, "vdv": None, "mtvv": None,
+                    "crest_factor": None, "running_rms": None, "a_rms": None, "seat_value": None}
+        a_w = math.sqrt(ch.sum2 / n)
+        mtvv2 = ch.mtvv2_lin if self.method == "linear" else ch.mtvv2_exp
+        out: dict[str, Any] = {
+            "samples": n,
+            "duration_s": n * dt,
+            "a_rms": math.sqrt(self._sum_a2 / n),
+            "a_w": a_w,
+            "vdv": (ch.sum4 * dt) ** 0.25,
+            "mtvv": math.sqrt(mtvv2),
+            "mtvv_method": self.method,
+            "crest_factor": ch.max_abs / a_w if a_w > 0 else None,
+            "running_rms": ch.running(self.method),
+            "seat_value": None,
+        }
+        if self._floor is not None and self._floor.n:
+            fa = math.sqrt(self._floor.sum2 / self._floor.n)
+            out["seat_value"] = 100.0 * a_w / fa if fa > 0 else None
+        return out
+
+    def result(self, exposure_hours: float | None = None) -> ComfortResult:
+        """Full :class:`ComfortResult` of the samples so far (needs ≥ 2 samples)."""
+        ch = self._seat
+        if ch.n < 2:
+            raise ConfigError(f"need at least 2 samples to evaluate, got {ch.n}")
+        self._flush()
+        s = _Sums(ch.n, self._sum_a, self._sum_a2, ch.sum2, ch.sum4, ch.max_abs,
+                  math.sqrt(ch.mtvv2_lin), math.sqrt(ch.mtvv2_exp))
+        fl = None
+        if self._floor is not None:
+            f = self._floor
+            fl = _Sums(f.n, 0.0, 0.0, f.sum2, f.sum4, f.max_abs, 0.0, 0.0)
+        return _finish(self.cfg, self.fs, self.weighting, s, self._welch.result(), exposure_hours, fl,
+                       evaluation="streaming biquad cascade (bilinear, prewarped)")

@@ -1,0 +1,119 @@
+"""ISO 2631-1 frequency weightings Wk, Wd, Wf, Wc, We, Wj: parameter table, exact analog H(f), digital SOS.
+
+Each weighting is the cascade H = H_h·H_l·H_t·H_s of the four Annex A stages (spec/iso2631.md §2); a corner
+at infinity removes its stage. ``Weighting.response(f)`` is the exact analog response used offline (FFT);
+``Weighting.sos(fs)`` is the streaming realisation as scipy second-order sections (bilinear transform, each
+section prewarped, see :data:`PREWARP_AV_HZ`); ``Weighting.stages(fs)`` gives fresh configured stage objects.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from compactor_ros.comfort.stages import AVTransition, HighPass, LowPass, Stage, UpwardStep
+from compactor_ros.errors import ConfigError
+
+__all__ = ["PARAMETERS", "PREWARP_AV_HZ", "Weighting", "weighting"]
+
+_INF = math.inf
+
+#: ISO 2631-1:1997 Annex A (= ISO 8041-1 Table 3) corner frequencies [Hz] and quality factors [-]:
+#: (f1, f2, f3, f4, Q4, f5, Q5, f6, Q6); ``inf`` removes the stage, ``nan`` marks an unused Q.
+PARAMETERS: dict[str, tuple[float, ...]] = {
+    "Wk": (0.4, 100.0, 12.5, 12.5, 0.63, 2.37, 0.91, 3.35, 0.91),
+    "Wd": (0.4, 100.0, 2.0, 2.0, 0.63, _INF, math.nan, _INF, math.nan),
+    "Wf": (0.08, 0.63, _INF, 0.25, 0.86, 0.0625, 0.80, 0.10, 0.80),
+    "Wc": (0.4, 100.0, 8.0, 8.0, 0.63, _INF, math.nan, _INF, math.nan),
+    "We": (0.4, 100.0, 1.0, 1.0, 0.63, _INF, math.nan, _INF, math.nan),
+    "Wj": (0.4, 100.0, _INF, _INF, math.nan, 3.75, 0.91, 5.32, 0.91),
+}
+
+#: Use of each weighting (ISO 2631-1 Table 1 / Annex A).
+USES: dict[str, str] = {
+    "Wk": "z: seat, feet, standing",
+    "Wd": "x, y: seat, standing",
+    "Wf": "motion sickness, z",
+    "Wc": "seat-back, x",
+    "We": "rotation",
+    "Wj": "head, recumbent",
+}
+
+#: Prewarp frequency [Hz] of the acceleration–velocity transition section (design choice, iso2631.md §4).
+#: The high-pass, low-pass and upward step are prewarped at their own corner (geometric mean f5·f6 for the
+#: step). The a-v transition falls as 1/f above f4, so its bilinear error grows towards the top of the band;
+#: prewarping it near the top of the 0.5–80 Hz band instead of at f4 keeps the whole cascade within 1 % of
+#: the analog |H| up to 80 Hz at fs = 1 kHz (measured: +0.65 %; plain bilinear −3.4 %), +0.16 % at 2 kHz.
+#: Below 500 Hz the prewarp frequency is fs/10: +2.7 % up to 80 Hz at 500 Hz; at 200 Hz +1.0 % up to 16 Hz,
+#: −5.3 % at 31.5 Hz (an fs of 200 Hz cannot carry the Wk band to 80 Hz). See test/unit/test_weightings.py.
+PREWARP_AV_HZ = 50.0
+
+
+@dataclass(frozen=True)
+class Weighting:
+    """One ISO 2631-1 weighting: name and Annex A parameters."""
+
+    name: str
+    f1: float
+    f2: float
+    f3: float
+    f4: float
+    q4: float
+    f5: float
+    q5: float
+    f6: float
+    q6: float
+
+    def stages(self, fs: float | None = None, prewarp: bool = True) -> list[Stage]:
+        """Fresh stage objects (high-pass, low-pass, a-v transition, upward step), present ones only.
+
+        Parameters
+        ----------
+        fs
+            Sample rate [Hz]; when given, each stage is configured (digital coefficients, state at rest).
+        prewarp
+            Prewarp each section (see :data:`PREWARP_AV_HZ`); False gives the plain bilinear transform.
+        """
+        out: list[Stage] = []
+        if math.isfinite(self.f1):
+            out.append(HighPass(self.f1))
+        if math.isfinite(self.f2):
+            out.append(LowPass(self.f2))
+        if math.isfinite(self.f4):
+            st = AVTransition(self.f3, self.f4, self.q4)
+            if fs is not None and math.isfinite(self.f3) and self.f2 > PREWARP_AV_HZ:
+                st.prewarp_hz = min(PREWARP_AV_HZ, 0.1 * fs)
+            out.append(st)
+        if math.isfinite(self.f5) and math.isfinite(self.f6):
+            out.append(UpwardStep(self.f5, self.q5, self.f6, self.q6))
+        if fs is not None:
+            for st in out:
+                st.configure(fs, prewarp)
+        return out
+
+    def response(self, f: np.ndarray | float) -> np.ndarray:
+        """Exact analog complex response H(j2πf) [-] at ``f`` [Hz] (ISO 2631-1 Annex A)."""
+        h = np.ones(np.shape(f), dtype=complex)
+        for st in self.stages():
+            h = h * st.response(f)
+        return h
+
+    def magnitude(self, f: np.ndarray | float) -> np.ndarray:
+        """Weighting factor W(f) = |H(j2πf)| [-] at ``f`` [Hz]."""
+        return np.abs(self.response(f))
+
+    def sos(self, fs: float, prewarp: bool = True) -> np.ndarray:
+        """Digital second-order sections for ``scipy.signal.sosfilt`` at ``fs`` [Hz], shape (n, 6)."""
+        if not fs > 0:
+            raise ConfigError(f"sample rate must be > 0 Hz, got {fs!r}")
+        return np.vstack([st.biquad.sos for st in self.stages(fs, prewarp)])
+
+
+def weighting(name: str) -> Weighting:
+    """The ISO 2631-1 weighting called ``name`` ('Wk', 'Wd', 'Wf', 'Wc', 'We' or 'Wj')."""
+    key = name[:1].upper() + name[1:].lower() if name else name
+    if key not in PARAMETERS:
+        raise ConfigError(f"unknown frequency weighting {name!r} (choose from {', '.join(PARAMETERS)})")
+    return Weighting(key, *PARAMETERS[key])
