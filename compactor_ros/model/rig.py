@@ -1,0 +1,341 @@
+"""Seat rig mode (ISO 10326-1 style): the cab floor under the seat follows a prescribed vertical motion.
+
+Instead of the vehicle, the seat base ``z_cs(t)`` is driven by a prescribed acceleration ``a(t) = z̈_cs``
+(sine, logarithmic sine sweep, or recorded samples). :class:`FloorMotion` returns *consistent* kinematics
+``(z, ż, z̈)`` (z up, SI, gravity excluded) so the plant can feed the seat's relative deflection
+``u = z_s - z_cs`` and its rate exactly: ``FloorMotion.sample(t_grid) -> (z, v, a)``.
+
+Kinds (``rig.kind``)
+--------------------
+* ``sine``: ``a = A sin ωt``, ``ż = -A/ω cos ωt``, ``z = -A/ω² sin ωt`` (the zero-mean periodic solution;
+  note ``ż(0) = -A/ω``).
+* ``sweep``: logarithmic sweep ``f(t) = f0 (f1/f0)^(t/T)`` over ``[0, T]``, ``a = A sin φ(t)``,
+  ``φ(t) = 2π f0 (e^{βt} - 1)/β``, ``β = ln(f1/f0)/T``. The velocity is exact, via the sine and cosine
+  integrals (substituting ``s = K e^{βτ}``, ``K = 2π f0/β``)::
+
+      ∫_0^t sin φ dτ = [cos K (Si(s) - Si(K)) - sin K (Ci(s) - Ci(K))] / β,   s = K e^{βt}
+
+  minus its mean over the run (drift removal: the zero-mean velocity, like the sine's). The displacement is
+  its integral on a fine internal grid (trapezoid with the Euler-Maclaurin end correction, O(h⁴)) minus its
+  mean, evaluated between nodes by cubic Hermite interpolation on (z, ż).
+* ``samples``: a CSV file of (t, a) rows (optional header, ``#`` comments, comma or whitespace separated),
+  time shifted to start at 0. ``a`` is taken piecewise linear in t and integrated exactly (v piecewise
+  quadratic, z piecewise cubic), then baseline-corrected: the least-squares quadratic ``p(t)`` of z is removed
+  from z, ``p'`` from v and ``p''`` from a (removes an acceleration offset such as a gravity or bias term and
+  the unknown initial velocity, keeping ``a = v̇``, ``v = ż`` exact). An optional zero-phase high-pass
+  (``rig.highpass_hz`` if the config has it, else off) is applied to a before integrating.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import special
+from scipy.signal import butter, sosfiltfilt
+
+from compactor_ros.errors import ConfigError
+
+__all__ = [
+    "FloorMotion",
+    "floor_sine",
+    "make_floor_motion",
+    "read_samples_csv",
+]
+
+_F64 = NDArray[np.float64]
+
+
+@numba.njit(cache=True)
+def floor_sine(t: float, amp: float, omega: float) -> tuple[float, float, float]:
+    """Consistent sine floor kinematics at time ``t`` (kernel helper).
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    amp : float
+        Acceleration amplitude A [m/s²].
+    omega : float
+        Angular frequency ω [rad/s].
+
+    Returns
+    -------
+    z, v, a : float
+        ``-A/ω² sin ωt`` [m], ``-A/ω cos ωt`` [m/s], ``A sin ωt`` [m/s²].
+    """
+    s = math.sin(omega * t)
+    return -amp / (omega * omega) * s, -amp / omega * math.cos(omega * t), amp * s
+
+
+@dataclass(frozen=True)
+class FloorMotion:
+    """Prescribed vertical motion of the cab floor under the seat.
+
+    Attributes
+    ----------
+    kind : str
+        'sine', 'sweep' or 'samples'.
+    t_end : float
+        End of the motion's definition interval [s] (the run's total simulated time).
+    amp : float
+        Acceleration amplitude [m/s²] (sine, sweep; 0 for samples).
+    f0, f1 : float
+        Sine frequency (f0 = f1) or sweep start/end frequency [Hz] (0 for samples).
+
+    Notes
+    -----
+    Use :meth:`sample` (arrays) or :meth:`at` (one instant). For the jitted kernel, sample on the substep
+    grid (and its half steps for RK4) and interpolate linearly, or call :func:`floor_sine` for a sine.
+    """
+
+    kind: str
+    t_end: float
+    amp: float = 0.0
+    f0: float = 0.0
+    f1: float = 0.0
+    # sweep: exact-velocity constants and (z, v) nodes; samples: piecewise-linear a and its integrals
+    _beta: float = field(default=0.0, repr=False)
+    _v_offset: float = field(default=0.0, repr=False)
+    _t: _F64 = field(default_factory=lambda: np.zeros(0), repr=False)
+    _z: _F64 = field(default_factory=lambda: np.zeros(0), repr=False)
+    _v: _F64 = field(default_factory=lambda: np.zeros(0), repr=False)
+    _a: _F64 = field(default_factory=lambda: np.zeros(0), repr=False)
+    _poly: tuple[float, float, float] = field(default=(0.0, 0.0, 0.0), repr=False)
+
+    # ------------------------------------------------------------------ evaluation
+    def instantaneous_frequency(self, t: ArrayLike) -> _F64:
+        """Excitation frequency at ``t`` [Hz] (sine: constant; sweep: ``f0 (f1/f0)^(t/T)``)."""
+        t = np.asarray(t, dtype=float)
+        if self.kind == "sweep":
+            return self.f0 * np.exp(self._beta * t)
+        return np.full_like(t, self.f0)
+
+    def sample(self, t_grid: ArrayLike) -> tuple[_F64, _F64, _F64]:
+        """Floor displacement, velocity and acceleration at the given times.
+
+        Parameters
+        ----------
+        t_grid : array_like
+            Times [s] inside ``[0, t_end]`` (any spacing).
+
+        Returns
+        -------
+        z, v, a : ndarray
+            ``z_cs`` [m], ``ż_cs`` [m/s], ``z̈_cs`` [m/s²] (gravity excluded).
+        """
+        t = np.asarray(t_grid, dtype=float)
+        if self.kind == "sine":
+            w = 2.0 * np.pi * self.f0
+            s, c = np.sin(w * t), np.cos(w * t)
+            return -self.amp / w**2 * s, -self.amp / w * c, self.amp * s
+        if self.kind == "sweep":
+            return self._sample_sweep(t)
+        return self._sample_pwlin(t)
+
+    def at(self, t: float) -> tuple[float, float, float]:
+        """``(z, v, a)`` at one instant ``t`` [s]."""
+        z, v, a = self.sample(np.array([t]))
+        return float(z[0]), float(v[0]), float(a[0])
+
+    def _sweep_phase(self, t: _F64) -> _F64:
+        w0 = 2.0 * np.pi * self.f0
+        return w0 * np.expm1(self._beta * t) / self._beta
+
+    def _sweep_velocity_raw(self, t: _F64) -> _F64:
+        beta = self._beta
+        k = 2.0 * np.pi * self.f0 / beta
+        s = k * np.exp(beta * t)
+        si_s, ci_s = special.sici(s)
+        si_k, ci_k = special.sici(k)
+        return self.amp / beta * (np.cos(k) * (si_s - si_k) - np.sin(k) * (ci_s - ci_k))
+
+    def _sample_sweep(self, t: _F64) -> tuple[_F64, _F64, _F64]:
+        a = self.amp * np.sin(self._sweep_phase(t))
+        v = self._sweep_velocity_raw(t) - self._v_offset
+        tn, zn, vn = self._t, self._z, self._v
+        i = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, tn.size - 2)
+        h = tn[i + 1] - tn[i]
+        s = (t - tn[i]) / h
+        # cubic Hermite on (z, ż) at the nodes
+        h00 = (1 + 2 * s) * (1 - s) ** 2
+        h10 = s * (1 - s) ** 2
+        h01 = s**2 * (3 - 2 * s)
+        h11 = s**2 * (s - 1)
+        z = h00 * zn[i] + h10 * h * vn[i] + h01 * zn[i + 1] + h11 * h * vn[i + 1]
+        return z, v, a
+
+    def _sample_pwlin(self, t: _F64) -> tuple[_F64, _F64, _F64]:
+        tn, zn, vn, an = self._t, self._z, self._v, self._a
+        i = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, tn.size - 2)
+        h = tn[i + 1] - tn[i]
+        tau = t - tn[i]
+        da = (an[i + 1] - an[i]) / h
+        a = an[i] + da * tau
+        v = vn[i] + an[i] * tau + 0.5 * da * tau**2
+        z = zn[i] + vn[i] * tau + 0.5 * an[i] * tau**2 + da * tau**3 / 6.0
+        c0, c1, c2 = self._poly
+        return z - (c0 + c1 * t + c2 * t**2), v - (c1 + 2.0 * c2 * t), a - 2.0 * c2
+
+
+# ---------------------------------------------------------------------- construction
+def _make_sweep(amp: float, f0: float, f1: float, t_end: float) -> FloorMotion:
+    beta = math.log(f1 / f0) / t_end
+    proto = FloorMotion(kind="sweep", t_end=t_end, amp=amp, f0=f0, f1=f1, _beta=beta)
+    # Internal grid: >= 64 nodes per period at the highest frequency (Hermite error ~ (ωh)^4/384 < 1e-6).
+    h_max = 1.0 / (64.0 * max(f0, f1))
+    n = max(2, math.ceil(t_end / h_max)) + 1
+    tn = np.linspace(0.0, t_end, n)
+    h = tn[1] - tn[0]
+    v_raw = proto._sweep_velocity_raw(tn)
+    a = amp * np.sin(proto._sweep_phase(tn))
+    # zero-mean velocity over the run (trapezoid mean; drift removal)
+    v_off = float(np.sum(0.5 * (v_raw[1:] + v_raw[:-1])) * h / t_end)
+    v = v_raw - v_off
+    # corrected trapezoid: ∫ v = h (v_k + v_k+1)/2 + h² (a_k - a_k+1)/12 + O(h⁵) per step
+    dz = 0.5 * h * (v[1:] + v[:-1]) + h * h * (a[:-1] - a[1:]) / 12.0
+    z = np.concatenate(([0.0], np.cumsum(dz)))
+    z_mean = float(np.sum(0.5 * (z[1:] + z[:-1])) * h / t_end)
+    z -= z_mean
+    return FloorMotion(kind="sweep", t_end=t_end, amp=amp, f0=f0, f1=f1, _beta=beta, _v_offset=v_off,
+                       _t=tn, _z=z, _v=v, _a=a)
+
+
+def _make_samples(t: _F64, a: _F64, t_end: float, highpass_hz: float, key: str) -> FloorMotion:
+    if t.size < 3:
+        raise ConfigError(f"{key}: needs at least 3 samples, got {t.size}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
+        raise ConfigError(f"{key}: samples contain non-finite values")
+    dt = np.diff(t)
+    if np.any(dt <= 0.0):
+        raise ConfigError(f"{key}: sample times must be strictly increasing")
+    t = t - t[0]
+    if t_end > t[-1] * (1.0 + 1e-9):
+        raise ConfigError(f"{key}: samples cover {t[-1]:.3f} s, the run needs {t_end:.3f} s")
+    a = np.array(a, dtype=float)
+    if highpass_hz > 0.0:
+        fs = 1.0 / float(np.median(dt))
+        if not highpass_hz < 0.5 * fs:
+            raise ConfigError(
+                f"rig.highpass_hz: {highpass_hz} Hz is not below half the sample rate {fs / 2} Hz"
+            )
+        sos = butter(2, highpass_hz, btype="highpass", fs=fs, output="sos")
+        a = sosfiltfilt(sos, a)
+    # Exact integrals of piecewise-linear a.
+    v = np.zeros_like(t)
+    z = np.zeros_like(t)
+    v[1:] = np.cumsum(0.5 * dt * (a[:-1] + a[1:]))
+    dz = v[:-1] * dt + dt**2 * (2.0 * a[:-1] + a[1:]) / 6.0
+    z[1:] = np.cumsum(dz)
+    # Baseline correction: least-squares quadratic of z over the nodes.
+    c2, c1, c0 = np.polyfit(t, z, 2)
+    return FloorMotion(kind="samples", t_end=t_end, _t=t, _z=z, _v=v, _a=a,
+                       _poly=(float(c0), float(c1), float(c2)))
+
+
+def read_samples_csv(path: str | Path, key: str = "rig.samples_file") -> tuple[_F64, _F64]:
+    """Read ``(t, a)`` columns from a CSV/whitespace text file.
+
+    Parameters
+    ----------
+    path : str or Path
+        File with rows ``t, a`` [s, m/s²]; a non-numeric first line is a header; ``#`` starts a comment;
+        further columns are ignored.
+    key : str
+        Config key named in error messages.
+
+    Returns
+    -------
+    t, a : ndarray
+
+    Raises
+    ------
+    ConfigError
+        Missing or unreadable file, fewer than two numeric columns, or malformed rows.
+    """
+    p = Path(path)
+    if not str(path):
+        raise ConfigError(f"{key}: empty path (rig.kind 'samples' needs a CSV file of t, a)")
+    try:
+        text = p.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"{key}: file not found: {p}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{key}: cannot read {p}: {exc}") from None
+    rows: list[tuple[float, float]] = []
+    first = True
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = [s for s in line.replace(",", " ").replace(";", " ").split() if s]
+        try:
+            vals = [float(s) for s in parts[:2]]
+        except ValueError:
+            if first:
+                first = False
+                continue  # header
+            raise ConfigError(f"{key}: {p}:{lineno}: not a number row: {raw.strip()!r}") from None
+        first = False
+        if len(vals) < 2:
+            raise ConfigError(f"{key}: {p}:{lineno}: expected two columns t, a")
+        rows.append((vals[0], vals[1]))
+    if not rows:
+        raise ConfigError(f"{key}: {p}: no numeric rows")
+    arr = np.asarray(rows, dtype=float)
+    return arr[:, 0].copy(), arr[:, 1].copy()
+
+
+def make_floor_motion(cfg: Any, t_end: float) -> FloorMotion:
+    """Build the rig's floor motion from ``cfg.rig`` for a run of ``t_end`` seconds (warm-up included).
+
+    Parameters
+    ----------
+    cfg
+        Loaded configuration (``rig.kind``, ``rig.freq_hz``, ``rig.amp_ms2``, ``rig.sweep_f0_hz``,
+        ``rig.sweep_f1_hz``, ``rig.samples_file``).
+    t_end : float
+        Total simulated time [s]; the sweep spans ``[0, t_end]``, samples must cover it.
+
+    Returns
+    -------
+    FloorMotion
+
+    Raises
+    ------
+    ConfigError
+        ``rig.kind`` 'none', ``sweep_f1_hz <= sweep_f0_hz``, missing/unreadable/short samples file (each
+        message names the key).
+    """
+    r = cfg.rig
+    kind = str(r.kind)
+    if not (t_end > 0.0 and math.isfinite(t_end)):
+        raise ConfigError(f"run.duration_s: rig run length must be > 0 s, got {t_end}")
+    if kind == "sine":
+        f = float(r.freq_hz)
+        if not f > 0.0:
+            raise ConfigError(f"rig.freq_hz: must be > 0 Hz, got {f}")
+        return FloorMotion(kind="sine", t_end=t_end, amp=float(r.amp_ms2), f0=f, f1=f)
+    if kind == "sweep":
+        f0, f1 = float(r.sweep_f0_hz), float(r.sweep_f1_hz)
+        if not f0 > 0.0:
+            raise ConfigError(f"rig.sweep_f0_hz: must be > 0 Hz, got {f0}")
+        if not f1 > f0:
+            raise ConfigError(f"rig.sweep_f1_hz: {f1} Hz must be above rig.sweep_f0_hz = {f0} Hz")
+        return _make_sweep(float(r.amp_ms2), f0, f1, float(t_end))
+    if kind == "samples":
+        path = str(r.samples_file)
+        if not path:
+            raise ConfigError("rig.samples_file: rig.kind 'samples' needs a CSV file of t, a")
+        p = Path(path)
+        if p.is_dir() or p.suffix.lower() in (".mcap", ".db3"):
+            raise ConfigError(f"rig.samples_file: {p}: bag input is not supported yet; give a CSV of t, a")
+        t, a = read_samples_csv(p)
+        hp = float(cfg.get("rig.highpass_hz", 0.0) or 0.0)
+        return _make_samples(t, a, float(t_end), hp, "rig.samples_file")
+    raise ConfigError(f"rig.kind: {kind!r} has no floor motion (choose sine, sweep or samples)")
