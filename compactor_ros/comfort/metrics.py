@@ -396,10 +396,7 @@ def _check_signal(x: Any, name: str, n: int | None = None) -> np.ndarray:
     return a
 
 
-def _offline_sums(x: np.ndarray, aw: np.ndarray, fs: float,
-                  tau: float) -> tuple[_Sums, np.ndarray, np.ndarray]:
-    lin = running_rms(aw, fs, tau, "linear")
-    ex = running_rms(aw, fs, tau, "exponential")
+def _offline_sums(x: np.ndarray, aw: np.ndarray, lin: np.ndarray, ex: np.ndarray) -> _Sums:
     aw2 = aw * aw
     s = _Sums(
         n=int(x.size),
@@ -411,7 +408,7 @@ def _offline_sums(x: np.ndarray, aw: np.ndarray, fs: float,
         mtvv_linear=float(np.max(lin)),
         mtvv_exponential=float(np.max(ex)),
     )
-    return s, lin, ex
+    return s
 
 
 # --- offline -------------------------------------------------------------------------------------------
@@ -424,6 +421,7 @@ def evaluate(
     y: Sequence[float] | np.ndarray | None = None,
     cfg: Any = None,
     exposure_hours: float | None = None,
+    settle_s: float = 0.0,
 ) -> ComfortResult:
     """Evaluate a vertical seat acceleration record by ISO 2631-1 (offline, exact analog weighting).
 
@@ -441,6 +439,10 @@ def evaluate(
         A :class:`compactor_ros.config.Config` (its ``comfort`` section); None loads the defaults.
     exposure_hours
         Daily exposure for A(8) [h]; None uses ``comfort.exposure_hours``.
+    settle_s
+        0 (default): the filter starts from rest at the first sample and every sample counts. > 0: the
+        weighting filter runs over the first ``settle_s`` [s] but those samples are left out of every
+        metric and the PSD (evaluation "from steady state", iso2631.md §4).
 
     Returns
     -------
@@ -455,20 +457,28 @@ def evaluate(
     if abs(float(np.mean(a))) > 0.5 * float(cfg.gravity):
         log.warning("seat acceleration has a mean of %.3f m/s^2: is gravity still included?",
                     float(np.mean(a)))
+    n0 = round(settle_s * fs) if settle_s > 0 else 0
+    if not 0 <= n0 <= a.size - 2:
+        raise ConfigError(f"settle time {settle_s!r} s leaves fewer than 2 of {a.size} samples")
     w = weighting(c.weighting)
-    aw = weight_signal(a, fs, w)
-    sums, lin, ex = _offline_sums(a, aw, fs, float(c.running_tau_s))
+    aw_all = weight_signal(a, fs, w)
+    lin = running_rms(aw_all, fs, float(c.running_tau_s), "linear")[n0:]
+    ex = running_rms(aw_all, fs, float(c.running_tau_s), "exponential")[n0:]
+    a, aw = a[n0:], aw_all[n0:]
+    sums = _offline_sums(a, aw, lin, ex)
     psd = welch_psd(a, fs, segment_s=float(c.psd_segment_s), overlap=float(c.psd_overlap))
     floor_sums = None
     if floor is not None:
-        fl = _check_signal(floor, "floor acceleration", a.size)
-        fw = weight_signal(fl, fs, w)
-        floor_sums = _Sums(fl.size, 0.0, 0.0, float(np.sum(fw**2)), float(np.sum(fw**4)), 0.0, 0.0, 0.0)
+        fl = _check_signal(floor, "floor acceleration", aw_all.size)
+        fw = weight_signal(fl, fs, w)[n0:]
+        floor_sums = _Sums(fw.size, 0.0, 0.0, float(np.sum(fw**2)), float(np.sum(fw**4)), 0.0, 0.0, 0.0)
     extra: dict[str, Any] = {}
+    if n0:
+        extra["filter_start"] = f"steady state: filter ran over the first {n0 / fs:g} s, excluded"
     wd = weighting(HORIZONTAL_WEIGHTING)
     for name, ch in (("a_wx", x), ("a_wy", y)):
         if ch is not None:
-            h = weight_signal(_check_signal(ch, f"{name[-1]} acceleration", a.size), fs, wd)
+            h = weight_signal(_check_signal(ch, f"{name[-1]} acceleration", aw_all.size), fs, wd)[n0:]
             extra[name] = float(np.sqrt(np.mean(h * h)))
     res = _finish(cfg, fs, w, sums, psd, exposure_hours, floor_sums, **extra)
     res.weighted = aw
