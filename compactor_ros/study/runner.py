@@ -290,22 +290,11 @@ def run_sim_task(task: SimTask) -> dict[str, Any]:
 
 def _psd(x: np.ndarray, fs: float, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     """Raw-acceleration Welch PSD with the config's segment and overlap (iso2631.md §9)."""
-    try:
-        from compactor_ros.comfort import welch_psd
-    except ImportError:  # pragma: no cover - comfort without welch_psd
-        welch_psd = None
-    if welch_psd is not None:
-        try:
-            f, g = welch_psd(x, fs, cfg=cfg)
-            return np.asarray(f, dtype=float), np.asarray(g, dtype=float)
-        except TypeError:
-            pass
-    from scipy.signal import welch
+    from compactor_ros.comfort.psd import welch_psd
 
-    nper = min(len(x), round(float(cfg.get("comfort.psd_segment_s")) * fs))
-    nover = int(nper * float(cfg.get("comfort.psd_overlap")))
-    f, g = welch(x, fs, window="hann", nperseg=nper, noverlap=nover, detrend="constant", scaling="density")
-    return f, g
+    r = welch_psd(x, fs, segment_s=float(cfg.get("comfort.psd_segment_s")),
+                  overlap=float(cfg.get("comfort.psd_overlap")))
+    return np.asarray(r.f, dtype=float), np.asarray(r.G, dtype=float)
 
 
 def run_configs(
