@@ -11,6 +11,7 @@ path documents.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -83,7 +84,10 @@ class SkfuzzyReference:
     def compute(self, e: float | np.ndarray, ec: float | np.ndarray) -> tuple[Any, Any, Any]:
         """(K_p, K_i, K_d) for scalar or equal-shape array inputs (e [m], ec [m/s])."""
         sim = self._sim
-        sim.input["e"] = e
-        sim.input["ec"] = ec
-        sim.compute()
+        with warnings.catch_warnings():
+            # skfuzzy 0.5 calls np.maximum(a, b, out) positionally (numpy >= 2.4 deprecation), harmless.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            sim.input["e"] = e
+            sim.input["ec"] = ec
+            sim.compute()
         return sim.output["K_p"], sim.output["K_i"], sim.output["K_d"]
