@@ -251,8 +251,8 @@ def nss_static_equilibrium(
     sgn = 1.0 if rhs > 0.0 else -1.0
     n = 400
     u_prev, r_prev = 0.0, resid(0.0)
-    for i in range(1, n):
-        u_i = sgn * c * i / n
+    for i in range(1, n + 1):
+        u_i = sgn * c * (i / n if i < n else 1.0 - 1e-12)
         r_i = resid(u_i)
         if r_prev == 0.0:
             return u_prev
