@@ -1,1 +1,62 @@
-"""compactor_ros.nodes."""
+"""rclpy nodes: thin adapters around the pure modules (the only package importing rclpy).
+
+``plant_node`` (time master), ``controller_node``, ``metrics_node``, ``recorder_node``; parameters in
+``_params`` (one table), QoS in ``_qos``, message conversion in ``_convert``. :func:`spin_main` is the
+Jazzy ``main()`` idiom shared by the spinning nodes (spec/ros2.md §11).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+__all__ = ["make_executor", "spin_main"]
+
+
+def make_executor(kind: str, context: Any = None) -> Any:
+    """``events`` → rclpy.experimental.EventsExecutor, ``single`` → SingleThreadedExecutor."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def spin_main(factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
+    """init → build the node → spin until SIGINT/SIGTERM/shutdown → ``node.finish()`` → destroy.
+
+    A ``CompactorError`` while building the node is logged on one line and gives exit code 2.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from compactor_ros.errors import CompactorError
+
+    rclpy.init(args=list(args) if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = make_executor(getattr(node, "executor_kind", "single"))
+        executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        code = int(getattr(node, "exit_code", 0))
+    except CompactorError as err:
+        print(f"[ERROR] {err}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if node is not None:
+            finish = getattr(node, "finish", None)
+            if finish is not None:
+                finish()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,240 @@
+"""The one table of ROS-level node parameters (rates, QoS depth, timeouts, topic names, config path).
+
+Model, controller and evaluation numbers are *not* here: every node receives ``config_path`` (+ ``overrides``)
+and calls :func:`compactor_ros.config.load_config` (spec/ros2.md §5, single source of truth). Each entry is
+declared with a typed default and a ``ParameterDescriptor`` (description, read-only, range); the same
+validator serves declaration and the on-set callback, so a bad ``-p`` or params-file value is rejected
+with a one-line reason naming the parameter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from compactor_ros.bag.schema import TOPICS
+from compactor_ros.config import Config, load_config
+from compactor_ros.errors import ConfigError
+
+__all__ = ["RECORD_OFFSET", "TABLE", "RosParam", "Timing", "declare", "load_node_config", "timing",
+           "validate"]
+
+
+@dataclass(frozen=True)
+class RosParam:
+    """One ROS parameter: name, typed default, description, optional range/choices, mutability."""
+
+    name: str
+    default: Any
+    description: str
+    unit: str = ""
+    range: tuple[float, float] | None = None
+    choices: tuple[str, ...] | None = None
+    read_only: bool = True
+
+    def descriptor(self) -> ParameterDescriptor:
+        unit = f" [{self.unit}]" if self.unit else ""
+        d = ParameterDescriptor(name=self.name, description=self.description + unit,
+                                read_only=self.read_only)
+        if self.choices:
+            d.additional_constraints = "one of: " + ", ".join(self.choices)
+        if self.range is not None:
+            lo, hi = self.range
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+            elif isinstance(self.default, float):
+                d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                             step=0.0)]
+        return d
+
+
+def _topic(key: str, who: str) -> RosParam:
+    t = TOPICS[key]
+    return RosParam(f"topics.{key}", t.name, f"{t.msgtype} topic ({who}); remapping works too")
+
+
+_COMMON = (
+    RosParam("config_path", "", "product config YAML (model numbers); '' = the packaged "
+             "config/compactor.yaml"),
+    RosParam("overrides", [""], "config overrides 'key=value' (same as compactor --set)"),
+    RosParam("executor", "events", "rclpy executor", choices=("events", "single")),
+    RosParam("topics.ack", "/run/ack", "std_msgs/msg/Header readiness/progress acks of paced nodes"),
+    _topic("status", "plant run state"),
+)
+
+_PLANT = (
+    _topic("clock", "published"), _topic("seat_imu", "published"), _topic("floor_imu", "published"),
+    _topic("suspension", "published"), _topic("command", "subscribed in lock-step"),
+    RosParam("reply_timeout", 1.0, "lock-step: wall time to wait for the controller's reply per step",
+             "s", (0.001, 60.0)),
+    RosParam("fallback", "zero", "command when a reply times out: zero force (passive) or hold last",
+             choices=("zero", "hold")),
+    RosParam("wait_for", [""], "nodes (by ack name) to wait for before the first step; paced nodes "
+             "(recorder, metrics) are also waited for during the run"),
+    RosParam("start_timeout", 20.0, "wall time to wait for the nodes in wait_for and topic matches",
+             "s", (0.0, 600.0)),
+    RosParam("max_lead_steps", 400, "largest number of steps the plant may run ahead of a paced node; "
+             "must stay below the sensor QoS depth", "", (1, 900)),
+    RosParam("ack_timeout", 5.0, "wall time without progress of a paced node before it is dropped",
+             "s", (0.01, 600.0)),
+    RosParam("progress_period", 2.0, "wall period of progress log lines (sim time, RTF); 0 = off",
+             "s", (0.0, 3600.0)),
+    RosParam("warn_throttle", 2.0, "minimum wall time between repeated timeout warnings", "s",
+             (0.0, 600.0)),
+    RosParam("imu_noise_variance", 0.0, "variance put on the IMU linear_acceleration_covariance "
+             "diagonal (0 = unknown, REP-145); set it when a noise model is on", "m^2/s^4", (0.0, 1.0e6)),
+)
+
+_CONTROLLER = (
+    _topic("suspension", "subscribed"), _topic("command", "published"), _topic("rules", "published"),
+    RosParam("rules_decimation", 100, "publish the fired rules every N steps", "", (1, 1_000_000)),
+)
+
+_METRICS = (
+    _topic("seat_imu", "subscribed"), _topic("floor_imu", "subscribed"), _topic("metrics", "published"),
+    RosParam("publish_period", 1.0, "sim-time period of the running metrics", "s", (0.01, 3600.0)),
+    RosParam("summary_path", "", "write the final summary JSON here ('' = do not write)"),
+    RosParam("ack_every", 50, "ack progress every N processed steps", "", (1, 10_000)),
+)
+
+_RECORDER = (
+    RosParam("bag_path", "", "bag directory to create (must not exist)"),
+    RosParam("record", list(TOPICS), "logical topics to record (keys of compactor_ros.bag.schema.TOPICS)"),
+    RosParam("chunk_size", 1 << 20, "MCAP chunk size; a full chunk is on disk at once", "bytes",
+             (4096, 1 << 28)),
+    RosParam("compression", "none", "MCAP chunk compression", choices=("none", "zstd", "lz4")),
+    RosParam("ack_every", 50, "ack progress every N recorded steps", "", (1, 10_000)),
+    *(_topic(k, "recorded") for k in TOPICS if k != "status"),
+)
+
+#: Parameters by node name.
+TABLE: dict[str, tuple[RosParam, ...]] = {
+    "plant": _COMMON + _PLANT,
+    "controller": _COMMON + _CONTROLLER,
+    "metrics": _COMMON + _METRICS,
+    "recorder": _COMMON + _RECORDER,
+}
+
+
+def validate(p: RosParam, value: Any) -> str | None:
+    """The reason ``value`` is not acceptable for ``p``, or None."""
+    d = p.default
+    if isinstance(d, bool) != isinstance(value, bool):
+        return f"{p.name}: expected {type(d).__name__}, got {value!r}"
+    if isinstance(d, float) and isinstance(value, int):
+        value = float(value)
+    if isinstance(d, (list, tuple)):
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            return f"{p.name}: expected a list of strings, got {value!r}"
+    elif not isinstance(value, type(d)):
+        return f"{p.name}: expected {type(d).__name__}, got {value!r}"
+    if p.choices is not None and value not in p.choices:
+        return f"{p.name}: {value!r} is not one of {', '.join(p.choices)}"
+    if p.range is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
+        lo, hi = p.range
+        if not lo <= value <= hi:
+            unit = f" {p.unit}" if p.unit else ""
+            return f"{p.name}: {value!r}{unit} is outside [{lo}, {hi}]"
+    return None
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, (list, tuple)):
+        return [v for v in value if v != ""]  # [""] is how an empty string array is declared
+    return value
+
+
+def declare(node: Node, table: Sequence[RosParam] | str) -> dict[str, Any]:
+    """Declare every parameter of ``table`` on ``node``; return their values (validated).
+
+    Raises
+    ------
+    ConfigError
+        A value (from ``-p`` or a params file) violates its range, choices or type.
+    """
+    params = TABLE[table] if isinstance(table, str) else tuple(table)
+    by_name = {p.name: p for p in params}
+    out: dict[str, Any] = {}
+    for p in params:
+        try:
+            value = node.declare_parameter(p.name, p.default, p.descriptor()).value
+        except Exception as exc:  # InvalidParameterValue/TypeException: name it on one line
+            raise ConfigError(f"{node.get_name()}: parameter {p.name}: {exc}".splitlines()[0]) from None
+        reason = validate(p, value)
+        if reason:
+            raise ConfigError(f"{node.get_name()}: {reason}")
+        out[p.name] = _clean(value)
+
+    def on_set(changes: Iterable[Parameter]) -> SetParametersResult:
+        for c in changes:
+            p = by_name.get(c.name)
+            if p is not None:
+                reason = validate(p, c.value)
+                if reason:
+                    return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return out
+
+
+def load_node_config(values: dict[str, Any]) -> Config:
+    """The product Config named by the ``config_path`` and ``overrides`` parameters (one loader)."""
+    path = values.get("config_path") or None
+    return load_config(path, list(values.get("overrides") or []))
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Exchange timing of a run in integer nanoseconds: t_k = k * dt_ns (docs/architecture.md)."""
+
+    dt_ns: int
+    n_warmup: int
+    n_record: int
+
+    @property
+    def n_total(self) -> int:
+        """Steps integrated; the plant publishes samples k = 0 .. n_total."""
+        return self.n_warmup + self.n_record
+
+    @property
+    def first_ns(self) -> int:
+        """Stamp of the first recorded sample: the warm-up is simulated, never recorded or evaluated."""
+        return (self.n_warmup + RECORD_OFFSET) * self.dt_ns
+
+    @property
+    def last_ns(self) -> int:
+        """Stamp of the last recorded sample."""
+        return (self.n_warmup + RECORD_OFFSET + self.n_record - 1) * self.dt_ns
+
+    @property
+    def final_ns(self) -> int:
+        """Stamp of the plant's last published sample (k = n_total)."""
+        return self.n_total * self.dt_ns
+
+    def recorded(self, t_ns: int) -> bool:
+        return self.first_ns <= t_ns <= self.last_ns
+
+
+#: Index offset of the first recorded sample after the warm-up: the recorded interval is the samples
+#: k = n_warmup + RECORD_OFFSET ... (n_record of them), the same the in-process loop keeps (sim/loop.py).
+RECORD_OFFSET = 1
+
+
+def timing(cfg: Config) -> Timing:
+    """Integer-ns timing of ``cfg`` (run.dt_exchange, run.warmup_s, run.duration_s)."""
+    dt = float(cfg.run.dt_exchange)
+    dt_ns = round(dt * 1e9)
+    return Timing(dt_ns, round(float(cfg.run.warmup_s) / dt), round(float(cfg.run.duration_s) / dt))

@@ -1,0 +1,41 @@
+"""Named QoS profiles of the graph, built from the plain dicts in ``compactor_ros.bag.schema`` (one source).
+
+Step, sensor and command topics are reliable and volatile (spec/ros2.md §7: a lost best-effort message
+stalls the lock-step loop); the readiness/ack topic is transient-local so a late joiner sees the last value.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from compactor_ros.bag import schema
+
+__all__ = ["ACK_QOS", "COMMAND_QOS", "SENSOR_QOS", "STATUS_QOS", "profile", "topic_qos"]
+
+_HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
+_RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}
+_DURABILITY = {"volatile": DurabilityPolicy.VOLATILE, "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}
+
+
+def profile(qos: dict[str, Any], *, depth: int | None = None, reliability: str | None = None) -> QoSProfile:
+    """An rclpy QoSProfile from a schema QoS dict, optionally with another depth or reliability."""
+    return QoSProfile(
+        history=_HISTORY[qos["history"]],
+        depth=int(depth if depth is not None else qos["depth"]),
+        reliability=_RELIABILITY[reliability or qos["reliability"]],
+        durability=_DURABILITY[qos["durability"]],
+    )
+
+
+def topic_qos(key: str, **kw: Any) -> QoSProfile:
+    """The profile offered on the logical topic ``key`` (schema.TOPICS)."""
+    return profile(schema.topic(key).qos, **kw)
+
+
+SENSOR_QOS = profile(schema.SENSOR_QOS)
+COMMAND_QOS = profile(schema.COMMAND_QOS)
+STATUS_QOS = profile(schema.STATUS_QOS)
+#: /run/ack: one latched value per writer (readiness and progress of paced consumers).
+ACK_QOS = profile(schema.LATCHED_QOS, depth=1)

@@ -1,0 +1,131 @@
+"""recorder: raw (serialized) subscriptions of every topic of the run → a rosbag2-conformant MCAP bag.
+
+log_time = publish_time = the message's own sim stamp (header.stamp; Clock.clock), read straight from the CDR
+bytes (spec/ros2.md §9); warm-up stamps are not recorded. The bag is finalised on the end of spin
+(SIGINT/SIGTERM or shutdown); full chunks are on disk as soon as they fill, so SIGKILL loses at most the
+last one. The recorder acks its progress on /run/ack so the plant never outruns it (counts = steps).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import yaml
+from rclpy.node import Node
+
+from compactor_ros.bag.schema import topic
+from compactor_ros.bag.writer import BagWriter
+from compactor_ros.errors import ConfigError
+from compactor_ros.nodes import _qos, spin_main
+from compactor_ros.nodes._convert import ACK_NONE_NS, MSG_CLASSES, ack_msg, stamp_from_cdr
+from compactor_ros.nodes._params import declare, load_node_config, timing
+
+__all__ = ["RecorderNode", "main"]
+
+#: Topics the plant drives at every step (the ack is the minimum over those recorded).
+_STEP_TOPICS = ("clock", "seat_imu", "floor_imu", "suspension")
+
+
+class RecorderNode(Node):
+    """Records the run's topics; see the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        v = declare(self, "recorder")
+        self.executor_kind = v["executor"]
+        self.cfg = load_node_config(v)
+        self.timing = timing(self.cfg)
+        if not v["bag_path"]:
+            raise ConfigError("recorder: parameter bag_path is required")
+        keys = list(v["record"])
+        for k in keys:
+            topic(k)  # unknown key -> BagError naming it
+        self.bag = BagWriter(v["bag_path"], chunk_size=int(v["chunk_size"]), compression=v["compression"])
+        step_keys = list(_STEP_TOPICS)
+        if self.cfg.run.seat in ("sac", "sac+nss"):
+            step_keys.append("command")
+        self._tracked = [k for k in step_keys if k in keys]
+        self._last: dict[str, int] = {k: ACK_NONE_NS for k in self._tracked}
+        self._ack_every_ns = int(v["ack_every"]) * self.timing.dt_ns
+        self._acked = ACK_NONE_NS
+        self._finished = False
+        self._subs = []
+        self._names: dict[str, str] = {}
+        for k in keys:
+            spec = topic(k)
+            sub = self.create_subscription(MSG_CLASSES[spec.msgtype], v[f"topics.{k}"],
+                                           self._callback(k), _qos.profile(spec.qos), raw=True)
+            self._names[k] = sub.topic_name  # after remapping
+            self.bag.add_topic(sub.topic_name, spec.msgtype, spec.qos)
+            self._subs.append(sub)
+        self._ack_pub = self.create_publisher(MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
+                                              _qos.ACK_QOS)
+        self._ack(ACK_NONE_NS)  # ready
+        self.get_logger().info(f"recording {len(keys)} topics to {self.bag.path} "
+                               f"(from t = {self.timing.first_ns / 1e9:g} s)")
+
+    def _callback(self, key: str) -> Any:
+        tracked = key in self._last
+        timing_ = self.timing
+        bag = self.bag
+
+        def cb(data: bytes) -> None:
+            t = stamp_from_cdr(data)
+            if bag.closed:
+                return
+            # warm-up never recorded; step topics exactly over the recorded interval (docs/architecture.md)
+            if t >= timing_.first_ns and (t <= timing_.last_ns or not tracked):
+                bag.write(self._names[key], data, t)
+            if key == "status" and t >= timing_.final_ns:
+                self._finished = True
+            if tracked and t > self._last[key]:
+                self._last[key] = t
+            self._maybe_ack()
+
+        return cb
+
+    def _maybe_ack(self) -> None:
+        if not self._last:
+            return
+        done = min(self._last.values())
+        final = self.timing.final_ns
+        if done >= final:
+            # the last step is in: ack it once the finished status is in the bag too
+            done = final if self._finished else final - 1
+            if done != self._acked:
+                if done == final:
+                    self.bag.flush()
+                self._ack(done)
+        elif done - self._acked >= self._ack_every_ns:
+            self._ack(done)
+
+    def _ack(self, t_ns: int) -> None:
+        self._acked = t_ns
+        self._ack_pub.publish(ack_msg(self.get_name(), t_ns))
+
+    def finish(self) -> None:
+        """Finalise the bag (summary, metadata record, metadata.yaml) with the resolved config."""
+        if self.bag.closed:
+            return
+        custom = {
+            "compactor_config": yaml.safe_dump(self.cfg.to_dict(), sort_keys=True),
+            "compactor_config_digest": self.cfg.digest(),
+            "compactor_source": "graph",
+            "compactor_timing": json.dumps({"dt_ns": self.timing.dt_ns, "n_warmup": self.timing.n_warmup,
+                                            "n_record": self.timing.n_record}),
+        }
+        self.bag.close(custom)
+        counts = ", ".join(f"{k} {n}" for k, n in self.bag.counts.items())
+        self.get_logger().info(f"bag {self.bag.path} closed: {self.bag.message_count} messages ({counts})")
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``recorder``."""
+    return spin_main(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
