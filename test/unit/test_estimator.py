@@ -1,0 +1,187 @@
+"""DeflectionEstimator vs analytic truth: sine relative motion, bias rejection, noise variance, 1-DOF seat."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate, signal
+
+from compactor_ros.config import load_config
+from compactor_ros.errors import ConfigError
+from compactor_ros.sensing.estimator import DeflectionEstimator, design_response
+
+FC = 0.1  # Hz
+
+
+def fit_sine(t: np.ndarray, y: np.ndarray, f: float) -> complex:
+    """Least-squares complex amplitude C of y ≈ Im(C e^{j2πft}) = |C| sin(2πft + arg C)."""
+    w = 2 * np.pi * f
+    basis = np.column_stack([np.sin(w * t), np.cos(w * t)])
+    (s, c), *_ = np.linalg.lstsq(basis, y, rcond=None)
+    return complex(s, c)
+
+
+def jittered_stamps(rate: float, duration: float, jitter: float, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    n = int(duration * rate)
+    return np.arange(n) / rate + rng.uniform(-jitter, jitter, n) / rate
+
+
+def _fade(t: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """g = sin²(πt/2τ) for t < τ, then 1; with its first and second derivatives."""
+    x = np.clip(t / tau, 0.0, 1.0)
+    on = (t > 0) & (t < tau)
+    g = np.sin(np.pi * x / 2) ** 2
+    gd = np.where(on, np.pi / (2 * tau) * np.sin(np.pi * x), 0.0)
+    gdd = np.where(on, (np.pi / tau) ** 2 / 2 * np.cos(np.pi * x), 0.0)
+    return g, gd, gdd
+
+
+@pytest.mark.parametrize("rate", [100.0, 500.0, 2000.0])
+@pytest.mark.parametrize("f", [0.5, 1.5, 4.0])
+def test_sine_matches_design_and_truth(rate, f):
+    """e = E sin(ωt) → a_rel = −Eω² sin(ωt); jittered stamps (±30 % of dt)."""
+    E = 0.01
+    est = DeflectionEstimator(FC)
+    t = jittered_stamps(rate, est.settle_s + 8.0, 0.3)
+    w = 2 * np.pi * f
+    # the motion starts from rest (e = ė = 0) under a smooth 2 s fade-in: e = E g(t) sin ωt;
+    # the estimator cannot know an initial velocity, so a hard start would add a slow transient
+    g, gd, gdd = _fade(t, 2.0)
+    a_rel = E * ((gdd - g * w**2) * np.sin(w * t) + 2 * gd * w * np.cos(w * t))
+    e_hat, ec_hat = est.estimate(t, a_rel)
+    s = t >= est.settle_s
+    c_e = fit_sine(t[s], e_hat[s], f) / E
+    c_ec = fit_sine(t[s], ec_hat[s], f) / (E * w) / 1j  # ė = Eω cos = Im(jEω e^{jωt})
+    h = complex(design_response(f, FC))
+    # implementation = the designed filter; the remaining gap is the linear interpolation between
+    # samples (first-order hold), whose gain is sinc²(f·dt)
+    foh = np.sinc(f / rate) ** 2
+    assert abs(c_e) == pytest.approx(abs(h) * foh, rel=2e-3)
+    assert math.degrees(abs(np.angle(c_e / h))) < 0.3
+    assert abs(c_ec) == pytest.approx(abs(h) * foh, rel=2e-3)
+    assert math.degrees(abs(np.angle(c_ec / h))) < 0.3
+    # against the true deflection: amplitude within 0.1 % (f ≥ 5 f_c), phase lead ≈ 2 f_c/f rad
+    assert abs(c_e) == pytest.approx(1.0, abs=1e-3 + (1 - foh))
+    lead = math.degrees(np.angle(c_e))
+    assert 0 < lead < math.degrees(2.1 * FC / f) + 0.3
+    # residual after removing the fitted sine: no drift; what is left is the linear-interpolation error
+    # at jittered stamps, ~ a (ω dt)²/8 per sample, i.e. a small noise that grows as (ω dt)²
+    resid = e_hat[s] - np.imag(c_e * E * np.exp(1j * w * t[s]))
+    assert np.max(np.abs(resid)) < E * (2e-3 + 3 * (w / rate) ** 2)
+
+
+def test_constant_bias_is_rejected():
+    """A 0.05 m/s² offset between the two accelerometers gives zero e and ė in steady state."""
+    est = DeflectionEstimator(FC)
+    t = np.arange(0, 4 * est.settle_s, 0.002)
+    f, E, b = 1.0, 0.005, 0.05
+    w = 2 * np.pi * f
+    e_hat, ec_hat = est.estimate(t, -E * w**2 * np.sin(w * t) + b, np.zeros_like(t))
+    late = (t >= 3 * est.settle_s) & (t < 3 * est.settle_s + 10.0)  # whole periods
+    # the sine averages out; an unfiltered double integrator's response would grow as b t²/2,
+    # a 2nd-order high-pass would still leave b/ω_c² = 0.127 m
+    assert abs(np.mean(e_hat[late])) < 2e-5
+    assert abs(np.mean(ec_hat[late])) < 2e-5
+
+
+def test_white_noise_variance_matches_analytic():
+    """Std of e_hat from white acceleration noise = q·sqrt(∫|H_e(j2πf)|² df) (one-sided density q)."""
+    rate, q = 500.0, 0.01  # m/s²/√Hz
+    est = DeflectionEstimator(FC)
+    rng = np.random.default_rng(7)
+    n = int(300 * rate)
+    t = np.arange(n) / rate
+    a = rng.normal(0.0, q * math.sqrt(rate / 2), n)
+    e_hat, ec_hat = est.estimate(t, a)
+    w_c = 2 * np.pi * FC
+
+    def h2(f, p):
+        s = 1j * 2 * np.pi * f
+        return abs(s**p / ((s + w_c) * (s**2 + w_c * s + w_c**2))) ** 2
+
+    var_e = q**2 * integrate.quad(h2, 0, np.inf, args=(1,), limit=400)[0]
+    var_ec = q**2 * integrate.quad(h2, 0, rate / 2, args=(2,), limit=400)[0]
+    s = t > est.settle_s
+    # ~300 s at a 0.1 Hz bandwidth: ~30 correlation times → ±20 % scatter on the std
+    assert np.std(e_hat[s]) == pytest.approx(math.sqrt(var_e), rel=0.25)
+    assert np.std(ec_hat[s]) == pytest.approx(math.sqrt(var_ec), rel=0.1)
+    assert abs(np.mean(e_hat[s])) < 3 * math.sqrt(var_e) / math.sqrt(30)
+
+
+def test_jittered_equals_regular_stamps():
+    """Exact FOH discretisation: the same continuous motion sampled on different grids gives the same e."""
+    f, E = 1.2, 0.01
+    w = 2 * np.pi * f
+    est = DeflectionEstimator(FC)
+    t_reg = np.arange(0, 20, 0.001)
+    t_jit = jittered_stamps(1000.0, 20, 0.45, seed=3)
+    e_reg, _ = est.estimate(t_reg, -E * w**2 * np.sin(w * t_reg))
+    e_jit, _ = est.estimate(t_jit, -E * w**2 * np.sin(w * t_jit))
+    e_jit_on_reg = np.interp(t_reg, t_jit, e_jit)
+    s = (t_reg > 1) & (t_reg < 19.9)
+    assert np.max(np.abs(e_jit_on_reg[s] - e_reg[s])) < 1e-3 * E
+
+
+def test_one_dof_seat_rms_error():
+    """Passive seat (config seat.mass, k_s, c_s) on a random floor; truth from scipy.signal.lsim.
+
+    Documented error vs corner: the estimate leads by ≈ 2 f_c/f at the seat resonance
+    f_n = √(k/m)/2π ≈ 1.31 Hz, so the r.m.s. error is ≈ 2 f_c/f_n (≈ 15 % at 0.1 Hz).
+    """
+    cfg = load_config()
+    m, k, c = cfg.seat.mass, cfg.seat.k_s, cfg.seat.c_s
+    fs, T = 500.0, 50.0
+    t = np.arange(0, T, 1 / fs)
+    rng = np.random.default_rng(0)
+    b, a = signal.butter(2, [0.5, 20.0], btype="band", fs=fs)
+    af = signal.lfilter(b, a, rng.normal(0, 3.0, t.size)) + 2.0 * np.sin(2 * np.pi * 35 * t)
+    # m ë + c ė + k e = −m a_floor
+    sys = signal.StateSpace([[0, 1], [-k / m, -c / m]], [[0], [-1]], np.eye(2), np.zeros((2, 1)))
+    _, y, _ = signal.lsim(sys, af, t)
+    e_true, ec_true = y[:, 0], y[:, 1]
+    a_seat = af + (-af - c / m * ec_true - k / m * e_true)
+    f_n = math.sqrt(k / m) / (2 * math.pi)
+    est = DeflectionEstimator(FC)
+    e_hat, ec_hat = est.estimate(t, a_seat, af)
+    s = t > est.settle_s
+    rms = lambda x: float(np.sqrt(np.mean(x**2)))  # noqa: E731
+    err_e = rms(e_hat[s] - e_true[s]) / rms(e_true[s])
+    err_ec = rms(ec_hat[s] - ec_true[s]) / rms(ec_true[s])
+    assert err_e < 1.3 * 2 * FC / f_n
+    assert err_ec < 1.3 * 2 * FC / f_n
+    # a lower corner is proportionally better (the error is the high-pass phase lead)
+    est2 = DeflectionEstimator(FC / 2)
+    e2, _ = est2.estimate(t, a_seat, af)
+    s2 = t > est2.settle_s
+    assert rms(e2[s2] - e_true[s2]) / rms(e_true[s2]) < 0.65 * err_e
+
+
+def test_update_ignores_bad_samples_and_restarts_after_gap():
+    est = DeflectionEstimator(FC, max_gap_s=0.05)
+    for k in range(200):
+        est.update(k * 0.001, 1.0 * math.sin(k * 0.05), 0.0)
+    e0 = est.e
+    assert est.update(0.2, math.nan, 0.0) == (e0, est.ec)
+    assert est.update(0.1, 1.0, 0.0) == (e0, est.ec)  # stamp going back: ignored
+    assert est.update(0.199, 1.0, 0.0) == (e0, est.ec)  # equal/older stamp ignored
+    assert est.update(0.5, 1.0, 0.0) == (0.0, 0.0)  # gap > max_gap_s: restart from rest
+    assert est.t0 == 0.5 and not est.settled(0.5) and est.settled(0.5 + est.settle_s)
+
+
+@pytest.mark.parametrize("kw", [{"corner_hz": 0.0}, {"corner_hz": 5.0}, {"corner_hz": 0.1, "max_gap_s": 0.0}])
+def test_bad_parameters(kw):
+    with pytest.raises(ConfigError):
+        DeflectionEstimator(**kw)
+
+
+def test_from_config(tmp_path):
+    schema = tmp_path / "s.yaml"
+    schema.write_text("sensing:\n  estimator:\n    corner_hz: {value: 0.15, unit: Hz, tag: design}\n"
+                      "    max_gap_s: {value: 0.2, unit: s, tag: design}\n")
+    est = DeflectionEstimator.from_config(load_config(schema_path=schema))
+    assert est.corner_hz == 0.15 and est.max_gap_s == 0.2
+    with pytest.raises(ConfigError, match=r"nope\.corner_hz"):
+        DeflectionEstimator.from_config(load_config(schema_path=schema), prefix="nope")
