@@ -1,0 +1,498 @@
+"""Vehicle geometry and assembly: DOFs, element kinematics, M, K, C and the static solve (model.md §1-§5).
+
+Conventions (model.md §1)
+-------------------------
+* x toward the drum, y left, z up; small angles, pitch φ about +y, roll θ about +x. A point at body
+  coordinates (x_P, y_P) moves by ``z_P = z − x_P φ + y_P θ``; a vertical force F at P gives
+  ``M_y = −x_P F``, ``M_x = +y_P F``.
+* An element between point P on body A and point Q on body B has extension ``d = z_P − z_Q = row · q``
+  (``row`` is the element's kinematic row vector over the generalized coordinates q), force ``f`` (tension
+  positive); it applies ``−f`` on A and ``+f`` on B, i.e. the generalized force is ``−row f``. Because the
+  kinematics and the forces come from the same row, ``K = Σ k rowᵀ row`` and ``C`` are symmetric by
+  construction.
+* Ground elements (drum soil, Bekker soil) have the ground as body B: ``row`` gives the vertical displacement
+  of the body point; their compression is ``δ = s0 + q_terrain − row · q``.
+* States are deviations from static equilibrium; :func:`static_solve` gives every element its preload.
+
+Point coordinates (model.md §1 table; j = 1 right (y = −b4), j = 2 left (y = +b5)):
+
+========================  =============================================  =============================
+point                     on body (x, y) [m]                             other end
+========================  =============================================  =============================
+wheel j                   rear frame (−l5, ∓b4/b5)                       tread node j (→ track j)
+articulation / front CG   rear frame (l6, 0) / (l6 + l8, 0)              front frame
+drum isolator j, soil j   front frame and drum (0, ∓b4/b5)               soil: track j
+cab CG                    rear frame (l3 + l4, cab_cg_y)                 —
+cab mounts 1, 2 / 3, 4    cab (+l2 / −l3, y = −b2 (1, 3), +b3 (2, 4))    rear frame (same point)
+seat base                 cab (seat_x_sign·l1, seat_y_sign·b1)           seat
+========================  =============================================  =============================
+
+The articulation is pitch-rigid and roll-free (model.md §2): by default z_fb = z_rb − (l6 + l8) φ_rb is
+eliminated (J = [1, −(l6 + l8)]), optionally a stiff vertical penalty spring between z_fb and the rear-frame
+point at x = l6 + l8. In 1-D and 2-D each left/right pair is lumped into one element with summed k, c, c_h
+(exact for parallel pairs); ``vehicle.drum_isolator.lumping_1d = single`` uses one isolator's values instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.errors import ConfigError
+
+__all__ = [
+    "KIND_BEKKER",
+    "KIND_LIN",
+    "KIND_SOIL",
+    "KIND_TYRE",
+    "Element",
+    "VehicleModel",
+    "build_vehicle",
+    "eigenfrequencies",
+    "linear_matrices",
+    "static_solve",
+]
+
+#: Element kinds (codes used by the integration kernel).
+KIND_LIN = 0  # k d + c ḋ + c_h ḋ|ḋ| (+ preload); cab mounts, drum isolators, articulation penalty
+KIND_TYRE = 1  # linear spring-damper that can only push (unilateral on total force)
+KIND_SOIL = 2  # drum soil: plastic spring k_ps in series with a Kelvin-Voigt layer (model.md §3)
+KIND_BEKKER = 3  # rigid-wheel Bekker pressure-sinkage law under a tread node (model.md §5)
+
+
+@dataclass
+class Element:
+    """One force element of the assembly.
+
+    Attributes
+    ----------
+    name : str
+        Label (e.g. ``'mount1'``, ``'soil2'``).
+    kind : int
+        One of ``KIND_*``.
+    row : ndarray
+        Kinematic row vector over the generalized coordinates: extension ``d = row · q`` [m]
+        (ground elements: displacement of the body point).
+    k, c, ch : float
+        Stiffness [N/m], damping [N s/m], quadratic damping [N s²/m²] (lin/tyre elements).
+    f0 : float
+        Static tension [N] (compression negative), set by :func:`static_solve`.
+    params : dict
+        Kind-specific numbers (soil: k_ps, k_es, c_es; Bekker: n, k_c, k_phi, width, diameter, gain) and,
+        for ground elements, ``track`` and ``x_off`` [m] (position behind the drum along the path), plus the
+        static state from :func:`static_solve` (``s0``, ``delta_e0``, ``W``).
+    """
+
+    name: str
+    kind: int
+    row: np.ndarray
+    k: float = 0.0
+    c: float = 0.0
+    ch: float = 0.0
+    f0: float = 0.0
+    params: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class VehicleModel:
+    """Assembled vehicle (or seat-rig) model.
+
+    Attributes
+    ----------
+    model : str
+        '1d', '2d', '3d' or 'rig'.
+    dofs : list of str
+        Generalized coordinates (deviations from static equilibrium) [m or rad].
+    M : ndarray
+        Mass matrix [kg, kg m²] (symmetric positive definite).
+    gravity : ndarray
+        Generalized gravity force at rest, ``−g Σ m Jᵀ`` over all bodies incl. the seat [N, N m].
+    elements : list of Element
+        Force elements except the seat suspension.
+    seat_dof : int
+        Index of z_s.
+    seat_base_row : ndarray
+        ``z_cs = seat_base_row · q`` (cab floor under the seat base) [m].
+    exc_row : ndarray
+        Generalized direction of the eccentric force F_e (the drum's z) (zeros in rig mode).
+    seat_mass, seat_k_lin : float
+        m_s [kg] and the seat tangent stiffness used in linear analyses [N/m].
+    wheelbase : float
+        Drum axis to wheel axle, l5 + l6 + l8 [m].
+    bodies : dict
+        Body name → (mass [kg], CG row vector) for reporting and tests.
+    """
+
+    model: str
+    dofs: list[str]
+    M: np.ndarray
+    gravity: np.ndarray
+    elements: list[Element]
+    seat_dof: int
+    seat_base_row: np.ndarray
+    exc_row: np.ndarray
+    seat_mass: float
+    seat_k_lin: float
+    seat_c_lin: float
+    wheelbase: float
+    g: float
+    bodies: dict[str, tuple[float, np.ndarray]] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of mechanical DOFs."""
+        return len(self.dofs)
+
+    def index(self, name: str) -> int:
+        """Index of a DOF by name."""
+        return self.dofs.index(name)
+
+    def element(self, name: str) -> Element:
+        """Element by name."""
+        for el in self.elements:
+            if el.name == name:
+                return el
+        raise KeyError(name)
+
+    def copy(self, **changes: Any) -> VehicleModel:
+        """A deep-enough copy (elements copied) with dataclass fields replaced."""
+        els = [replace(e, row=e.row.copy(), params=dict(e.params)) for e in self.elements]
+        return replace(self, elements=els, **changes)
+
+
+class _Dofs:
+    """Helper building rows over a growing DOF list."""
+
+    def __init__(self, names: list[str]) -> None:
+        self.names = list(names)
+
+    def row(self, **coef: float) -> np.ndarray:
+        r = np.zeros(len(self.names))
+        for name, v in coef.items():
+            r[self.names.index(name)] += v
+        return r
+
+
+def _g(cfg: Any, key: str) -> Any:
+    v = cfg.get(key)
+    if v is None:
+        raise ConfigError(f"missing parameter '{key}'")
+    return v
+
+
+def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = None,
+                  seat_c: float | None = None) -> VehicleModel:
+    """Assemble the vehicle model of model.md §1-§2 from the configuration (no static solve).
+
+    Parameters
+    ----------
+    cfg
+        Loaded configuration.
+    model : {'1d', '2d', '3d'}, optional
+        Overrides ``run.model``.
+    seat_k, seat_c : float, optional
+        Seat tangent stiffness [N/m] and damping [N s/m] for the linear analyses (default ``seat.k_s``,
+        ``seat.c_s``).
+
+    Returns
+    -------
+    VehicleModel
+        With element preloads still zero; call :func:`static_solve`.
+    """
+    model = model or cfg.run.model
+    if model not in ("1d", "2d", "3d"):
+        raise ConfigError(f"run.model: {model!r} is not one of 1d, 2d, 3d")
+    g = float(cfg.gravity)
+    v = cfg.vehicle
+    ms = float(cfg.seat.mass)
+    m_c, m_fb, m_rb, m_d = (float(v.mass.cab), float(v.mass.front_frame), float(v.mass.rear_frame),
+                            float(v.mass.drum))
+    gm = v.geometry
+    l1, l2, l3, l4, l5, l6, l8 = (float(gm.l1), float(gm.l2), float(gm.l3), float(gm.l4), float(gm.l5),
+                                  float(gm.l6), float(gm.l8))
+    b1, b2, b3, b4, b5 = float(gm.b1), float(gm.b2), float(gm.b3), float(gm.b4), float(gm.b5)
+    sx, sy = float(gm.seat_x_sign), float(gm.seat_y_sign)
+    cab_y = float(gm.cab_cg_y)
+    x_cab = l3 + l4  # cab CG on the rear frame (model.md §1)
+    x_front = l6 + l8  # front-frame CG = drum axis on the rear frame (M_y = l8 F)
+    wheelbase = l5 + l6 + l8
+    cm = v.cab_mount
+    iso = v.drum_isolator
+    ty = v.tyre
+    sd = cfg.soil.drum
+    sw = cfg.soil.wheel
+    penalty = v.articulation.mode == "penalty"
+    seat_k = float(cfg.seat.k_s) if seat_k is None else float(seat_k)
+    seat_c = float(cfg.seat.c_s) if seat_c is None else float(seat_c)
+    iso_k, iso_c = float(iso.k), float(iso.c)
+    iso_n = 1.0 if iso.lumping_1d == "single" else 2.0  # 1-D/2-D lumping of the isolator pair
+    bek = {"n": float(sw.n), "k_c": float(sw.k_c), "k_phi": float(sw.k_phi), "width": float(ty.width),
+           "diameter": float(ty.diameter)}
+    m_t = float(ty.tread_mass)
+
+    els: list[Element] = []
+    bodies: dict[str, tuple[float, np.ndarray]] = {}
+    rot: list[tuple[str, float]] = []  # (dof, inertia)
+
+    if model == "1d":
+        D = _Dofs(["z_s", "z_c", "z_b", "z_d"])
+        seat_base = D.row(z_c=1.0)
+        bodies = {"seat": (ms, D.row(z_s=1.0)), "cab": (m_c, D.row(z_c=1.0)),
+                  "frames": (m_fb + m_rb, D.row(z_b=1.0)), "drum": (m_d, D.row(z_d=1.0))}
+        k_m = 2 * float(cm.k_stiff) + 2 * float(cm.k_soft)
+        c_m = 2 * float(cm.c_stiff) + 2 * float(cm.c_soft)
+        ch_m = 2 * float(cm.ch_stiff) + 2 * float(cm.ch_soft)
+        els.append(Element("mount", KIND_LIN, D.row(z_c=1.0, z_b=-1.0), k_m, c_m, ch_m))
+        els.append(Element("isolator", KIND_LIN, D.row(z_b=1.0, z_d=-1.0), iso_n * iso_k, iso_n * iso_c))
+        els.append(Element("soil", KIND_SOIL, D.row(z_d=1.0),
+                           params={"k_ps": float(sd.k_ps), "k_es": float(sd.k_es), "c_es": float(sd.c_es),
+                                   "track": 0, "x_off": 0.0}))
+    else:
+        three = model == "3d"
+        names = ["z_s", "z_c", "phi_c"] + (["theta_c"] if three else []) + ["z_rb", "phi_rb"]
+        names += (["theta_rb", "theta_fb"] if three else [])
+        names += ["z_fb"] if penalty else []
+        names += ["z_d"] + (["theta_d"] if three else [])
+        names += ["z_t1", "z_t2"] if three else ["z_t"]
+        D = _Dofs(names)
+
+        def cab_pt(x: float, y: float) -> np.ndarray:  # x, y relative to the cab CG
+            r = D.row(z_c=1.0, phi_c=-x)
+            if three:
+                r += D.row(theta_c=y)
+            return r
+
+        def rear_pt(x: float, y: float) -> np.ndarray:  # relative to the rear-frame CG
+            r = D.row(z_rb=1.0, phi_rb=-x)
+            if three:
+                r += D.row(theta_rb=y)
+            return r
+
+        def front_pt(y: float) -> np.ndarray:  # at the front-frame CG line (x' = 0), pitch = φ_rb
+            r = D.row(z_fb=1.0) if penalty else D.row(z_rb=1.0, phi_rb=-x_front)
+            if three:
+                r += D.row(theta_fb=y)
+            return r
+
+        def drum_pt(y: float) -> np.ndarray:
+            r = D.row(z_d=1.0)
+            if three:
+                r += D.row(theta_d=y)
+            return r
+
+        seat_y = sy * b1 if three else 0.0
+        seat_base = cab_pt(sx * l1, seat_y)
+        bodies = {"seat": (ms, D.row(z_s=1.0)), "cab": (m_c, D.row(z_c=1.0)),
+                  "rear_frame": (m_rb, D.row(z_rb=1.0)), "front_frame": (m_fb, front_pt(0.0)),
+                  "drum": (m_d, D.row(z_d=1.0))}
+        rot += [("phi_c", float(v.inertia.cab_pitch)), ("phi_rb", float(v.inertia.rear_pitch))]
+        if not penalty:
+            rot.append(("phi_rb", float(v.inertia.front_pitch)))  # pitch-rigid joint: front pitches with rear
+        if three:
+            rot += [("theta_c", float(v.inertia.cab_roll)), ("theta_rb", float(v.inertia.rear_roll)),
+                    ("theta_fb", float(v.inertia.front_roll)), ("theta_d", float(v.inertia.drum_roll))]
+        # cab mounts (eqs 4-6): cab point → rear-frame point at the same place
+        mounts = [("stiff", l2, float(cm.k_stiff), float(cm.c_stiff), float(cm.ch_stiff)),
+                  ("soft", -l3, float(cm.k_soft), float(cm.c_soft), float(cm.ch_soft))]
+        if three:
+            for i, (ylab, y_abs) in enumerate([(1, -b2), (2, b3)]):
+                for j, (_, x, k, c, ch) in enumerate(mounts):
+                    num = ylab + 2 * j  # 1, 2 stiff (right, left); 3, 4 soft
+                    row = cab_pt(x, y_abs - cab_y) - rear_pt(x_cab + x, y_abs)
+                    els.append(Element(f"mount{num}", KIND_LIN, row, k, c, ch))
+                del i
+            els.sort(key=lambda e: e.name)
+        else:
+            for lab, x, k, c, ch in mounts:
+                row = cab_pt(x, 0.0) - rear_pt(x_cab + x, 0.0)
+                els.append(Element(f"mount_{lab}", KIND_LIN, row, 2 * k, 2 * c, 2 * ch))
+        if penalty:
+            row = rear_pt(x_front, 0.0) - D.row(z_fb=1.0)
+            els.append(Element("articulation", KIND_LIN, row, float(v.articulation.k_penalty),
+                               float(v.articulation.c_penalty)))
+        soil_p = {"k_ps": float(sd.k_ps), "k_es": float(sd.k_es), "c_es": float(sd.c_es)}
+        if three:
+            for j, y in enumerate([-b4, b5]):
+                els.append(Element(f"isolator{j + 1}", KIND_LIN, front_pt(y) - drum_pt(y), iso_k, iso_c))
+            for j, y in enumerate([-b4, b5]):
+                # one soil element per drum end, half of Table 5 each (model.md §3)
+                p = {k: 0.5 * val for k, val in soil_p.items()}
+                p.update(track=j, x_off=0.0)
+                els.append(Element(f"soil{j + 1}", KIND_SOIL, drum_pt(y), params=p))
+            for j, y in enumerate([-b4, b5]):
+                zt = D.row(**{f"z_t{j + 1}": 1.0})
+                els.append(Element(f"tyre{j + 1}", KIND_TYRE, rear_pt(-l5, y) - zt, float(ty.k), float(ty.c)))
+                p = dict(bek, gain=1.0, track=j, x_off=-wheelbase)
+                els.append(Element(f"bekker{j + 1}", KIND_BEKKER, zt.copy(), params=p))
+                bodies[f"tread{j + 1}"] = (m_t, zt)
+        else:
+            els.append(Element("isolator", KIND_LIN, front_pt(0.0) - drum_pt(0.0), iso_n * iso_k,
+                               iso_n * iso_c))
+            els.append(Element("soil", KIND_SOIL, drum_pt(0.0), params=dict(soil_p, track=0, x_off=0.0)))
+            zt = D.row(z_t=1.0)
+            els.append(Element("tyre", KIND_TYRE, rear_pt(-l5, 0.0) - zt, 2 * float(ty.k), 2 * float(ty.c)))
+            els.append(Element("bekker", KIND_BEKKER, zt.copy(),
+                               params=dict(bek, gain=2.0, track=0, x_off=-wheelbase)))
+            bodies["tread"] = (2 * m_t, zt)
+
+    n = len(D.names)
+    M = np.zeros((n, n))
+    grav = np.zeros(n)
+    for m, row in bodies.values():
+        M += m * np.outer(row, row)
+        grav -= g * m * row
+    for name, inertia in rot:
+        i = D.names.index(name)
+        M[i, i] += inertia
+    exc = D.row(z_d=1.0)
+    return VehicleModel(model=model, dofs=D.names, M=M, gravity=grav, elements=els,
+                        seat_dof=D.names.index("z_s"), seat_base_row=seat_base, exc_row=exc,
+                        seat_mass=ms, seat_k_lin=seat_k, seat_c_lin=seat_c, wheelbase=wheelbase, g=g,
+                        bodies=bodies)
+
+
+def build_rig(cfg: Any, seat_k: float | None = None, seat_c: float | None = None) -> VehicleModel:
+    """Seat-rig model: only z_s; the floor under the seat follows a prescribed motion (no elements)."""
+    ms = float(cfg.seat.mass)
+    g = float(cfg.gravity)
+    return VehicleModel(model="rig", dofs=["z_s"], M=np.array([[ms]]), gravity=np.array([-ms * g]),
+                        elements=[], seat_dof=0, seat_base_row=np.zeros(1), exc_row=np.zeros(1),
+                        seat_mass=ms, seat_k_lin=float(cfg.seat.k_s) if seat_k is None else seat_k,
+                        seat_c_lin=float(cfg.seat.c_s) if seat_c is None else seat_c,
+                        wheelbase=0.0, g=g, bodies={"seat": (ms, np.ones(1))})
+
+
+def _k_support(el: Element) -> float:
+    """Stiffness of an element for the static solve (loads are stiffness-independent, see static_solve)."""
+    if el.kind == KIND_SOIL:
+        p = el.params
+        return p["k_ps"] * p["k_es"] / (p["k_ps"] + p["k_es"])
+    if el.kind == KIND_BEKKER:
+        return 2.0e5 * el.params["gain"]
+    return el.k
+
+
+def static_solve(vm: VehicleModel) -> VehicleModel:
+    """Static equilibrium: element preloads, support loads and static sinkages (in place; returns vm).
+
+    The support structure is statically determinate (seat; chassis + drum on soil and wheels; tread nodes)
+    except the cab mounts, which are linear. A linear solve ``K x = G`` with any positive support
+    stiffness therefore gives the exact static loads; the mounts share theirs by their real stiffnesses.
+    Soil elements then get their static compression s0 and elastic-layer deflection δ_e0 from
+    :func:`compactor_ros.model.soil.drum_static`, Bekker elements their sinkage from ``bekker_sinkage``.
+
+    Raises
+    ------
+    ConfigError
+        A support is in tension at rest (impossible geometry, e.g. the CG outside the wheelbase).
+    """
+    from compactor_ros.model.soil import bekker_sinkage, drum_static
+
+    n = vm.n
+    K = np.zeros((n, n))
+    for el in vm.elements:
+        K += _k_support(el) * np.outer(el.row, el.row)
+    if vm.model != "rig":
+        sr = np.zeros(n)
+        sr[vm.seat_dof] = 1.0
+        sr -= vm.seat_base_row
+        K += vm.seat_k_lin * np.outer(sr, sr)
+        x = np.linalg.solve(K, vm.gravity)
+    else:
+        x = np.zeros(n)
+    for el in vm.elements:
+        el.f0 = float(_k_support(el) * (el.row @ x))  # tension
+        if el.kind in (KIND_SOIL, KIND_BEKKER, KIND_TYRE):
+            W = -el.f0
+            if W <= 0.0:
+                raise ConfigError(f"vehicle.geometry: support '{el.name}' is not loaded at rest "
+                                  f"(W = {W:.1f} N)")
+            el.params["W"] = W
+            if el.kind == KIND_SOIL:
+                s0, de0 = drum_static(W, el.params["k_ps"], el.params["k_es"])
+                el.params["s0"], el.params["delta_e0"] = float(s0), float(de0)
+            elif el.kind == KIND_BEKKER:
+                p = el.params
+                p["s0"] = float(bekker_sinkage(W / p["gain"], p["n"], p["k_c"], p["k_phi"], p["width"],
+                                               p["diameter"]))
+    return vm
+
+
+def support_loads(vm: VehicleModel) -> dict[str, float]:
+    """Static compressive load of every element [N] (``−f0``; supports and mounts carry compression)."""
+    return {el.name: -el.f0 for el in vm.elements}
+
+
+def linear_matrices(vm: VehicleModel, soil: str = "kL", wheels: str = "tread",
+                    damping: bool = True) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """Linearised M, K, C about static equilibrium (model.md §11).
+
+    Parameters
+    ----------
+    vm : VehicleModel
+        After :func:`static_solve` (needed for the Bekker tangent stiffness).
+    soil : {'kL', 'kps', 'kes'}
+        Drum-soil stiffness: loading stiffness ``ε k_es = k_ps k_es/(k_ps + k_es)`` (default), or k_ps alone
+        (elastic layer frozen, what the simulation realises with c_es → ∞), or k_es.
+    wheels : {'tread', 'series', 'rigid'}
+        'tread': tread nodes with the Bekker tangent stiffness (the simulated structure); 'series': massless
+        tread node (tyre in series with the Bekker tangent, static condensation); 'rigid': tyre on rigid
+        ground.
+    damping : bool
+        Include the linear damping (mount c, isolator c, tyre c, seat c_s); c_h and the soil layer omitted.
+
+    Returns
+    -------
+    dofs, M, K, C
+        DOF names and matrices [SI].
+    """
+    from compactor_ros.model.soil import bekker_stiffness
+
+    n = vm.n
+    K = np.zeros((n, n))
+    C = np.zeros((n, n))
+    for el in vm.elements:
+        rr = np.outer(el.row, el.row)
+        if el.kind == KIND_SOIL:
+            p = el.params
+            k = {"kL": p["k_ps"] * p["k_es"] / (p["k_ps"] + p["k_es"]), "kps": p["k_ps"],
+                 "kes": p["k_es"]}[soil]
+            K += k * rr
+        elif el.kind == KIND_BEKKER:
+            p = el.params
+            kb = p["gain"] * float(bekker_stiffness(p["s0"], p["n"], p["k_c"], p["k_phi"], p["width"],
+                                                    p["diameter"]))
+            K += (1e12 if wheels == "rigid" else kb) * rr
+        else:
+            K += el.k * rr
+            C += el.c * rr
+    if vm.model != "rig" or True:
+        sr = np.zeros(n)
+        sr[vm.seat_dof] = 1.0
+        sr -= vm.seat_base_row
+        K += vm.seat_k_lin * np.outer(sr, sr)
+        C += vm.seat_c_lin * np.outer(sr, sr)
+    M = vm.M.copy()
+    dofs = list(vm.dofs)
+    tread = [i for i, d in enumerate(dofs) if d.startswith("z_t")]
+    if tread and wheels in ("series", "rigid"):
+        keep = [i for i in range(n) if i not in tread]
+        Kaa, Kab, Kbb = K[np.ix_(keep, keep)], K[np.ix_(keep, tread)], K[np.ix_(tread, tread)]
+        K = Kaa - Kab @ np.linalg.solve(Kbb, Kab.T)  # massless tread node (static condensation)
+        Caa = C[np.ix_(keep, keep)]
+        C = Caa
+        M = M[np.ix_(keep, keep)]
+        dofs = [dofs[i] for i in keep]
+    if not damping:
+        C = np.zeros_like(C)
+    return dofs, M, 0.5 * (K + K.T), 0.5 * (C + C.T)
+
+
+def eigenfrequencies(M: np.ndarray, K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Undamped natural frequencies [Hz] (ascending) and M-normalised mode shapes (columns)."""
+    from scipy.linalg import eigh
+
+    w2, phi = eigh(K, M)
+    return np.sqrt(np.clip(w2, 0.0, None)) / (2 * np.pi), phi

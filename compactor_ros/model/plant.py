@@ -1,0 +1,312 @@
+"""The nonlinear compactor plant, stepped one exchange period at a time (architecture.md "model/").
+
+``Plant(cfg)`` assembles the 1-D/2-D/3-D vehicle of :mod:`compactor_ros.model.geometry` (or the seat rig),
+solves the static equilibrium, builds the terrain tracks and packs everything for the numba RK4 kernel
+(:mod:`compactor_ros.model._kernel`). ``reset()`` puts it at rest at t = 0, ``step(u)`` integrates one
+exchange period ``run.dt_exchange`` in ``run.substeps`` classic RK4 substeps with the controller command
+``u`` [N] held (zero-order hold) and returns the :class:`Measurement` at the end of the interval.
+``run_open()`` runs the whole interval inside numba for seats without a controller; it calls the same
+exchange function, so both paths give bit-identical results.
+
+Times are integer nanoseconds: ``t = (k · dt_ns) / 1e9`` exactly as the ROS node graph stamps messages.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.errors import ConfigError, ModelError
+from compactor_ros.model import _kernel as kn
+from compactor_ros.model.geometry import (
+    KIND_BEKKER,
+    KIND_LIN,
+    KIND_SOIL,
+    KIND_TYRE,
+    VehicleModel,
+    build_rig,
+    build_vehicle,
+    static_solve,
+)
+from compactor_ros.model.seat import SeatParams, seat_params
+
+__all__ = ["SEAT_MECHANICS", "Measurement", "Plant"]
+
+#: Seat variant → seat mechanics (the controller adds u_c on top).
+SEAT_MECHANICS = {"passive": "passive", "sac": "passive", "nss": "nss", "sac+nss": "nss"}
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Sensor values at one exchange instant (architecture.md).
+
+    Attributes
+    ----------
+    t : float
+        Sim time [s], ``k·dt_ns / 1e9``.
+    seat_acc, floor_acc : float
+        z̈_s and z̈_cs [m/s²], gravity excluded.
+    e, ec : float
+        Suspension deflection from static equilibrium [m] and its rate [m/s].
+    seat_vel : float
+        Absolute seat velocity ż_s [m/s].
+    force : float
+        Total upward suspension force on the seat (springs incl. preload, damper, −u_c, stop) [N];
+        m_s g at rest.
+    u : float
+        Command applied over the interval that ended at ``t`` [N].
+    """
+
+    t: float
+    seat_acc: float
+    floor_acc: float
+    e: float
+    ec: float
+    seat_vel: float
+    force: float
+    u: float
+
+    @classmethod
+    def from_array(cls, a: np.ndarray) -> Measurement:
+        return cls(float(a[0]), float(a[1]), float(a[2]), float(a[3]), float(a[4]), float(a[5]),
+                   float(a[6]), float(a[7]))
+
+
+def _pack_rows(rows: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    width = max([int(np.count_nonzero(r)) for r in rows] + [1])
+    nnz = np.zeros(len(rows), dtype=np.int64)
+    idx = np.zeros((max(len(rows), 1), width), dtype=np.int64)
+    val = np.zeros((max(len(rows), 1), width))
+    for j, r in enumerate(rows):
+        nz = np.flatnonzero(r)
+        nnz[j] = len(nz)
+        idx[j, :len(nz)] = nz
+        val[j, :len(nz)] = r[nz]
+    return nnz, idx, val
+
+
+class Plant:
+    """The compactor (or seat-rig) plant for one configuration.
+
+    Parameters
+    ----------
+    cfg : Config
+        Loaded configuration; model, seat, seed, durations from ``cfg.run.*``.
+    vehicle : VehicleModel, optional
+        A pre-built, statically solved vehicle model (tests modify damping etc.); default from ``cfg``.
+    terrain : TerrainTracks or 'flat', optional
+        Terrain override; default ``make_tracks(cfg, run.seed, ...)``.
+
+    Attributes
+    ----------
+    dt : float
+        Exchange period [s].
+    dt_ns : int
+        Exchange period [ns].
+    n_warmup, n_record : int
+        Exchanges in the warm-up and in the recorded interval.
+    vehicle : VehicleModel
+        The assembly (DOFs, M, elements with preloads).
+    seat : SeatParams
+        Seat mechanics.
+    """
+
+    def __init__(self, cfg: Any, vehicle: VehicleModel | None = None, terrain: Any = None) -> None:
+        self.cfg = cfg
+        run = cfg.run
+        self.seat_kind = str(run.seat)
+        if self.seat_kind not in SEAT_MECHANICS:
+            raise ConfigError(f"run.seat: {self.seat_kind!r} is not one of {', '.join(SEAT_MECHANICS)}")
+        self.seat: SeatParams = seat_params(cfg, SEAT_MECHANICS[self.seat_kind])
+        self.rig = str(cfg.rig.kind) != "none"
+        self.model = "rig" if self.rig else str(run.model)
+        if vehicle is None:
+            if self.rig:
+                vehicle = build_rig(cfg, seat_k=self.seat.k_tan)
+            else:
+                vehicle = build_vehicle(cfg, seat_k=self.seat.k_tan)
+            static_solve(vehicle)
+        self.vehicle = vehicle
+        self.dt_ns = round(float(run.dt_exchange) * 1e9)
+        self.dt = self.dt_ns / 1e9
+        self.substeps = int(run.substeps)
+        self.n_warmup = round(float(run.warmup_s) * 1e9 / self.dt_ns)
+        self.n_record = round(float(run.duration_s) * 1e9 / self.dt_ns)
+        self.n_total = self.n_warmup + self.n_record
+        self.speed = float(cfg.operation.speed_kmh) / 3.6
+        t_end = self.n_total * self.dt + 1.0
+        # --- terrain (model.md §6): drum at x = v0 t on tracks 0/1, wheels at x − L
+        if self.rig or (isinstance(terrain, str) and terrain == "flat"):
+            self.tracks = None
+            tr_q, x0, dxg = np.zeros((2, 2)), 0.0, 1.0
+        else:
+            if terrain is None:
+                from compactor_ros.model.terrain import make_tracks
+
+                terrain = make_tracks(cfg, int(run.seed), self.speed * t_end + 1.0, self.speed,
+                                      vehicle.wheelbase)
+            self.tracks = terrain
+            tr_q = np.ascontiguousarray(terrain.q, dtype=np.float64)
+            x0, dxg = float(terrain.x0), float(terrain.dx)
+        # --- seat rig: floor motion sampled on the half-substep grid (RK4 stages)
+        if self.rig:
+            try:
+                from compactor_ros.model.rig import make_floor_motion
+            except ImportError as exc:  # pragma: no cover - depends on the elements engineer's module
+                raise ConfigError(f"rig.kind: seat rig needs compactor_ros.model.rig ({exc})") from None
+            fm = make_floor_motion(cfg, t_end)
+            n_f = 2 * self.substeps * (self.n_total + 1) + 3
+            t_grid = np.arange(n_f) * (self.dt / (2 * self.substeps))
+            z, v, a = fm.sample(t_grid)
+            floor = np.ascontiguousarray(np.vstack([z, v, a]), dtype=np.float64)
+        else:
+            floor = np.zeros((3, 1))
+        self.floor = floor
+        # --- pack
+        vm = vehicle
+        n = vm.n
+        els = vm.elements
+        nnz, idx, val = _pack_rows([e.row for e in els])
+        kind = np.array([e.kind for e in els] or [0], dtype=np.int64)
+        par = np.zeros((max(len(els), 1), kn.EP_LEN))
+        soil_ix = np.full(max(len(els), 1), -1, dtype=np.int64)
+        de0 = []
+        for j, e in enumerate(els):
+            p = e.params
+            if e.kind == KIND_LIN:
+                par[j, :4] = (e.k, e.c, e.ch, e.f0)
+            elif e.kind == KIND_TYRE:
+                par[j, :3] = (e.k, e.c, e.f0)
+            elif e.kind == KIND_SOIL:
+                par[j, :6] = (p["k_ps"], p["k_es"], p["c_es"], p["s0"], p["track"], p["x_off"])
+                soil_ix[j] = len(de0)
+                de0.append(p["delta_e0"])
+            elif e.kind == KIND_BEKKER:
+                par[j, :9] = (p["n"], p["k_c"], p["k_phi"], p["width"], p["diameter"], p["s0"], p["track"],
+                              p["x_off"], p["gain"])
+        self._de0 = np.array(de0, dtype=np.float64)
+        cs_nnz, cs_idx, cs_val = _pack_rows([vm.seat_base_row])
+        grav = vm.gravity.copy()
+        grav[vm.seat_dof] = 0.0  # the seat's weight is inside seat_force
+        omega = 2.0 * math.pi * float(cfg.excitation.frequency_hz)
+        f0 = float(cfg.excitation.me_e) * omega**2
+        s = self.seat
+        sp = np.zeros(kn.SP_LEN)
+        sp[:] = (s.k_s, s.c_s, 1.0 if s.nss_on else 0.0, s.alpha, s.beta1, s.beta2, s.b, s.u_eq,
+                 s.p0_minus_mg, s.stop_clearance, s.stop_k, s.stop_c, s.mass, s.g)
+        fp = np.zeros(kn.FP_LEN)
+        fp[kn.FP_H] = self.dt / self.substeps
+        fp[kn.FP_V0] = self.speed
+        fp[kn.FP_X0] = x0
+        fp[kn.FP_DX] = dxg
+        fp[kn.FP_F0] = f0
+        fp[kn.FP_OMEGA] = omega
+        fp[kn.FP_DT_NS] = float(self.dt_ns)
+        ip = np.zeros(kn.IP_LEN, dtype=np.int64)
+        ip[kn.IP_N] = n
+        ip[kn.IP_NE] = len(els)
+        ip[kn.IP_SEAT] = vm.seat_dof
+        ip[kn.IP_SUB] = self.substeps
+        ip[kn.IP_RIG] = 1 if self.rig else 0
+        ip[kn.IP_CSNNZ] = int(cs_nnz[0])
+        ip[kn.IP_NSOIL] = len(de0)
+        ip[kn.IP_DT_NS] = self.dt_ns
+        self.ny = 2 * n + len(de0)
+        self._args = (
+            np.ascontiguousarray(np.linalg.inv(vm.M)), grav, vm.exc_row.astype(np.float64).copy(), kind, nnz,
+            idx, val, par, soil_ix, cs_idx[0].copy(), cs_val[0].copy(), sp, fp, ip, tr_q, floor,
+        )
+        self._work = np.zeros((7, self.ny))
+        self._aux = np.zeros(kn.AUX_LEN)
+        self._stats = np.zeros(kn.ST_LEN)
+        self._meas = np.zeros(kn.M_LEN)
+        self.y = np.zeros(self.ny)
+        self.k = 0
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------------
+    def t_of(self, k: int) -> float:
+        """Sim time of exchange index ``k`` [s] (integer nanoseconds, as the node graph)."""
+        return (k * self.dt_ns) / 1e9
+
+    def reset(self) -> Measurement:
+        """Static equilibrium at t = 0 (all deviations zero, δ_e = δ_e0); returns the first measurement."""
+        n = self.vehicle.n
+        self.y[:] = 0.0
+        self.y[2 * n:] = self._de0
+        self.k = 0
+        self._stats[:] = 0.0
+        self._stats[kn.ST_MIN_FG] = np.inf
+        return self._measure(0.0)
+
+    def set_state(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> Measurement:
+        """Set DOF deviations [m, rad] and rates at the current time (free-vibration tests)."""
+        n = self.vehicle.n
+        if q is not None:
+            self.y[:n] = q
+        if qd is not None:
+            self.y[n:2 * n] = qd
+        return self._measure(0.0)
+
+    def _measure(self, u: float) -> Measurement:
+        kn.measure(self.k, u, self.y, *self._args, self._work, self._aux, self._stats, self._meas)
+        return Measurement.from_array(self._meas)
+
+    def _check(self, bad: int, k: int) -> None:
+        if bad:
+            s = self.seat
+            raise ModelError(
+                f"the state became non-finite at t = {self.t_of(k):.4f} s "
+                + (f"(NSS seat deflection left its validity range |u| < c = {s.c:.4f} m; check seat.mass, "
+                   "seat.nss.m_adj and seat.end_stop.*)" if s.nss_on else "(integration diverged)")
+            )
+
+    def step(self, u: float) -> Measurement:
+        """Integrate one exchange period with the command ``u`` [N] held; measurement at its end."""
+        bad = kn.exchange(self.k, float(u), self.y, *self._args, self._work, self._aux, self._stats,
+                          self._meas)
+        self._check(bad, self.k)
+        self.k += 1
+        return Measurement.from_array(self._meas)
+
+    def step_into(self, u: float, out: np.ndarray) -> None:
+        """Like :meth:`step` but writes the 8 measurement values into ``out`` (no allocation)."""
+        bad = kn.exchange(self.k, float(u), self.y, *self._args, self._work, self._aux, self._stats, out)
+        self._check(bad, self.k)
+        self.k += 1
+
+    def run_open(self, k_end: int | None = None, out: np.ndarray | None = None) -> np.ndarray:
+        """Run from the current exchange to ``k_end`` (default the end) with u = 0, inside numba.
+
+        Returns the measurements at t_k for k in [n_warmup, n_warmup + n_record) as an (8, n_record) array
+        (rows: t, seat_acc, floor_acc, e, ec, seat_vel, force, u); only the samples produced by this call
+        are written (into ``out`` if given).
+        """
+        k_end = self.n_total - 1 if k_end is None else k_end
+        if out is None:
+            out = np.zeros((kn.M_LEN, self.n_record))
+        if self.k == 0 and self.n_warmup == 0 and self.n_record > 0:
+            self._measure(0.0)
+            out[:, 0] = self._meas
+        bad = kn.run_open(self.k, k_end, self.n_warmup, self.y, *self._args, self._work, self._aux,
+                          self._stats, self._meas, out)
+        if bad >= 0:
+            self._check(1, bad)
+        self.k = k_end
+        return out
+
+    def stats(self) -> dict[str, float]:
+        """Contact and end-stop statistics since reset (fractions of substeps, counts, extremes)."""
+        st = self._stats
+        steps = max(st[kn.ST_STEPS], 1.0)
+        return {
+            "drum_contact_lost_frac": float(st[kn.ST_DRUM_LOST] / steps),
+            "wheel_contact_lost_frac": float(st[kn.ST_WHEEL_LOST] / steps),
+            "end_stop_frac": float(st[kn.ST_STOP] / steps),
+            "end_stop_hits": int(st[kn.ST_STOP_HITS]),
+            "max_abs_e_m": float(st[kn.ST_MAX_E]),
+            "min_drum_soil_force_n": float(st[kn.ST_MIN_FG]) if math.isfinite(st[kn.ST_MIN_FG]) else None,
+        }

@@ -1,0 +1,111 @@
+"""In-process closed loop: Plant + seat controller in lock-step (architecture.md "Signals", "sim/").
+
+Timing: at exchange k the plant's measurement m_k (at t_k = k·dt) goes to the controller,
+``u_k = ctrl.update(m_k.t, m_k.e, m_k.ec, m_k.seat_vel)``, and the plant integrates [t_k, t_k+1) with
+u_k held.
+The warm-up (``run.warmup_s``) is simulated with the controller in the loop and then discarded. Seats
+without a controller (passive, nss) run the whole loop inside numba (identical results, see the tests).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.errors import ConfigError
+from compactor_ros.model import _kernel as kn
+from compactor_ros.model.plant import Plant
+from compactor_ros.sim.result import SimResult
+
+__all__ = ["make_seat_controller", "simulate"]
+
+_CONTROLLED = ("sac", "sac+nss")
+
+
+def make_seat_controller(cfg: Any) -> Any:
+    """The controller for ``cfg.run.seat`` (None for passive/nss); ConfigError if it is unavailable."""
+    if cfg.run.seat not in _CONTROLLED:
+        return None
+    try:
+        from compactor_ros.control import make_controller
+    except ImportError:
+        raise ConfigError(f"run.seat: seat {cfg.run.seat} needs the controller "
+                          "(compactor_ros.control)") from None
+    ctrl = make_controller(cfg)
+    if ctrl is None:
+        raise ConfigError(f"run.seat: seat {cfg.run.seat} needs the controller "
+                          "(make_controller returned None)")
+    return ctrl
+
+
+def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
+             plant: Plant | None = None) -> SimResult:
+    """Run one configuration in-process and return the recorded interval.
+
+    Parameters
+    ----------
+    cfg : Config
+        Fully resolved configuration (model, seat, durations, seed, rig, controller).
+    progress : callable, optional
+        Called with the completed fraction in [0, 1] about a hundred times per run.
+    plant : Plant, optional
+        A pre-built plant for ``cfg`` (tests); default ``Plant(cfg)``.
+
+    Returns
+    -------
+    SimResult
+    """
+    ctrl = make_seat_controller(cfg)
+    plant = plant if plant is not None else Plant(cfg)
+    n_w, n_r = plant.n_warmup, plant.n_record
+    n_tot = n_w + n_r
+    if n_r < 2:
+        raise ConfigError("run.duration_s: the recorded interval needs at least 2 samples")
+    out = np.zeros((kn.M_LEN, n_r))
+    t0 = time.perf_counter()
+    m0 = plant.reset()
+    if ctrl is None:
+        if n_w == 0:
+            out[:, 0] = (m0.t, m0.seat_acc, m0.floor_acc, m0.e, m0.ec, m0.seat_vel, m0.force, m0.u)
+        chunk = max(1, n_tot // 100) if progress else n_tot
+        k = 0
+        while k < n_tot - 1:
+            k_end = min(n_tot - 1, k + chunk)
+            plant.run_open(k_end, out)
+            k = k_end
+            if progress:
+                progress(k / max(n_tot - 1, 1))
+        u_rec = np.zeros(n_r)
+        stats: dict[str, Any] = {}
+    else:
+        ctrl.reset()
+        meas = np.empty(kn.M_LEN)
+        meas[:] = (m0.t, m0.seat_acc, m0.floor_acc, m0.e, m0.ec, m0.seat_vel, m0.force, m0.u)
+        u_rec = np.zeros(n_r)
+        every = max(1, n_tot // 100)
+        update = ctrl.update
+        step_into = plant.step_into
+        for k in range(n_tot):
+            u = float(update(meas[0], meas[3], meas[4], meas[5]))
+            r = k - n_w
+            if r >= 0:
+                out[:, r] = meas
+                u_rec[r] = u
+            if k < n_tot - 1:
+                step_into(u, meas)
+            if progress and k % every == 0:
+                progress(k / n_tot)
+        stats = dict(ctrl.stats())
+    wall = time.perf_counter() - t0
+    if progress:
+        progress(1.0)
+    sim_time = n_tot * plant.dt
+    return SimResult(
+        t=out[0].copy(), seat_acc=out[1].copy(), floor_acc=out[2].copy(), e=out[3].copy(), ec=out[4].copy(),
+        seat_vel=out[5].copy(), force=out[6].copy(), u=u_rec, config=cfg, wall_s=wall,
+        real_time_factor=sim_time / wall if wall > 0 else float("inf"), controller_stats=stats,
+        plant_stats=plant.stats(),
+    )

@@ -1,0 +1,132 @@
+"""Result of one in-process simulation run (architecture.md "sim/")."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["SimResult", "rms"]
+
+
+def rms(x: np.ndarray) -> float:
+    """Plain root-mean-square ``sqrt(mean(x²))`` (eq. 23 of the paper) [unit of x]."""
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x))) if x.size else math.nan
+
+
+@dataclass
+class SimResult:
+    """Recorded interval of one run (warm-up excluded).
+
+    Attributes
+    ----------
+    t : ndarray
+        Sample times t_k = k·dt [s] (they start at ``run.warmup_s``).
+    seat_acc, floor_acc : ndarray
+        z̈_s and z̈_cs [m/s²], gravity excluded.
+    e, ec : ndarray
+        Suspension deflection from static equilibrium [m] and rate [m/s].
+    seat_vel : ndarray
+        Absolute seat velocity [m/s].
+    force : ndarray
+        Total upward suspension force on the seat [N] (m_s g at rest).
+    u : ndarray
+        Controller command computed from the measurement at t_k (applied over [t_k, t_k+1)) [N].
+    config : Config
+        The resolved configuration.
+    wall_s : float
+        Wall time of the integration (plant + controller, warm-up included) [s].
+    real_time_factor : float
+        Simulated time (warm-up included) / wall time [-].
+    controller_stats : dict
+        ``ctrl.stats()`` (empty for passive/NSS seats).
+    plant_stats : dict
+        Contact and end-stop statistics (:meth:`Plant.stats`), warm-up included.
+    """
+
+    t: np.ndarray
+    seat_acc: np.ndarray
+    floor_acc: np.ndarray
+    e: np.ndarray
+    ec: np.ndarray
+    seat_vel: np.ndarray
+    force: np.ndarray
+    u: np.ndarray
+    config: Any
+    wall_s: float
+    real_time_factor: float
+    controller_stats: dict[str, Any] = field(default_factory=dict)
+    plant_stats: dict[str, Any] = field(default_factory=dict)
+    _comfort: Any = field(default=None, repr=False)
+
+    @property
+    def fs(self) -> float:
+        """Sample rate [Hz]."""
+        return 1.0 / float(self.config.run.dt_exchange)
+
+    @property
+    def duration_s(self) -> float:
+        """Recorded duration [s]."""
+        return len(self.t) / self.fs
+
+    def comfort(self) -> Any:
+        """ISO 2631-1 evaluation of the seat channel (``compactor_ros.comfort.evaluate``), None if absent."""
+        if self._comfort is None:
+            try:
+                from compactor_ros.comfort import evaluate
+            except ImportError:
+                return None
+            self._comfort = evaluate(self.seat_acc, self.fs, floor=self.floor_acc, cfg=self.config)
+        return self._comfort
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-able summary: run identity, plain r.m.s., comfort metrics (when available), stats."""
+        cfg = self.config
+        out: dict[str, Any] = {
+            "model": "rig" if cfg.rig.kind != "none" else cfg.run.model,
+            "seat": cfg.run.seat,
+            "duration_s": self.duration_s,
+            "warmup_s": float(cfg.run.warmup_s),
+            "fs_hz": self.fs,
+            "seed": int(cfg.run.seed),
+            "speed_kmh": float(cfg.operation.speed_kmh),
+            "seat_mass_kg": float(cfg.seat.mass),
+            "seat_a_rms": rms(self.seat_acc),
+            "floor_a_rms": rms(self.floor_acc),
+            "e_rms": rms(self.e),
+            "u_rms": rms(self.u),
+            "wall_s": self.wall_s,
+            "real_time_factor": self.real_time_factor,
+            "config_digest": cfg.digest(),
+        }
+        if cfg.rig.kind != "none":
+            out["rig"] = cfg.rig.kind
+        c = self.comfort()
+        if c is not None:
+            d = c.to_dict() if hasattr(c, "to_dict") else dict(c)
+            for k, v in d.items():
+                key = k if k not in out else f"comfort_{k}"
+                out[key] = _jsonable(v)
+        out["controller"] = _jsonable(self.controller_stats)
+        out["plant"] = _jsonable(self.plant_stats)
+        return out
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return [_jsonable(x) for x in v.tolist()]
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        return f if math.isfinite(f) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
