@@ -1,0 +1,411 @@
+"""Read rosbag2 MCAP bags (a ``.mcap`` file or a bag directory) without rclpy (spec/ros2.md §9–§10).
+
+Records are read linearly with ``mcap``'s stream reader and CDR is decoded with ``mcap_ros2``. So a bag
+whose writer crashed (no summary section, possibly a cut-off last chunk) is still read from the messages
+that are there, with a warning. Stamps come from ``header.stamp``; IMU ``linear_acceleration`` is returned
+as recorded (REP-145: z includes +g). :meth:`ImuSeries.uniform` puts a series on a uniform grid and reports
+rate, jitter, gaps, out-of-order stamps and duplicates.
+"""
+
+from __future__ import annotations
+
+import logging
+import struct
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.records import Channel, Footer, Message, Schema
+from mcap.stream_reader import CRCValidationError, StreamReader
+from mcap_ros2.decoder import DecoderFactory
+
+from compactor_ros.errors import BagError
+
+__all__ = [
+    "IMU_TYPE",
+    "JOINT_STATE_TYPE",
+    "BagScan",
+    "ImuSeries",
+    "JointStateSeries",
+    "UniformSeries",
+    "bag_files",
+    "iter_messages",
+    "list_topics",
+    "read_imu",
+    "read_joint_state",
+]
+
+log = logging.getLogger(__name__)
+
+IMU_TYPE = "sensor_msgs/msg/Imu"
+JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+#: An interval longer than this many median sample periods is reported as a gap.
+GAP_FACTOR = 1.5
+#: Stamps are taken as uniform (used as recorded, no resampling) when every interval is within this
+#: fraction of the median interval (plus 2 ns for nanosecond rounding).
+UNIFORM_TOL = 1e-3
+_MAGIC = b"\x89MCAP0\r\n"
+
+
+# --- file level ------------------------------------------------------------------------------------------
+def bag_files(path: str | Path) -> list[Path]:
+    """The ``.mcap`` files of a bag: the file itself, or a directory's files (metadata.yaml order)."""
+    p = Path(path)
+    if not p.exists():
+        raise BagError(f"{p}: no such file or directory")
+    if p.is_file():
+        return [p]
+    meta = p / "metadata.yaml"
+    files: list[Path] = []
+    if meta.is_file():
+        try:
+            info = yaml.safe_load(meta.read_text()) or {}
+            rel = info["rosbag2_bagfile_information"].get("relative_file_paths") or []
+        except (yaml.YAMLError, KeyError, TypeError, AttributeError):
+            raise BagError(f"{meta}: not a rosbag2 metadata file") from None
+        ident = info["rosbag2_bagfile_information"].get("storage_identifier", "mcap")
+        if ident != "mcap":
+            raise BagError(f"{p}: storage '{ident}' is not supported (only mcap)")
+        files = [p / r for r in rel if (p / r).is_file()]
+    if not files:
+        files = sorted(p.glob("*.mcap"))
+    if not files:
+        raise BagError(f"{p}: bag directory contains no .mcap file")
+    return files
+
+
+@dataclass
+class BagScan:
+    """What a linear read of a bag found: per-topic types and counts, and warnings (truncation)."""
+
+    path: Path
+    topics: dict[str, str] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    complete: bool = True
+
+
+def _records(path: Path, scan: BagScan) -> Iterator[tuple[Channel, Schema | None, Message]]:
+    """Messages of one ``.mcap`` file in file order; tolerate a missing summary / cut-off tail."""
+    try:
+        fh = path.open("rb")
+    except OSError as exc:
+        raise BagError(f"{path}: cannot open ({exc.strerror})") from None
+    with fh:
+        head = fh.read(len(_MAGIC))
+        if head != _MAGIC:
+            raise BagError(f"{path}: not an MCAP file (bad magic bytes)")
+        fh.seek(0)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        n_msgs = 0
+        footer = False
+        reader = StreamReader(fh, validate_crcs=True, record_size_limit=1 << 31)
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Message):
+                    ch = channels.get(rec.channel_id)
+                    if ch is None:
+                        raise BagError(f"{path}: corrupt bag (message on unknown channel {rec.channel_id})")
+                    n_msgs += 1
+                    yield ch, schemas.get(ch.schema_id), rec
+                elif isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                    sc = schemas.get(rec.schema_id)
+                    scan.topics.setdefault(rec.topic, sc.name if sc is not None else "")
+                elif isinstance(rec, Footer):
+                    footer = True
+        except InvalidMagic:
+            if not footer:
+                raise BagError(f"{path}: not an MCAP file (bad magic bytes)") from None
+        except (EndOfFile, struct.error):
+            scan.complete = False
+            if n_msgs == 0:
+                raise BagError(f"{path}: truncated bag: no complete message could be read") from None
+            scan.warnings.append(
+                f"{path.name}: bag is truncated (no summary section; writer crashed?): "
+                f"analysed the {n_msgs} messages read before the cut")
+        except CRCValidationError:
+            raise BagError(f"{path}: corrupt bag (CRC mismatch in a chunk)") from None
+        except McapError as exc:
+            raise BagError(f"{path}: corrupt bag ({exc})") from None
+        except (ValueError, KeyError, UnicodeDecodeError, MemoryError, OverflowError) as exc:
+            raise BagError(f"{path}: corrupt bag ({type(exc).__name__}: {exc})") from None
+        except Exception as exc:  # decompression libraries raise their own error types
+            if type(exc).__module__.split(".")[0] in {"zstandard", "lz4", "backports"}:
+                raise BagError(f"{path}: corrupt bag (chunk decompression failed: {exc})") from None
+            raise
+
+
+def _scan_messages(path: str | Path, topics: Iterable[str] | None,
+                   scan: BagScan) -> Iterator[tuple[str, str, int, int, Schema | None, Channel, bytes]]:
+    want = None if topics is None else set(topics)
+    for f in bag_files(path):
+        for ch, sc, msg in _records(f, scan):
+            scan.counts[ch.topic] = scan.counts.get(ch.topic, 0) + 1
+            if want is None or ch.topic in want:
+                yield ch.topic, (sc.name if sc else ""), msg.log_time, msg.publish_time, sc, ch, msg.data
+    for w in scan.warnings:
+        log.warning(w)
+
+
+def iter_messages(path: str | Path, topics: Iterable[str] | None = None,
+                  ) -> Iterator[tuple[str, str, int, Any]]:
+    """Yield ``(topic, type, log_time_ns, decoded)`` for every message (of ``topics``) in file order.
+
+    ``decoded`` is an ``mcap_ros2`` dynamic message (attribute access, e.g. ``m.header.stamp.sec``).
+    Raises :class:`BagError` for unreadable bags; a truncated tail only logs a warning.
+    """
+    factory = DecoderFactory()
+    decoders: dict[int, Any] = {}
+    scan = BagScan(Path(path))
+    for topic, typ, log_ns, _pub, sc, ch, data in _scan_messages(path, topics, scan):
+        dec = decoders.get(ch.id)
+        if dec is None:
+            try:
+                dec = factory.decoder_for(ch.message_encoding, sc)
+            except Exception as exc:
+                raise BagError(f"{path}: cannot decode topic {topic} ({typ}): {exc}") from None
+            if dec is None:
+                raise BagError(f"{path}: topic {topic}: unsupported encoding '{ch.message_encoding}' "
+                               f"(expected cdr with a ros2msg schema)")
+            decoders[ch.id] = dec
+        try:
+            yield topic, typ, log_ns, dec(data)
+        except Exception as exc:
+            raise BagError(f"{path}: corrupt message on {topic} ({type(exc).__name__})") from None
+
+
+def list_topics(path: str | Path) -> dict[str, str]:
+    """``{topic: type}`` of a bag (all its files), read linearly."""
+    scan = BagScan(Path(path))
+    for _ in _scan_messages(path, (), scan):
+        pass
+    return dict(scan.topics)
+
+
+def _collect(path: str | Path, topic: str, expected: str) -> tuple[list[Any], list[int], list[int], BagScan]:
+    """Decode all messages of ``topic`` with checks: topic exists, right type, not empty."""
+    scan = BagScan(Path(path))
+    decoded: list[Any] = []
+    logs: list[int] = []
+    pubs: list[int] = []
+    factory = DecoderFactory()
+    dec = None
+    for _t, typ, log_ns, pub_ns, sc, ch, data in _scan_messages(path, [topic], scan):
+        if typ != expected:
+            raise BagError(f"{path}: topic {topic} has type {typ or '(no schema)'}, expected {expected}")
+        if dec is None:
+            try:
+                dec = factory.decoder_for(ch.message_encoding, sc)
+            except Exception as exc:
+                raise BagError(f"{path}: cannot decode topic {topic}: {exc}") from None
+            if dec is None:
+                raise BagError(f"{path}: topic {topic}: unsupported encoding '{ch.message_encoding}'")
+        try:
+            decoded.append(dec(data))
+        except Exception as exc:
+            raise BagError(f"{path}: corrupt message on {topic} ({type(exc).__name__})") from None
+        logs.append(log_ns)
+        pubs.append(pub_ns)
+    if topic not in scan.topics:
+        have = ", ".join(f"{t} ({ty})" for t, ty in sorted(scan.topics.items())) or "none"
+        raise BagError(f"{path}: topic {topic} not found; topics in the bag: {have}")
+    if scan.topics[topic] != expected:
+        raise BagError(f"{path}: topic {topic} has type {scan.topics[topic] or '(no schema)'}, "
+                       f"expected {expected}")
+    if not decoded:
+        raise BagError(f"{path}: topic {topic} ({expected}) has no messages")
+    return decoded, logs, pubs, scan
+
+
+# --- series --------------------------------------------------------------------------------------------
+@dataclass
+class UniformSeries:
+    """Channels on the uniform grid t = k/fs_hz (k = 0 … n−1, seconds from the first stamp)."""
+
+    fs_hz: float
+    channels: dict[str, np.ndarray]
+    resampled: bool
+    median_dt_s: float
+    jitter_std_s: float
+    jitter_max_s: float
+    gaps: list[tuple[float, float]]   # (start [s from first stamp], length [s])
+    method: str
+
+    @property
+    def n(self) -> int:
+        return len(next(iter(self.channels.values())))
+
+    @property
+    def t(self) -> np.ndarray:
+        """Grid times [s] from the first stamp."""
+        return np.arange(self.n) / self.fs_hz
+
+    def report(self) -> dict[str, Any]:
+        """JSON-able description of the timing."""
+        return {"fs_hz": self.fs_hz, "resampled": self.resampled, "resample_method": self.method,
+                "median_dt_s": self.median_dt_s, "jitter_std_s": self.jitter_std_s,
+                "jitter_max_s": self.jitter_max_s,
+                "gaps": [{"start_s": a, "length_s": b} for a, b in self.gaps]}
+
+
+def _uniform(t: np.ndarray, channels: dict[str, np.ndarray], fs: float | None) -> UniformSeries:
+    if t.size < 2:
+        raise BagError(f"need at least 2 samples with distinct stamps, got {t.size}")
+    dt = np.diff(t)
+    med = float(np.median(dt))
+    dev = np.abs(dt - med)
+    gaps = [(float(t[i]), float(dt[i])) for i in np.flatnonzero(dt > GAP_FACTOR * med)]
+    uniform = bool(np.all(dev <= UNIFORM_TOL * med + 2e-9))
+    if fs is None and uniform:
+        rate = (t.size - 1) / float(t[-1] - t[0])
+        return UniformSeries(rate, channels, False, med, float(np.std(dt)), float(np.max(dev)), gaps,
+                             "none (stamps uniform)")
+    rate = float(fs) if fs is not None else 1.0 / med
+    n = int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1
+    grid = t[0] + np.arange(n) / rate
+    out = {k: np.interp(grid, t, v) for k, v in channels.items()}
+    return UniformSeries(rate, out, True, med, float(np.std(dt)), float(np.max(dev)), gaps,
+                         "linear interpolation onto the median rate")
+
+
+def _stamps(stamp_ns: np.ndarray, log_ns: np.ndarray, warnings: list[str], topic: str) -> np.ndarray:
+    if np.all(stamp_ns == 0):
+        warnings.append(f"{topic}: header.stamp is zero in every message; using the bag's log time")
+        return log_ns.copy()
+    return stamp_ns
+
+
+def _order(stamp_ns: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """Indices sorting the stamps with duplicates dropped (first kept), #out-of-order, #duplicates."""
+    out_of_order = int(np.count_nonzero(np.diff(stamp_ns) < 0))
+    idx = np.argsort(stamp_ns, kind="stable")
+    s = stamp_ns[idx]
+    keep = np.concatenate([[True], np.diff(s) != 0])
+    return idx[keep], out_of_order, int(np.count_nonzero(~keep))
+
+
+@dataclass
+class ImuSeries:
+    """``sensor_msgs/msg/Imu`` samples of one topic, sorted by ``header.stamp``, duplicates dropped.
+
+    ``t`` [s] from the first stamp (``stamp0_ns``); ``ax``, ``ay``, ``az`` [m/s²] linear acceleration as
+    recorded (gravity included on z, REP-145); ``log_time`` / ``publish_time`` [s] on the same origin.
+    """
+
+    path: str
+    topic: str
+    frame_id: str
+    stamp0_ns: int
+    t: np.ndarray
+    ax: np.ndarray
+    ay: np.ndarray
+    az: np.ndarray
+    log_time: np.ndarray
+    publish_time: np.ndarray
+    count: int                # messages read (before dropping duplicates)
+    out_of_order: int         # stamps earlier than their predecessor, in file order
+    duplicates: int           # repeated stamps dropped
+    warnings: list[str] = field(default_factory=list)
+
+    def uniform(self, fs: float | None = None) -> UniformSeries:
+        """Channels ``ax``, ``ay``, ``az`` on a uniform grid (median rate unless ``fs`` [Hz] is given)."""
+        return _uniform(self.t, {"ax": self.ax, "ay": self.ay, "az": self.az}, fs)
+
+    def report(self) -> dict[str, Any]:
+        return {"topic": self.topic, "frame_id": self.frame_id, "messages": self.count,
+                "out_of_order": self.out_of_order, "duplicates": self.duplicates,
+                "span_s": float(self.t[-1] - self.t[0]) if self.t.size else 0.0,
+                "warnings": list(self.warnings)}
+
+
+def read_imu(path: str | Path, topic: str = "/seat/imu") -> ImuSeries:
+    """All ``sensor_msgs/msg/Imu`` messages of ``topic`` in a bag, time from ``header.stamp``.
+
+    Raises :class:`BagError` naming the file for: not MCAP, truncated before any message, corrupt,
+    missing topic (the message lists the topics that exist), wrong type, empty topic.
+    """
+    msgs, logs, pubs, scan = _collect(path, topic, IMU_TYPE)
+    n = len(msgs)
+    stamp = np.fromiter((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs),
+                        dtype=np.int64, count=n)
+    acc = np.array([(m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
+                    for m in msgs], dtype=float).reshape(n, 3)
+    log_ns = np.asarray(logs, dtype=np.int64)
+    warns = list(scan.warnings)
+    stamp = _stamps(stamp, log_ns, warns, topic)
+    idx, ooo, dup = _order(stamp)
+    if ooo:
+        warns.append(f"{topic}: {ooo} out-of-order stamps (sorted)")
+    if dup:
+        warns.append(f"{topic}: {dup} duplicate stamps (first kept)")
+    s0 = int(stamp[idx[0]])
+    return ImuSeries(
+        path=str(path), topic=topic, frame_id=str(msgs[int(idx[0])].header.frame_id), stamp0_ns=s0,
+        t=(stamp[idx] - s0) * 1e-9, ax=acc[idx, 0], ay=acc[idx, 1], az=acc[idx, 2],
+        log_time=(log_ns[idx] - s0) * 1e-9, publish_time=(np.asarray(pubs, np.int64)[idx] - s0) * 1e-9,
+        count=n, out_of_order=ooo, duplicates=dup, warnings=warns,
+    )
+
+
+@dataclass
+class JointStateSeries:
+    """``sensor_msgs/msg/JointState`` samples sorted by stamp: arrays (n, joints), NaN where absent."""
+
+    path: str
+    topic: str
+    names: list[str]
+    stamp0_ns: int
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    log_time: np.ndarray
+    count: int
+    out_of_order: int
+    duplicates: int
+    warnings: list[str] = field(default_factory=list)
+
+    def joint(self, name: str) -> dict[str, np.ndarray]:
+        """``{"position", "velocity", "effort"}`` of one joint."""
+        if name not in self.names:
+            have = ', '.join(self.names)
+            raise BagError(f"{self.path}: joint '{name}' not on {self.topic} (joints: {have})")
+        j = self.names.index(name)
+        return {"position": self.position[:, j], "velocity": self.velocity[:, j], "effort": self.effort[:, j]}
+
+
+def read_joint_state(path: str | Path, topic: str = "/seat/suspension") -> JointStateSeries:
+    """All ``sensor_msgs/msg/JointState`` messages of ``topic``; joints matched by name."""
+    msgs, logs, _pubs, scan = _collect(path, topic, JOINT_STATE_TYPE)
+    names: list[str] = []
+    for m in msgs:
+        for nm in m.name:
+            if nm not in names:
+                names.append(str(nm))
+    n, k = len(msgs), len(names)
+    arrs = {f: np.full((n, k), np.nan) for f in ("position", "velocity", "effort")}
+    for i, m in enumerate(msgs):
+        for f, arr in arrs.items():
+            vals = list(getattr(m, f))
+            for j, nm in enumerate(m.name[: len(vals)]):
+                arr[i, names.index(nm)] = vals[j]
+    stamp = np.fromiter((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs),
+                        dtype=np.int64, count=n)
+    log_ns = np.asarray(logs, dtype=np.int64)
+    warns = list(scan.warnings)
+    stamp = _stamps(stamp, log_ns, warns, topic)
+    idx, ooo, dup = _order(stamp)
+    s0 = int(stamp[idx[0]])
+    return JointStateSeries(path=str(path), topic=topic, names=names, stamp0_ns=s0,
+                            t=(stamp[idx] - s0) * 1e-9, position=arrs["position"][idx],
+                            velocity=arrs["velocity"][idx], effort=arrs["effort"][idx],
+                            log_time=(log_ns[idx] - s0) * 1e-9, count=n, out_of_order=ooo,
+                            duplicates=dup, warnings=warns)
