@@ -1,0 +1,160 @@
+"""``compactor sim``: one in-process run (no ROS), human or JSON summary, optional CSV and bag output.
+
+Every option maps to one configuration key through ``load_config`` overrides (``--set`` items first, then
+the named options), so the config file stays the single source of every number.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.config import load_config
+from compactor_ros.errors import BagError, ConfigError
+
+__all__ = ["OPTION_KEYS", "add_parser", "build_overrides", "run_sim"]
+
+#: CLI option (argparse dest) → configuration key.
+OPTION_KEYS = {
+    "model": "run.model",
+    "seat": "run.seat",
+    "duration": "run.duration_s",
+    "warmup": "run.warmup_s",
+    "speed": "operation.speed_kmh",
+    "seat_mass": "seat.mass",
+    "seed": "run.seed",
+    "rig": "rig.kind",
+    "rig_freq": "rig.freq_hz",
+    "rig_amp": "rig.amp_ms2",
+    "control": "controller.law",
+    "actuator": "controller.actuator",
+}
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``compactor sim``."""
+    p = subparsers.add_parser(
+        "sim", help="simulate one run in-process and print the ride-comfort summary",
+        description="Simulate the compactor (or the seat rig) in-process and evaluate the seat vibration.",
+    )
+    p.add_argument("--model", choices=["1d", "2d", "3d"], help="vehicle model (run.model)")
+    p.add_argument("--seat", choices=["passive", "nss", "sac", "sac+nss"], help="seat suspension (run.seat)")
+    p.add_argument("--duration", type=float, metavar="S", help="recorded duration [s] (run.duration_s)")
+    p.add_argument("--warmup", type=float, metavar="S", help="discarded warm-up [s] (run.warmup_s)")
+    p.add_argument("--speed", type=float, metavar="KMH", help="forward speed [km/h] (operation.speed_kmh)")
+    p.add_argument("--seat-mass", type=float, metavar="KG", help="seat + driver mass [kg] (seat.mass)")
+    p.add_argument("--seed", type=int, metavar="N", help="terrain seed (run.seed)")
+    p.add_argument("--config", metavar="FILE", help="YAML file with parameter values")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any parameter (repeatable), e.g. --set seat.k_s=15000")
+    p.add_argument("--rig", choices=["sine", "sweep", "samples"], help="seat rig mode (rig.kind)")
+    p.add_argument("--rig-freq", type=float, metavar="HZ", help="rig sine frequency [Hz] (rig.freq_hz)")
+    p.add_argument("--rig-amp", type=float, metavar="MS2",
+                   help="rig acceleration amplitude [m/s²] (rig.amp_ms2)")
+    p.add_argument("--control", choices=["fuzzy-pid", "skyhook"], help="controller law (controller.law)")
+    p.add_argument("--actuator", choices=["ideal", "semi-active"], help="actuator (controller.actuator)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the human summary")
+    p.add_argument("--csv", metavar="FILE", help="write t, seat_acc, floor_acc, e, ec, u, seat_vel, force")
+    p.add_argument("--bag", metavar="DIR", help="write a rosbag2 (MCAP) of the recorded interval")
+    p.add_argument("--progress", action="store_true", help="progress on stderr even when it is not a TTY")
+    p.set_defaults(func=run_sim)
+    return p
+
+
+def build_overrides(args: argparse.Namespace) -> list[str] | dict[str, Any]:
+    """``--set`` items then the named options, as one override mapping (later entries win)."""
+    from compactor_ros.config import parse_overrides
+
+    ov: dict[str, Any] = dict(parse_overrides(list(args.set or [])))
+    for dest, key in OPTION_KEYS.items():
+        val = getattr(args, dest, None)
+        if val is not None:
+            if isinstance(val, float) and not math.isfinite(val):
+                raise ConfigError(f"{key}: must be finite, got {val!r}")
+            ov[key] = val
+    return ov
+
+
+def _progress_printer() -> Any:
+    last = [-1]
+
+    def show(frac: float) -> None:
+        pct = int(100 * frac)
+        if pct != last[0]:
+            last[0] = pct
+            print(f"\rcompactor sim: {pct:3d} %", end="" if pct < 100 else "\n", file=sys.stderr, flush=True)
+
+    return show
+
+
+def _write_csv(path: str, res: Any) -> None:
+    cols = np.column_stack([res.t, res.seat_acc, res.floor_acc, res.e, res.ec, res.u, res.seat_vel,
+                            res.force])
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        np.savetxt(path, cols, delimiter=",", fmt="%.17g", comments="",
+                   header="t_s,seat_acc_ms2,floor_acc_ms2,e_m,ec_ms,u_n,seat_vel_ms,force_n")
+    except OSError as exc:
+        raise ConfigError(f"--csv {path}: cannot write ({exc.strerror})") from None
+
+
+def _human(s: dict[str, Any]) -> str:
+    lines = [
+        f"compactor sim: model {s['model']}, seat {s['seat']}, {s['duration_s']:.1f} s recorded "
+        f"(+{s['warmup_s']:.1f} s warm-up) at {s['fs_hz']:.0f} Hz, {s['speed_kmh']:.2f} km/h, "
+        f"m_s {s['seat_mass_kg']:.1f} kg, seed {s['seed']}",
+        f"  seat  a_rms  {s['seat_a_rms']:.4f} m/s^2   (plain r.m.s., eq. 23)",
+        f"  floor a_rms  {s['floor_a_rms']:.4f} m/s^2",
+    ]
+    if "a_w" in s:
+        lines.append(f"  seat  a_w    {s['a_w']:.4f} m/s^2   (Wk-weighted, ISO 2631-1)")
+    if "vdv" in s:
+        lines.append(f"  seat  VDV    {s['vdv']:.4f} m/s^1.75")
+    if s.get("psd_peak_below_4hz") is not None:
+        lines.append(f"  PSD peak < 4 Hz  {s['psd_peak_below_4hz']:.4g} m^2 s^-3 at "
+                     f"{s.get('psd_peak_below_4hz_hz', float('nan')):.2f} Hz")
+    if s.get("comfort") is not None:
+        lines.append(f"  comfort      {s['comfort']}")
+    if s.get("seat_value") is not None:
+        lines.append(f"  SEAT value   {s['seat_value']:.3f}")
+    ctrl = s.get("controller") or {}
+    if ctrl:
+        parts = [f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in ctrl.items()
+                 if not isinstance(v, (list, dict))]
+        lines.append("  controller   " + ", ".join(parts))
+    pl = s.get("plant") or {}
+    if pl:
+        lines.append(f"  plant        drum contact lost {100 * pl.get('drum_contact_lost_frac', 0):.2f} % of "
+                     f"time, end-stop hits {pl.get('end_stop_hits', 0)}")
+    lines.append(f"  wall {s['wall_s']:.2f} s, {s['real_time_factor']:.0f}x real time")
+    return "\n".join(lines)
+
+
+def run_sim(args: argparse.Namespace) -> int:
+    """Entry of ``compactor sim``; returns the exit code."""
+    from compactor_ros.sim import simulate
+
+    cfg = load_config(args.config, build_overrides(args))
+    if args.bag:
+        try:
+            from compactor_ros.bag.simbag import write_sim_bag
+        except ImportError:
+            raise BagError("--bag: the bag writer (compactor_ros.bag.simbag) is not available") from None
+    show = _progress_printer() if (args.progress or sys.stderr.isatty()) else None
+    res = simulate(cfg, progress=show)
+    if args.csv:
+        _write_csv(args.csv, res)
+    if args.bag:
+        write_sim_bag(args.bag, res)
+    s = res.summary()
+    if args.json:
+        print(json.dumps(s, sort_keys=True, allow_nan=False, default=str))
+    else:
+        print(_human(s))
+    return 0
