@@ -203,7 +203,7 @@ def _run_dask(fn: Callable[[Any], Any], tasks: list[Any], target: Any, bar: Prog
         index = {f.key: i for i, f in enumerate(futs)}
         results: list[Any] = [None] * len(tasks)
         try:
-            for f in as_completed(futs):
+            for f in as_completed(futs, loop=client.loop):
                 results[index[f.key]] = f.result()
                 bar.update()
         except BaseException:
@@ -262,27 +262,36 @@ def run_sim_task(task: SimTask) -> dict[str, Any]:
         given); ``summary`` (``SimResult.summary()``); ``wall_s`` [s]; with ``psd_fmax`` also ``psd``:
         ``{"f": [Hz], "G": [m² s⁻³]}`` of the raw seat acceleration (iso2631.md §9 practice).
     """
-    from compactor_ros.comfort import evaluate
-    from compactor_ros.sim import simulate
-
     cfg = load_config(None, overrides=task.values)
     if cfg.digest() != task.digest:
         raise CompactorError("worker rebuilt a different configuration (digest mismatch): the worker's "
                              "compactor_ros/config schema differs from the client's")
+    from compactor_ros.comfort import evaluate
+    from compactor_ros.sim import simulate
+
     t0 = time.perf_counter()
     res = simulate(cfg)
     wall = time.perf_counter() - t0
     fs = 1.0 / float(cfg.get("run.dt_exchange"))
     seat = np.asarray(res.seat_acc, dtype=float)
-    metrics = evaluate(seat, fs, floor=np.asarray(res.floor_acc, dtype=float), cfg=cfg).to_dict()
+    comfort = res.comfort() if hasattr(res, "comfort") else None  # SimResult caches its evaluation
+    if comfort is None:
+        comfort = evaluate(seat, fs, floor=np.asarray(res.floor_acc, dtype=float), cfg=cfg)
+    metrics = _jsonable(comfort.to_dict())
+    summary = _jsonable(res.summary()) if hasattr(res, "summary") else {}
+    summary = {k: v for k, v in summary.items() if k not in metrics and not k.startswith("comfort_")}
     out: dict[str, Any] = {
         "digest": task.digest,
-        "metrics": _jsonable(metrics),
-        "summary": _jsonable(res.summary()),
+        "metrics": metrics,
+        "summary": summary,
         "wall_s": float(getattr(res, "wall_s", wall) or wall),
     }
     if task.psd_fmax > 0:
-        f, g = _psd(seat, fs, cfg)
+        psd = getattr(comfort, "psd", None)  # the evaluation's own Welch PSD of the raw seat signal
+        if psd is not None and hasattr(psd, "f"):
+            f, g = np.asarray(psd.f, dtype=float), np.asarray(psd.G, dtype=float)
+        else:
+            f, g = _psd(seat, fs, cfg)
         keep = f <= task.psd_fmax
         out["psd"] = {"f": f[keep].tolist(), "G": g[keep].tolist()}
     return out

@@ -1,0 +1,241 @@
+"""``compactor sweep``: run a grid of seats × parameters × seeds in parallel; tabulate every metric.
+
+Example (the paper's Fig 12a)::
+
+    compactor sweep --model 3d --seats passive,sac,nss,sac+nss --param seat.mass=60:110:5 --plot fig12/
+
+Each point is one in-process simulation (``compactor_ros.sim.simulate``) evaluated by
+``compactor_ros.comfort.evaluate``; points run in ``--workers`` local processes or on a Dask cluster
+(``--dask ADDRESS``), with identical results. Nothing is cached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.config import load_config
+from compactor_ros.errors import ConfigError
+from compactor_ros.study.grid import Grid, build_grid
+from compactor_ros.study.runner import Progress, default_workers, run_configs
+
+__all__ = ["add_parser", "aggregate", "point_rows", "run_sweep"]
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``compactor sweep``."""
+    p = subparsers.add_parser(
+        "sweep", help="run a parameter grid (seats × --param × seeds) in parallel",
+        description="Run a grid of seats × parameters × terrain seeds in parallel and write every ISO 2631-1 "
+                    "metric per point (CSV/JSON), mean and spread over seeds, and plots like the paper's "
+                    "Fig 12.")
+    p.add_argument("--config", metavar="FILE", help="user YAML over config/compactor.yaml")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one parameter (repeatable)")
+    p.add_argument("--model", choices=("1d", "2d", "3d"), help="vehicle model (run.model)")
+    p.add_argument("--seats", metavar="LIST", help="comma list of passive,sac,nss,sac+nss (default run.seat)")
+    p.add_argument("--param", dest="params", action="append", default=[], metavar="KEY=LO:HI:STEP",
+                   help="swept parameter: key=lo:hi:step (inclusive), key=a,b,c or key=v (repeatable)")
+    p.add_argument("--seeds", type=int, default=1, metavar="N", help="terrain seeds per point (run.seed + i)")
+    p.add_argument("--duration", type=float, metavar="S", help="recorded interval per run [s]")
+    p.add_argument("--warmup", type=float, metavar="S", help="warm-up per run [s]")
+    p.add_argument("--workers", type=int, metavar="K", help="local worker processes (default: CPU count)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
+    p.add_argument("--json", action="store_true", help="print the points and aggregates as JSON on stdout")
+    p.add_argument("--csv", metavar="FILE", help="write the per-point table as CSV ('-' for stdout)")
+    p.add_argument("--plot", metavar="DIR", help="write PNG plots of a_w and a_rms vs the first --param")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=main)
+    return p
+
+
+def _base_overrides(args: argparse.Namespace) -> list[str]:
+    ov = list(args.sets)
+    if args.model:
+        ov.append(f"run.model={args.model}")
+    if args.duration is not None:
+        ov.append(f"run.duration_s={args.duration}")
+    if args.warmup is not None:
+        ov.append(f"run.warmup_s={args.warmup}")
+    return ov
+
+
+def _scalars(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, bool) or v is None or isinstance(v, (int, float, str)):
+            out[prefix + k] = v
+    return out
+
+
+def point_rows(grid: Grid, results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One flat row per point: coordinates, every scalar metric, the digest and the run's wall time."""
+    rows = []
+    for pt, r in zip(grid.points, results, strict=True):
+        row: dict[str, Any] = {"point": pt.index, **pt.coords}
+        row.update(_scalars(r["metrics"]))
+        row["wall_s"] = r.get("wall_s")
+        row["digest"] = pt.digest
+        rows.append(row)
+    return rows
+
+
+def aggregate(grid: Grid, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Mean, sample s.d., min, max over seeds of every numeric metric, per (seat, parameter values)."""
+    keys = [k for k in grid.labels if k != "seed"]
+    groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(tuple(r[k] for k in keys), []).append(r)
+    numeric = [k for k, v in rows[0].items() if k not in (*grid.labels, "point", "digest")
+               and isinstance(v, (int, float)) and not isinstance(v, bool)] if rows else []
+    out = []
+    for gk, rs in groups.items():
+        a: dict[str, Any] = dict(zip(keys, gk, strict=True))
+        a["n_seeds"] = len(rs)
+        for k in numeric:
+            v = np.array([r[k] for r in rs if isinstance(r.get(k), (int, float))], dtype=float)
+            v = v[np.isfinite(v)]
+            a[f"{k}_mean"] = float(v.mean()) if v.size else None
+            a[f"{k}_std"] = float(v.std(ddof=1)) if v.size > 1 else 0.0 if v.size else None
+            a[f"{k}_min"] = float(v.min()) if v.size else None
+            a[f"{k}_max"] = float(v.max()) if v.size else None
+        out.append(a)
+    return out
+
+
+def run_sweep(grid: Grid, workers: int = 1, dask: str | None = None, progress: bool = False
+              ) -> list[dict[str, Any]]:
+    """Simulate every grid point; results in point order (see :func:`run_configs`)."""
+    cfgs = [grid.config(p) for p in grid.points]
+    bar = Progress(len(cfgs), "sweep", enabled=progress)
+    return run_configs(cfgs, workers=workers, dask=dask, progress=bar)
+
+
+def _write_csv(rows: list[dict[str, Any]], stream: Any) -> None:
+    cols: list[str] = []
+    for r in rows:
+        cols += [k for k in r if k not in cols]
+    w = csv.DictWriter(stream, fieldnames=cols, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+
+
+def _plots(grid: Grid, agg: list[dict[str, Any]], out: Path) -> list[str]:
+    from compactor_ros.study.reproduce import plot_metric_lines
+
+    if not grid.axes:
+        raise ConfigError("--plot needs at least one --param to put on the x axis")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--plot {out}: cannot create directory ({exc.strerror})") from None
+    import matplotlib.pyplot as plt
+
+    x_ax, others = grid.axes[0], grid.axes[1:]
+    curves: dict[str, dict[str, Any]] = {}
+    for a in agg:
+        lab = a["seat"] + "".join(f", {o.label}={a[o.label]}" for o in others)
+        cv = curves.setdefault(lab, {"x": [], "a_w": [], "a_rms": [], "a_w_std": [], "a_rms_std": []})
+        cv["x"].append(a[x_ax.label])
+        for k in ("a_w", "a_rms"):
+            cv[k].append(a.get(f"{k}_mean", math.nan))
+            cv[f"{k}_std"].append(a.get(f"{k}_std") or 0.0)
+    for cv in curves.values():
+        idx = np.argsort(cv["x"])
+        for k in list(cv):
+            cv[k] = [cv[k][i] for i in idx]
+        if not any(cv["a_w_std"]) and not any(cv["a_rms_std"]):
+            cv.pop("a_w_std")
+            cv.pop("a_rms_std")
+    unit = f" ({x_ax.unit})" if x_ax.unit else ""
+    nseed = len(grid.seeds)
+    title = f"sweep over {x_ax.label}" + (f", mean ± s.d. over {nseed} seeds" if nseed > 1 else "")
+    fig = plot_metric_lines(curves, x_ax.label + unit, title)
+    fig.tight_layout()
+    path = out / f"sweep_{x_ax.label.replace('.', '_')}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [str(path)]
+
+
+def _table(grid: Grid, agg: list[dict[str, Any]]) -> str:
+    keys = [k for k in grid.labels if k != "seed"]
+    cols = ["a_rms", "a_w", "psd_peak_below_4hz", "psd_peak_below_4hz_hz", "vdv"]
+    buf = io.StringIO()
+    head = [*keys, "n", *(f"{c}" for c in cols)]
+    buf.write("  ".join(f"{h:>14}" for h in head) + "\n")
+    for a in agg:
+        cells = [f"{a[k]!s:>14}" for k in keys] + [f"{a['n_seeds']:>14}"]
+        for c in cols:
+            m, s = a.get(f"{c}_mean"), a.get(f"{c}_std")
+            if m is None:
+                cells.append(f"{'-':>14}")
+            elif a["n_seeds"] > 1:
+                cells.append(f"{m:>8.4f}±{s:<5.3f}")
+            else:
+                cells.append(f"{m:>14.4f}")
+        buf.write("  ".join(cells) + "\n")
+    return buf.getvalue()
+
+
+def main(args: argparse.Namespace) -> int:
+    """Entry point of ``compactor sweep``."""
+    base = load_config(args.config, _base_overrides(args))
+    if not args.params and not args.seats and args.seeds == 1:
+        raise ConfigError("nothing to sweep: give --param KEY=LO:HI:STEP, --seats or --seeds N")
+    grid = build_grid(base, args.params, seats=args.seats, seeds=args.seeds)
+    workers = args.workers if args.workers is not None else min(default_workers(), len(grid))
+    if workers < 1:
+        raise ConfigError(f"--workers: must be a positive integer, got {workers}")
+    t0 = time.perf_counter()
+    results = run_sweep(grid, workers=workers, dask=args.dask, progress=not args.no_progress)
+    wall = time.perf_counter() - t0
+    rows = point_rows(grid, results)
+    agg = aggregate(grid, rows)
+    written = []
+    if args.csv:
+        if args.csv == "-":
+            _write_csv(rows, sys.stdout)
+        else:
+            try:
+                with open(args.csv, "w", newline="") as fh:
+                    _write_csv(rows, fh)
+            except OSError as exc:
+                raise ConfigError(f"--csv {args.csv}: cannot write ({exc.strerror})") from None
+            written.append(args.csv)
+    if args.plot:
+        written += _plots(grid, agg, Path(args.plot))
+    sim_s = len(grid) * (float(base.get("run.duration_s")) + float(base.get("run.warmup_s")))
+    if args.json:
+        doc = {"grid": {"seats": list(grid.seats), "axes": [{"key": a.key, "label": a.label, "unit": a.unit,
+                                                              "values": list(a.values)} for a in grid.axes],
+                        "seeds": list(grid.seeds), "points": len(grid)},
+               "base_digest": base.digest(), "points": rows, "aggregates": agg, "wall_s": wall,
+               "files": written, "cache": "none (every point simulated)"}
+        print(json.dumps(_nan_to_none(doc), indent=1, allow_nan=False))
+    elif args.csv != "-":
+        print(_table(grid, agg), end="")
+        print(f"# {len(grid)} points ({sim_s:.0f} s simulated) in {wall:.1f} s wall with "
+              f"{'dask ' + args.dask if args.dask else f'{workers} worker(s)'}"
+              + (f"; wrote {', '.join(written)}" if written else ""))
+    return 0
+
+
+def _nan_to_none(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _nan_to_none(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_nan_to_none(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x

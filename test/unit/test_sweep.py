@@ -1,0 +1,178 @@
+"""Sweeps: the parallel runner (serial = process pool = Dask), and a 2×2 sweep equals four single runs."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+from compactor_ros.cli.main import main as cli_main
+from compactor_ros.config import load_config
+from compactor_ros.errors import CompactorError
+from compactor_ros.study.grid import build_grid
+from compactor_ros.study.runner import Progress, SimTask, run_configs, run_sim_task, run_tasks
+
+SHORT = {"run.model": "1d", "run.duration_s": 5.0, "run.warmup_s": 2.0}
+
+
+def square_plus_pid(x: float) -> tuple[float, int]:
+    """Trivial top-level task: the result and the worker's process id."""
+    import os
+
+    return x * x, os.getpid()
+
+
+def fails_on_three(x: int) -> int:
+    if x == 3:
+        raise CompactorError("task 3 is bad")
+    return x
+
+
+# --- runner, with a trivial function ----------------------------------------------------------------
+
+def test_pool_returns_results_in_task_order_from_several_processes():
+    xs = [float(i) for i in range(12)]
+    serial = run_tasks(square_plus_pid, xs, workers=1)
+    pooled = run_tasks(square_plus_pid, xs, workers=2)
+    assert [r[0] for r in serial] == [x * x for x in xs]
+    assert [r[0] for r in pooled] == [x * x for x in xs]
+    import os
+
+    assert {r[1] for r in serial} == {os.getpid()}
+    assert os.getpid() not in {r[1] for r in pooled}  # really ran in worker processes
+
+
+def test_task_error_is_reraised_with_its_type():
+    for workers in (1, 2):
+        with pytest.raises(CompactorError, match="task 3 is bad"):
+            run_tasks(fails_on_three, list(range(6)), workers=workers)
+
+
+def test_bad_worker_count():
+    with pytest.raises(CompactorError, match="--workers"):
+        run_tasks(square_plus_pid, [1.0], workers=0)
+
+
+def test_progress_bar_counts_to_total_without_tty():
+    buf = io.StringIO()
+    bar = Progress(4, "sweep", stream=buf)
+    run_tasks(square_plus_pid, [1.0, 2.0, 3.0, 4.0], workers=1, progress=bar)
+    lines = buf.getvalue().splitlines()
+    assert lines[-1].startswith("sweep: 4/4 (100 %)")
+    assert len(lines) == 4  # one line per 10 % step here (4 tasks: 25, 50, 75, 100 %)
+
+
+def test_worker_refuses_a_config_it_cannot_rebuild():
+    cfg = load_config(overrides=SHORT)
+    task = SimTask(cfg.flat(), "0" * 64)
+    with pytest.raises(CompactorError, match="digest mismatch"):
+        run_sim_task(task)
+
+
+# --- sweeps of real simulations ---------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def grid():
+    base = load_config(overrides=SHORT)
+    return build_grid(base, ["seat.mass=70,100"], seats="passive,nss")
+
+
+@pytest.fixture(scope="module")
+def pooled(grid):
+    return run_configs([grid.config(p) for p in grid.points], workers=2)
+
+
+def test_2x2_sweep_equals_four_single_simulations(grid, pooled):
+    from compactor_ros.comfort import evaluate
+    from compactor_ros.sim import simulate
+
+    assert len(pooled) == 4
+    for pt, r in zip(grid.points, pooled, strict=True):
+        cfg = load_config(overrides={**SHORT, **pt.overrides})  # built independently of the grid
+        assert cfg.digest() == pt.digest == r["digest"]
+        res = simulate(cfg)
+        fs = 1.0 / cfg.run.dt_exchange
+        one = evaluate(res.seat_acc, fs, floor=res.floor_acc, cfg=cfg).to_dict()
+        # plain r.m.s. from the raw samples (eq 23), independent of the comfort module
+        assert r["metrics"]["a_rms"] == pytest.approx(float(np.sqrt(np.mean(res.seat_acc**2))), rel=1e-12)
+        for k in ("a_rms", "a_w", "vdv", "psd_peak", "psd_peak_hz", "psd_peak_below_4hz"):
+            assert r["metrics"][k] == one[k], k
+    # the points differ from each other (the grid really varied seat and mass)
+    vals = [r["metrics"]["a_rms"] for r in pooled]
+    assert len(set(vals)) == 4
+
+
+def test_serial_path_equals_pool(grid, pooled):
+    serial = run_configs([grid.config(p) for p in grid.points[:2]], workers=1)
+    for a, b in zip(serial, pooled[:2], strict=True):
+        assert a["metrics"] == b["metrics"]
+
+
+@pytest.mark.parametrize("processes", [False, True])
+def test_dask_path_equals_local_path(grid, pooled, processes):
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=processes, dashboard_address=None,
+                      silence_logs=40) as cluster:
+        got = run_configs([grid.config(p) for p in grid.points], dask=cluster.scheduler_address)
+    assert [r["digest"] for r in got] == [p.digest for p in grid.points]
+    for a, b in zip(got, pooled, strict=True):
+        assert a["metrics"] == b["metrics"]
+
+
+def test_duplicate_configs_run_once_and_share_results(grid):
+    cfg = grid.config(grid.points[0])
+    calls = run_configs([cfg, cfg], workers=1)
+    assert calls[0] is calls[1]
+
+
+# --- the CLI ----------------------------------------------------------------------------------------
+
+def test_cli_sweep_json_csv_and_plot(tmp_path, capsys):
+    csv_path = tmp_path / "pts.csv"
+    rc = cli_main(["sweep", "--model", "1d", "--duration", "5", "--warmup", "2", "--seats", "passive",
+                   "--param", "seat.mass=70,100", "--seeds", "2", "--workers", "2", "--json",
+                   "--csv", str(csv_path), "--plot", str(tmp_path / "plots"), "--no-progress"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["grid"]["points"] == 4
+    pts = doc["points"]
+    assert [(p["seat.mass"], p["seed"]) for p in pts] == [(70.0, 0), (70.0, 1), (100.0, 0), (100.0, 1)]
+    # aggregates are the mean and sample s.d. of the per-seed values
+    for agg in doc["aggregates"]:
+        v = [p["a_w"] for p in pts if p["seat.mass"] == agg["seat.mass"]]
+        assert agg["n_seeds"] == 2
+        assert agg["a_w_mean"] == pytest.approx(np.mean(v), rel=1e-12)
+        assert agg["a_w_std"] == pytest.approx(np.std(v, ddof=1), rel=1e-12)
+    # two seeds are two different terrain realisations
+    assert pts[0]["a_w"] != pts[1]["a_w"]
+    lines = csv_path.read_text().splitlines()
+    assert len(lines) == 5 and "a_rms" in lines[0].split(",")
+    pngs = list((tmp_path / "plots").glob("*.png"))
+    assert len(pngs) == 1 and pngs[0].stat().st_size > 5000
+    assert all(math.isfinite(p["a_rms"]) for p in pts)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--param", "seat.mass=110:60:5"], "hi (60) is below lo (110)"),
+        (["--param", "seat.mass=60:110:0"], "step must be > 0"),
+        (["--param", "seat.mass=a:b:c"], "is not a number"),
+        (["--param", "nope=1:2:1"], "unknown parameter 'nope'"),
+        (["--param", "operation.speed_kmh=0.1:6:1"], "outside the allowed range"),
+        (["--seats", "passive,lqr"], "unknown seat"),
+        (["--seeds", "0", "--seats", "passive"], "--seeds"),
+        (["--workers", "0", "--seats", "passive"], "--workers"),
+        ([], "nothing to sweep"),
+    ],
+)
+def test_cli_sweep_bad_input_is_one_line_exit_2(capsys, argv, needle):
+    rc = cli_main(["sweep", "--model", "1d", "--duration", "5", "--no-progress", *argv])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert needle in err
+    assert err.count("\n") == 1 and err.startswith("compactor sweep: error:")
