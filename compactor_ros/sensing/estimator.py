@@ -59,6 +59,12 @@ class DeflectionEstimator:
         High-pass corner f_c [Hz]; 0.01–1.0 accepted, 0.1–0.2 recommended (below the seat resonance).
     max_gap_s
         A stamp gap longer than this [s] restarts the estimator from rest (after a stale sensor).
+    init_s
+        Bias capture at start [s], 0 = off: the mean of a_rel over the first ``init_s`` seconds is taken
+        as the accelerometers' relative bias b, and the filter starts in its steady state for b
+        (x₁ = b/ω_c³, e = ė = 0) instead of from rest. Without it a bias b appears as a step at start,
+        whose transient peaks at ≈ b/ω_c² (0.18 m per 0.07 m/s² at 0.1 Hz). Meant for a seat at rest
+        during the first ``init_s``; outputs are zero meanwhile.
 
     Notes
     -----
@@ -67,11 +73,14 @@ class DeflectionEstimator:
     (the :class:`~compactor_ros.sensing.faults.SensorMonitor` reports those) and returns the last estimate.
     """
 
-    def __init__(self, corner_hz: float, max_gap_s: float = 0.1) -> None:
+    def __init__(self, corner_hz: float, max_gap_s: float = 0.1, init_s: float = 0.0) -> None:
         if not (0.01 <= corner_hz <= 1.0):
             raise ConfigError(f"corner_hz: {corner_hz!r} Hz outside [0.01, 1.0]")
         if not (max_gap_s > 0):
             raise ConfigError(f"max_gap_s: {max_gap_s!r} must be positive")
+        if not (0.0 <= init_s <= 60.0):
+            raise ConfigError(f"init_s: {init_s!r} s outside [0, 60]")
+        self.init_s = float(init_s)
         self.corner_hz = float(corner_hz)
         self.max_gap_s = float(max_gap_s)
         w = 2.0 * math.pi * self.corner_hz
@@ -91,9 +100,9 @@ class DeflectionEstimator:
 
     @classmethod
     def from_config(cls, cfg: Any, prefix: str = "sensing.estimator") -> DeflectionEstimator:
-        """From ``<prefix>.corner_hz`` and ``<prefix>.max_gap_s`` of a Config (ConfigError if missing)."""
+        """From ``<prefix>.corner_hz``, ``.max_gap_s``, ``.init_s`` of a Config (ConfigError if missing)."""
         vals = {}
-        for key in ("corner_hz", "max_gap_s"):
+        for key in ("corner_hz", "max_gap_s", "init_s"):
             v = cfg.get(f"{prefix}.{key}")
             if v is None:
                 raise ConfigError(f"missing parameter '{prefix}.{key}' (deflection estimator)")
@@ -102,8 +111,8 @@ class DeflectionEstimator:
 
     @property
     def settle_s(self) -> float:
-        """Five time constants of the slowest pole (2/ω_c each) [s]: the start-up transient is < 1 %."""
-        return 5.0 * 2.0 / self._w
+        """``init_s`` + five time constants of the slowest pole (2/ω_c each) [s]: start-up transient < 1 %."""
+        return self.init_s + 5.0 * 2.0 / self._w
 
     def reset(self) -> None:
         """Back to rest; the next sample starts the integration."""
@@ -111,6 +120,9 @@ class DeflectionEstimator:
         self._t: float | None = None
         self._a: float = 0.0
         self.t0: float | None = None
+        self._init_sum = 0.0
+        self._init_n = 0
+        self._initialising = False
 
     @property
     def e(self) -> float:
@@ -159,10 +171,21 @@ class DeflectionEstimator:
         if self._t is None or t - self._t > self.max_gap_s:
             self._x[:] = 0.0
             self._t, self._a, self.t0 = float(t), float(a_rel), float(t)
+            self._initialising = self.init_s > 0.0
+            self._init_sum, self._init_n = float(a_rel), 1
             return 0.0, 0.0
         dt = t - self._t
         if dt <= 0.0:
             return self.e, self.ec
+        if self._initialising:
+            self._init_sum += a_rel
+            self._init_n += 1
+            self._t, self._a = float(t), float(a_rel)
+            if t - self.t0 >= self.init_s:
+                # steady state of s/B3 for a constant input b: x1 = b/ω³, x2 = x3 = 0
+                self._x[:] = (self._init_sum / self._init_n / self._w**3, 0.0, 0.0)
+                self._initialising = False
+            return 0.0, 0.0
         phi, g1, g2 = self._matrices(dt)
         # exact FOH step: x+ = Φx + Γ1 a_k + Γ2 (a_{k+1} − a_k)
         self._x = phi @ self._x + g1 * self._a + g2 * (a_rel - self._a)

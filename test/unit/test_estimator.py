@@ -180,7 +180,8 @@ def test_bad_parameters(kw):
 def test_from_config(tmp_path):
     schema = tmp_path / "s.yaml"
     schema.write_text("sensing:\n  estimator:\n    corner_hz: {value: 0.15, unit: Hz, tag: design}\n"
-                      "    max_gap_s: {value: 0.2, unit: s, tag: design}\n")
+                      "    max_gap_s: {value: 0.2, unit: s, tag: design}\n"
+                      "    init_s: {value: 1.0, unit: s, tag: design}\n")
     est = DeflectionEstimator.from_config(load_config(schema_path=schema))
     assert est.corner_hz == 0.15 and est.max_gap_s == 0.2
     with pytest.raises(ConfigError, match=r"nope\.corner_hz"):
