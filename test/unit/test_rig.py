@@ -1,0 +1,164 @@
+"""Seat rig floor motion: consistent kinematics, sweep frequency law, CSV round trip, clear errors."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import cumulative_simpson
+
+from compactor_ros.config import load_config
+from compactor_ros.errors import ConfigError
+from compactor_ros.model.rig import FloorMotion, floor_sine, make_floor_motion, read_samples_csv
+
+
+def _rig(**over: object):
+    return load_config(overrides={f"rig.{k}": v for k, v in over.items()})
+
+
+def _fd_check(fm: FloorMotion, t_end: float, h: float, f_max: float, h_samples: float = 0.0) -> None:
+    """Central differences: ż = v, v̇ = a, to the O((ωh)²/6) error of the difference quotient.
+
+    For piecewise-linear samples (spacing h_samples) a stencil across a node adds ≈ ω² h_samples h / 4.
+    """
+    t = np.arange(0.0, t_end, h)
+    z, v, a = fm.sample(t)
+    w = 2 * math.pi * f_max
+    tol = (w * h) ** 2 / 6 * 1.5 + 1e-6 + w**2 * h_samples * h / 2
+    dz = (z[2:] - z[:-2]) / (2 * h)
+    dv = (v[2:] - v[:-2]) / (2 * h)
+    assert np.max(np.abs(dz - v[1:-1])) <= tol * np.max(np.abs(v))
+    assert np.max(np.abs(dv - a[1:-1])) <= tol * np.max(np.abs(a))
+
+
+@pytest.mark.parametrize("f", [0.5, 2.0, 8.0])
+def test_sine_kinematics(f: float) -> None:
+    A = 1.5
+    fm = make_floor_motion(_rig(kind="sine", freq_hz=f, amp_ms2=A), 10.0)
+    w = 2 * math.pi * f
+    t = np.linspace(0.0, 10.0, 10001)
+    z, v, a = fm.sample(t)
+    np.testing.assert_allclose(a, A * np.sin(w * t), atol=1e-12)
+    np.testing.assert_allclose(z, -a / w**2, atol=1e-12)  # z̈ = -ω² z for the zero-mean solution
+    assert np.max(np.abs(v)) == pytest.approx(A / w, rel=1e-4)
+    _fd_check(fm, 10.0, 1e-4, f)
+    # jitted helper equals the array path
+    for ti in (0.0, 0.123, 7.77):
+        np.testing.assert_allclose(floor_sine(ti, A, w), fm.at(ti), atol=1e-14)
+
+
+def test_sweep_instantaneous_frequency_and_amplitude() -> None:
+    f0, f1, T, A = 0.5, 20.0, 60.0, 1.0
+    fm = make_floor_motion(_rig(kind="sweep", sweep_f0_hz=f0, sweep_f1_hz=f1, amp_ms2=A), T)
+    assert fm.instantaneous_frequency(0.0) == pytest.approx(f0)
+    assert fm.instantaneous_frequency(T) == pytest.approx(f1)
+    h = 2e-4
+    t = np.arange(0.0, T, h)
+    _, _, a = fm.sample(t)
+    assert np.max(np.abs(a)) == pytest.approx(A, rel=1e-4)
+    # upward zero crossings (linear interpolation) → period → frequency at the period's midpoint
+    i = np.nonzero((a[:-1] < 0) & (a[1:] >= 0))[0]
+    tc = t[i] - a[i] * h / (a[i + 1] - a[i])
+    f_meas = 1.0 / np.diff(tc)
+    t_mid = 0.5 * (tc[1:] + tc[:-1])
+    f_log = f0 * (f1 / f0) ** (t_mid / T)  # logarithmic sweep law
+    np.testing.assert_allclose(f_meas, f_log, rtol=2e-3)
+    # equal time per octave: log-sweep
+    assert fm.instantaneous_frequency(T / math.log2(f1 / f0)) == pytest.approx(2 * f0)
+
+
+def test_sweep_kinematics_consistent_and_drift_free() -> None:
+    f0, f1, T = 0.5, 20.0, 40.0
+    fm = make_floor_motion(_rig(kind="sweep", sweep_f0_hz=f0, sweep_f1_hz=f1, amp_ms2=2.0), T)
+    _fd_check(fm, T, 1e-4, f1)
+    h = 1e-4
+    t = np.arange(0.0, T + 0.5 * h, h)
+    z, v, a = fm.sample(t)
+    # velocity = independent numerical integral of a plus a constant (exact Si/Ci expression)
+    v_num = cumulative_simpson(a, dx=h, initial=0.0)
+    off = v - v_num
+    assert np.ptp(off) < 1e-6 * np.max(np.abs(v))
+    z_num = cumulative_simpson(v, dx=h, initial=0.0)
+    assert np.ptp(z - z_num) < 1e-6 * np.max(np.abs(z))
+    # drift removal: zero-mean velocity and displacement over the run, bounded by the low-f amplitudes
+    assert abs(np.mean(v)) < 1e-4 * np.max(np.abs(v))
+    assert abs(np.mean(z)) < 1e-4 * np.max(np.abs(z))
+    assert np.max(np.abs(z)) < 2.5 * 2.0 / (2 * math.pi * f0) ** 2
+
+
+def _write_csv(path: Path, t: np.ndarray, a: np.ndarray, header: bool = True) -> None:
+    lines = ["t_s,a_ms2"] if header else []
+    lines += [f"{float(ti)!r},{float(ai)!r}" for ti, ai in zip(t, a, strict=True)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_samples_round_trip_sine_with_offset(tmp_path: Path) -> None:
+    f, A, T, fs = 2.0, 1.0, 50.0, 1000.0
+    w = 2 * math.pi * f
+    t = np.arange(0.0, T + 0.5 / fs, 1.0 / fs) + 1234.5  # absolute stamps: shifted to start at 0
+    a = A * np.sin(w * (t - t[0])) + 9.81  # an IMU-like constant offset
+    p = tmp_path / "floor.csv"
+    _write_csv(p, t, a)
+    tt, aa = read_samples_csv(p)
+    np.testing.assert_array_equal(tt, t)
+    np.testing.assert_array_equal(aa, a)
+    fm = make_floor_motion(_rig(kind="samples", samples_file=str(p)), T)
+    tg = np.arange(0.0, T, 1e-4)  # a finer grid than the file's
+    z, v, acc = fm.sample(tg)
+    # the offset is removed by the baseline correction; the sine comes back
+    np.testing.assert_allclose(acc, A * np.sin(w * tg), atol=2e-3 * A)
+    # exact sine kinematics (zero-mean solution) within the baseline fit's leakage (~1/(ωT))
+    np.testing.assert_allclose(v, -A / w * np.cos(w * tg), atol=0.02 * A / w)
+    np.testing.assert_allclose(z, -A / w**2 * np.sin(w * tg), atol=0.02 * A / w**2)
+    _fd_check(fm, T, 1e-4, f, h_samples=1.0 / fs)
+
+
+def test_samples_nonuniform_whitespace_and_comments(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 20000))
+    a = np.sin(2 * math.pi * 1.0 * t)
+    p = tmp_path / "floor.txt"
+    rows = (f"{ti:.9f} {ai:.9f}  # c" for ti, ai in zip(t, a, strict=True))
+    p.write_text("# recorded floor\n" + "\n".join(rows))
+    fm = make_floor_motion(_rig(kind="samples", samples_file=str(p)), float(t[-1] - t[0]))
+    _fd_check(fm, float(t[-1] - t[0]), 1e-4, 1.0, h_samples=1.5e-3)
+    # node values of a are reproduced (minus the constant baseline term)
+    _, _, acc = fm.sample(t - t[0])
+    assert np.ptp(acc - a) < 1e-9 + 1e-3
+
+
+def test_bad_rig_inputs(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"rig\.sweep_f1_hz"):
+        make_floor_motion(_rig(kind="sweep", sweep_f0_hz=5.0, sweep_f1_hz=5.0), 10.0)
+    with pytest.raises(ConfigError, match=r"rig\.sweep_f1_hz"):
+        make_floor_motion(_rig(kind="sweep", sweep_f0_hz=5.0, sweep_f1_hz=1.0), 10.0)
+    with pytest.raises(ConfigError, match=r"rig\.kind"):
+        make_floor_motion(_rig(kind="none"), 10.0)
+    with pytest.raises(ConfigError, match=r"rig\.samples_file"):
+        make_floor_motion(_rig(kind="samples"), 10.0)
+    with pytest.raises(ConfigError, match=r"rig\.samples_file.*not found"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(tmp_path / "missing.csv")), 10.0)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,a\n0,1\n0.1,x\n")
+    with pytest.raises(ConfigError, match=r"rig\.samples_file.*bad\.csv:3"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(bad)), 0.1)
+    binary = tmp_path / "bin.csv"
+    binary.write_bytes(b"\xff\xfe\x00\x81")
+    with pytest.raises(ConfigError, match=r"rig\.samples_file"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(binary)), 0.1)
+    one_col = tmp_path / "one.csv"
+    one_col.write_text("0\n1\n2\n")
+    with pytest.raises(ConfigError, match="two columns"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(one_col)), 1.0)
+    short = tmp_path / "short.csv"
+    _write_csv(short, np.arange(0.0, 1.0, 0.01), np.zeros(100))
+    with pytest.raises(ConfigError, match="cover"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(short)), 5.0)
+    back = tmp_path / "back.csv"
+    _write_csv(back, np.array([0.0, 0.2, 0.1, 0.3]), np.zeros(4))
+    with pytest.raises(ConfigError, match="increasing"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(back)), 0.1)
+    with pytest.raises(ConfigError, match="bag input"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(tmp_path)), 1.0)
