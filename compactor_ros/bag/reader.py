@@ -314,6 +314,7 @@ class ImuSeries:
     out_of_order: int         # stamps earlier than their predecessor, in file order
     duplicates: int           # repeated stamps dropped
     warnings: list[str] = field(default_factory=list)
+    bag_topics: dict[str, str] = field(default_factory=dict)  # every topic of the bag: type
 
     def uniform(self, fs: float | None = None) -> UniformSeries:
         """Channels ``ax``, ``ay``, ``az`` on a uniform grid (median rate unless ``fs`` [Hz] is given)."""
@@ -351,7 +352,7 @@ def read_imu(path: str | Path, topic: str = "/seat/imu") -> ImuSeries:
         path=str(path), topic=topic, frame_id=str(msgs[int(idx[0])].header.frame_id), stamp0_ns=s0,
         t=(stamp[idx] - s0) * 1e-9, ax=acc[idx, 0], ay=acc[idx, 1], az=acc[idx, 2],
         log_time=(log_ns[idx] - s0) * 1e-9, publish_time=(np.asarray(pubs, np.int64)[idx] - s0) * 1e-9,
-        count=n, out_of_order=ooo, duplicates=dup, warnings=warns,
+        count=n, out_of_order=ooo, duplicates=dup, warnings=warns, bag_topics=dict(scan.topics),
     )
 
 

@@ -1,0 +1,130 @@
+"""Generic matplotlib PNG plots (Agg backend) for analyze, sweep and reproduce.
+
+Every function takes plain arrays, writes one PNG and returns its path; labels carry units, titles name the
+record. Nothing here computes a metric.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+__all__ = ["psd_overlay", "running_rms_plot", "save", "time_history", "xy_lines"]
+
+_DPI = 120
+_SIZE = (9.0, 4.8)
+
+
+def save(fig: plt.Figure, path: str | Path) -> Path:
+    """Write ``fig`` as PNG (parent directory created) and close it."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(p, dpi=_DPI)
+    plt.close(fig)
+    return p
+
+
+def time_history(path: str | Path, t: np.ndarray, series: Mapping[str, np.ndarray], *, title: str,
+                 ylabel: str = "acceleration [m/s²]", xlabel: str = "time [s]",
+                 note: str | None = None) -> Path:
+    """Line plot of one or more signals against time.
+
+    Parameters
+    ----------
+    path
+        Output PNG.
+    t
+        Time [s], shared by all series (or a mapping entry may be a (t, y) pair).
+    series
+        ``{label: y}`` or ``{label: (t, y)}``.
+    """
+    fig, ax = plt.subplots(figsize=_SIZE)
+    for label, y in series.items():
+        if isinstance(y, tuple):
+            ax.plot(y[0], y[1], lw=0.6, label=label)
+        else:
+            ax.plot(t, y, lw=0.6, label=label)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    if len(series) > 1 or note:
+        ax.legend(loc="upper right", title=note, fontsize=8, title_fontsize=8)
+    return save(fig, path)
+
+
+def psd_overlay(path: str | Path, curves: Mapping[str, tuple[np.ndarray, np.ndarray]], *, title: str,
+                f_max: float = 10.0, mark_hz: float | None = 4.0, note: str | None = None,
+                ylabel: str = "PSD [m² s⁻³]") -> Path:
+    """Overlay of PSDs on a log y axis from 0 to ``f_max`` [Hz], with a vertical line at ``mark_hz``.
+
+    ``curves`` maps a label to (f [Hz], G); ``note`` (e.g. window, Δf, averages, raw/weighted) goes into
+    the legend title.
+    """
+    fig, ax = plt.subplots(figsize=_SIZE)
+    top = 0.0
+    for label, (f, g) in curves.items():
+        m = (f > 0) & (f <= f_max)
+        if np.any(m):
+            top = max(top, float(np.max(g[m])))
+        ax.semilogy(f[m], np.maximum(g[m], 1e-30), lw=1.0, label=label)
+    if top > 0:
+        ax.set_ylim(bottom=top * 1e-8, top=top * 3.0)  # eight decades: readable, not 1e-30 leakage floors
+    if mark_hz is not None:
+        ax.axvline(mark_hz, color="k", ls="--", lw=0.8, label=f"{mark_hz:g} Hz")
+    ax.set_xlim(0.0, f_max)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8, title=note, title_fontsize=7)
+    return save(fig, path)
+
+
+def running_rms_plot(path: str | Path, t: np.ndarray, rms: np.ndarray, *, mtvv: float, title: str,
+                     a_w: float | None = None, method: str = "linear, τ = 1 s",
+                     weighted: np.ndarray | None = None) -> Path:
+    """Running r.m.s. [m/s²] against time with the MTVV (its maximum) and the overall a_w marked."""
+    fig, ax = plt.subplots(figsize=_SIZE)
+    if weighted is not None:
+        ax.plot(t, weighted, lw=0.4, color="0.75", label="weighted acceleration a_w(t)")
+    ax.plot(t, rms, lw=1.2, label=method if "r.m.s." in method else f"running r.m.s. ({method})")
+    k = int(np.argmax(rms))
+    ax.axhline(mtvv, color="C3", ls="--", lw=0.9, label=f"MTVV = {mtvv:.3f} m/s²")
+    ax.plot([t[k]], [rms[k]], "o", color="C3")
+    if a_w is not None:
+        ax.axhline(a_w, color="C2", ls=":", lw=0.9, label=f"a_w = {a_w:.3f} m/s²")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("weighted acceleration [m/s²]")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    return save(fig, path)
+
+
+def xy_lines(path: str | Path, x: Sequence[float] | np.ndarray,
+             ys: Mapping[str, Sequence[float] | np.ndarray], *, title: str, xlabel: str, ylabel: str,
+             logy: bool = False, markers: bool = True, reference: Mapping[str, float] | None = None) -> Path:
+    """x–y line plot of several curves (sweeps); ``reference`` draws labelled horizontal lines."""
+    fig, ax = plt.subplots(figsize=_SIZE)
+    for label, y in ys.items():
+        ax.plot(x, y, marker="o" if markers else None, ms=3, lw=1.2, label=label)
+    for label, v in (reference or {}).items():
+        ax.axhline(v, ls="--", lw=0.8, color="0.4", label=label)
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="both", alpha=0.3)
+    if len(ys) > 1 or reference:
+        ax.legend(fontsize=8)
+    return save(fig, path)
