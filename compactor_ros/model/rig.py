@@ -15,9 +15,10 @@ Kinds (``rig.kind``)
 
       ∫_0^t sin φ dτ = [cos K (Si(s) - Si(K)) - sin K (Ci(s) - Ci(K))] / β,   s = K e^{βt}
 
-  minus its mean over the run (drift removal: the zero-mean velocity, like the sine's). The displacement is
-  its integral on a fine internal grid (trapezoid with the Euler-Maclaurin end correction, O(h⁴)) minus its
-  mean, evaluated between nodes by cubic Hermite interpolation on (z, ż).
+  minus its mean over the run (drift removal: the zero-mean velocity, like the sine's), evaluated on a fine
+  internal grid (>= 64 nodes per period at f1). The displacement is its integral (trapezoid with the
+  Euler-Maclaurin end correction, O(h⁴)) minus its mean. Between nodes z and ż are cubic Hermite
+  interpolants of (z, ż) and (ż, z̈) (relative error ≈ (2π/64)⁴/384 = 2e-7); z̈ is exact.
 * ``samples``: a CSV file of (t, a) rows (optional header, ``#`` comments, comma or whitespace separated),
   time shifted to start at 0. ``a`` is taken piecewise linear in t and integrated exactly (v piecewise
   quadratic, z piecewise cubic), then baseline-corrected: the least-squares quadratic ``p(t)`` of z is removed
@@ -71,6 +72,25 @@ def floor_sine(t: float, amp: float, omega: float) -> tuple[float, float, float]
     """
     s = math.sin(omega * t)
     return -amp / (omega * omega) * s, -amp / omega * math.cos(omega * t), amp * s
+
+
+@numba.njit(cache=True)
+def _hermite_uniform(h: float, y: _F64, dy: _F64, t: _F64) -> _F64:
+    """Cubic Hermite interpolation of nodes ``y``, slopes ``dy`` on the grid ``k h`` at times ``t``."""
+    n = y.shape[0]
+    out = np.empty(t.shape[0])
+    for j in range(t.shape[0]):
+        r = t[j] / h
+        i = int(r)  # truncation; negative r is clamped to 0 below
+        if i < 0:
+            i = 0
+        elif i > n - 2:
+            i = n - 2
+        s = r - i
+        s1 = 1.0 - s
+        out[j] = ((1.0 + 2.0 * s) * s1 * s1 * y[i] + s * s1 * s1 * h * dy[i]
+                  + s * s * (3.0 - 2.0 * s) * y[i + 1] + s * s * (s - 1.0) * h * dy[i + 1])
+    return out
 
 
 @dataclass(frozen=True)
@@ -157,17 +177,11 @@ class FloorMotion:
 
     def _sample_sweep(self, t: _F64) -> tuple[_F64, _F64, _F64]:
         a = self.amp * np.sin(self._sweep_phase(t))
-        v = self._sweep_velocity_raw(t) - self._v_offset
-        tn, zn, vn = self._t, self._z, self._v
-        i = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, tn.size - 2)
-        h = tn[i + 1] - tn[i]
-        s = (t - tn[i]) / h
-        # cubic Hermite on (z, ż) at the nodes
-        h00 = (1 + 2 * s) * (1 - s) ** 2
-        h10 = s * (1 - s) ** 2
-        h01 = s**2 * (3 - 2 * s)
-        h11 = s**2 * (s - 1)
-        z = h00 * zn[i] + h10 * h * vn[i] + h01 * zn[i + 1] + h11 * h * vn[i + 1]
+        tn = self._t
+        h = float(tn[1] - tn[0])
+        # cubic Hermite on the uniform node grid: z from (z, ż), v from (ż, z̈) (both exact at the nodes)
+        z = _hermite_uniform(h, self._z, self._v, t)
+        v = _hermite_uniform(h, self._v, self._a, t)
         return z, v, a
 
     def _sample_pwlin(self, t: _F64) -> tuple[_F64, _F64, _F64]:
