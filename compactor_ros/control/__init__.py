@@ -182,16 +182,16 @@ class SeatController:
             "actuator": self.actuator_name,
             "n_updates": n,
             "clipped_fraction": (self._n_clipped / n) if n else 0.0,
-            "injected_energy_J": self._inj,
-            "command_energy_J": self._cmd_energy,
-            "max_abs_force": self._max_u,
+            "injected_energy_J": float(self._inj),
+            "command_energy_J": float(self._cmd_energy),
+            "max_abs_force": float(self._max_u),
         }
         if self._semi:
-            out["dissipated_energy_J"] = self._diss
-            out["max_abs_damper_force"] = self._max_fd
+            out["dissipated_energy_J"] = float(self._diss)
+            out["max_abs_damper_force"] = float(self._max_fd)
         if self._fuzzy:
-            out["mean_gains"] = [s / n if n else 0.0 for s in self._sum_K]
-            out["integral"] = self.law.integral  # type: ignore[union-attr]
+            out["mean_gains"] = [float(s / n) if n else 0.0 for s in self._sum_K]
+            out["integral"] = float(self.law.integral)  # type: ignore[union-attr]
         return out
 
     def last_rules(self) -> list[tuple[int, str, str, float]]:
