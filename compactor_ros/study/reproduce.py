@@ -292,16 +292,16 @@ def analyse(cfg: Config, plan: Plan, cases: Sequence[Case], results: Sequence[di
                 entry[name] = _stat([pct(_m(per_model[a][s], k), _m(per_model[b][s], k)) for s in seeds])
             pairs[f"{a}>{b}"] = entry
     out["table6"] = {"models": t6, "pairs": pairs}
-    if all(m in per_model for m in ("1d", "2d", "3d")):
+    mods = [m for m in ("1d", "2d", "3d") if m in per_model]  # the claimed order, models that ran
+    if len(mods) >= 2:
+        common = sorted(set.intersection(*(set(per_model[m]) for m in mods)))
         for cid, k in (("models_aws", "a_rms"), ("models_psd", "psd_peak")):
-            means = [t6[m]["ours"][k]["mean"] for m in ("1d", "2d", "3d")]
-            per_seed = [_decreasing([_m(per_model[m][s], k) for m in ("1d", "2d", "3d")])
-                        for s in sorted(per_model["1d"])]
-            o = {"holds": _decreasing(means), "values": dict(zip(("1d", "2d", "3d"), means, strict=True)),
+            means = [t6[m]["ours"][k]["mean"] for m in mods]
+            per_seed = [_decreasing([_m(per_model[m][s], k) for m in mods]) for s in common]
+            o = {"holds": _decreasing(means), "values": dict(zip(mods, means, strict=True)),
                  "metric": k, "seeds_holding": f"{sum(per_seed)}/{len(per_seed)}"}
             if k == "a_rms":
-                wm = [t6[m]["ours"]["a_w"]["mean"] for m in ("1d", "2d", "3d")]
-                o["holds_a_w"] = _decreasing(wm)
+                o["holds_a_w"] = _decreasing([t6[m]["ours"]["a_w"]["mean"] for m in mods])
             orderings[cid] = o
 
     # Table 8 / Fig 11b / experiment -----------------------------------------------------------------
@@ -524,8 +524,9 @@ def _calibration(cfg: Config) -> dict[str, Any]:
         changes.append({"key": key, "default": p.default, "value": v, "tag": p.tag,
                         "admissible": p.tag == "estimate" and inside})
     return {"performed": bool(changes), "changes": changes,
-            "note": "no calibration: every value is the config default" if not changes else
-            "values differ from the defaults (admissible = an 'estimate' inside its range, model.md §10)"}
+            "note": "No calibration: every value is the config default" if not changes else
+            "Values differ from the defaults (admissible calibration = an 'estimate' inside its range, "
+            "model.md §10)"}
 
 
 def _code_version() -> str:
@@ -556,7 +557,7 @@ def _settings(base: Config, plan: Plan) -> dict[str, Any]:
                 "df_hz": 1.0 / seg if dur >= seg else 1.0 / dur, "averages": nav, "fs_hz": fs},
         "percent_convention": "(larger - smaller) / larger, the paper's claimed larger value as denominator",
         "a_ws": "a_rms = plain r.m.s. of the seat acceleration (paper eq 23, primary); "
-                "a_w = ISO 2631-1 Wk-weighted r.m.s.",
+                "a_w = ISO 2631-1 Wk-weighted r.m.s. (both over the recorded interval)",
         "config_digest": base.digest(), "code_version": _code_version(),
     }
 
@@ -624,20 +625,20 @@ def _clean(x: Any) -> Any:
 
 
 def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
-    s = c["settings"]
+    st = c["settings"]
     L: list[str] = []
     w = L.append
     w("# Reproduction of Jiang et al. (IJAV 2023) with compactor_ros\n")
-    w(f"Code {s['code_version']}, config digest `{s['config_digest'][:16]}`. Runs: {s['duration_s']:g} s "
-      f"recorded after {s['warmup_s']:g} s warm-up, exchange {s['dt_exchange_s'] * 1e3:g} ms × "
-      f"{s['substeps']} substeps, {s['speed_kmh']:g} km/h, {s['seat_mass_kg']:g} kg, ISO 8608 class "
-      f"{s['terrain_class']}, controller {s['controller_law']}; terrain seeds {s['seed0']}…"
-      f"{s['seed0'] + s['seeds'] - 1} for Tables 6/8 (mean ± sample s.d. over seeds), seed {s['seed0']} "
+    w(f"Code {st['code_version']}, config digest `{st['config_digest'][:16]}`. Runs: {st['duration_s']:g} s "
+      f"recorded after {st['warmup_s']:g} s warm-up, exchange {st['dt_exchange_s'] * 1e3:g} ms × "
+      f"{st['substeps']} substeps, {st['speed_kmh']:g} km/h, {st['seat_mass_kg']:g} kg, ISO 8608 class "
+      f"{st['terrain_class']}, controller {st['controller_law']}; terrain seeds {st['seed0']}…"
+      f"{st['seed0'] + st['seeds'] - 1} for Tables 6/8 (mean ± sample s.d. over seeds), seed {st['seed0']} "
       "for Fig 12 and the sensitivity study.\n")
-    p = s["psd"]
-    w(f"- **a_ws**: {s['a_ws']}.\n- **PSD**: {p['signal']}, Welch, {p['window']} window, "
+    p = st["psd"]
+    w(f"- **a_ws**: {st['a_ws']}.\n- **PSD**: {p['signal']}, Welch, {p['window']} window, "
       f"{100 * p['overlap']:g} % overlap, Δf = {p['df_hz']:g} Hz, {p['averages']} averages, fs = "
-      f"{p['fs_hz']:g} Hz; peak frequencies are ±Δf/2.\n- **Percentages**: {s['percent_convention']} "
+      f"{p['fs_hz']:g} Hz; peak frequencies are ±Δf/2.\n- **Percentages**: {st['percent_convention']} "
       "(a reversed ordering shows as a negative number).\n- **Nothing from the paper is fed into the "
       "model**; the paper's numbers are printed for comparison only (`compactor_ros/study/paper.py`). "
       f"{c['calibration']['note']}.\n")
@@ -757,7 +758,7 @@ def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
     ref = sens["reference"]
     if sens["parameters"]:
         w(f"\nEach varied to the ends of its range (or its other choices), everything else at the defaults; "
-          f"3-D, seed {s['seed0']}. Reference a_rms: "
+          f"3-D, seed {st['seed0']}. Reference a_rms: "
           + ", ".join(f"{SEAT_LABEL.get(k, k)} {v['a_rms']:.4f} m/s²" for k, v in ref.items())
           + f"; SAC+NSS reduction {_f(sens['reference_sacnss_reduction_pct'], 1)} % (paper "
           f"{paper.FIG11B_AWS_RED_PCT['sac+nss'].value} %). Sorted by the largest |change|.\n")
@@ -775,7 +776,7 @@ def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
         w(f"\n![sensitivity]({Path(figs['sensitivity']).name})")
 
     w("\n## Terrain-seed spread\n\nThe paper shows one terrain realisation. Coefficient of variation over "
-      f"{s['seeds']} seeds:\n\n| case | n | a_rms CV | max-PSD CV |\n|---|---|---|---|")
+      f"{st['seeds']} seeds:\n\n| case | n | a_rms CV | max-PSD CV |\n|---|---|---|---|")
     for name, v in c["seed_spread"].items():
         w(f"| {name} | {v['n']} | {_f(v['a_rms_cv_pct'], 1)} % | {_f(v['psd_below_4hz_cv_pct'], 1)} % |")
     w("\nA difference between two cases smaller than about twice these spreads is not resolved by one "

@@ -19,7 +19,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import IO, Any
 
@@ -168,7 +168,7 @@ def _run_pool(fn: Callable[[Any], Any], tasks: list[Any], workers: int, bar: Pro
         futs = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
         pending = set(futs)
         while pending:
-            done, pending = wait(pending, return_when=FIRST_EXCEPTION)
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in done:
                 results[futs[f]] = f.result()  # re-raises the task's exception
                 bar.update()

@@ -1,0 +1,212 @@
+"""The reproduction: paper data and its percent convention, and the report generator on a small grid.
+
+The report's "ours" numbers must come from runs: they are checked against independent single simulations
+and a plain r.m.s. computed here, never against fixtures.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from compactor_ros.cli.main import main as cli_main
+from compactor_ros.config import load_config
+from compactor_ros.study import paper
+from compactor_ros.study.reproduce import Plan, build_cases, reproduce
+
+ROOT = Path(__file__).resolve().parents[2]
+
+# --- the paper's numbers --------------------------------------------------------------------------
+
+
+def test_percent_convention_reproduces_the_papers_own_percentages():
+    # model.md §11: (larger − smaller)/larger reproduces every percentage the paper prints
+    t6 = {m: v["psd_peak"].value for m, v in paper.TABLE6.items()}
+    for (a, b), rep in paper.SEC42_PSD_PCT.items():
+        assert paper.pct(t6[a], t6[b]) == pytest.approx(rep.value, abs=0.05)
+    t8 = {s: v.value for s, v in paper.TABLE8_PSD_BELOW_4HZ.items()}
+    for s, rep in paper.SEC44_PSD_RED_PCT.items():
+        assert paper.pct(t8["passive"], t8[s]) == pytest.approx(rep.value, abs=0.05)
+    e = paper.EXPERIMENT
+    assert paper.pct(e["measured_aws"].value, e["simulated_aws"].value) == pytest.approx(
+        e["difference_pct"].value, abs=0.05)
+    # the other convention, (larger − smaller)/smaller, would not give the printed 9.6 %
+    assert 100 * (0.2385 - 0.2157) / 0.2157 == pytest.approx(10.6, abs=0.05)
+
+
+def test_implied_aws_match_the_spec_derivation():
+    imp = paper.implied_aws()  # model.md §11 table, [derived]
+    for m, v in {"1d": 1.148, "2d": 0.814, "3d": 0.736}.items():
+        assert imp["models"][m] == pytest.approx(v, abs=0.0015)
+    for s, v in {"passive": 0.736, "sac": 0.559, "nss": 0.216, "sac+nss": 0.146}.items():
+        assert imp["seats"][s] == pytest.approx(v, abs=0.0015)
+    # and the consistency check of §11: these give 29.1 % for 1-D over 2-D
+    assert paper.pct(imp["models"]["1d"], imp["models"]["2d"]) == pytest.approx(29.1, abs=0.1)
+
+
+def test_no_numeric_module_imports_the_paper_results():
+    for sub in ("model", "control", "comfort", "sim"):
+        for f in (ROOT / "compactor_ros" / sub).glob("*.py"):
+            text = f.read_text()
+            assert "study.paper" not in text and "study import paper" not in text, f
+
+
+# --- the generator on a small grid ----------------------------------------------------------------
+
+SMALL = Plan(duration_s=4.0, warmup_s=1.0, seeds=2, models=("1d", "2d"), seat_model="1d",
+             masses=(70.0, 100.0), speeds=(2.0, 5.0), sensitivity=("excitation.me_e",))
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    out = tmp_path_factory.mktemp("repro")
+    comp = reproduce(load_config(), SMALL, out=out, workers=2)
+    return comp, out
+
+
+def _single(overrides):
+    """An independent run: config from scratch, simulate, plain r.m.s. and the evaluation."""
+    from compactor_ros.comfort import evaluate
+    from compactor_ros.sim import simulate
+
+    cfg = load_config(overrides={"run.duration_s": 4.0, "run.warmup_s": 1.0, **overrides})
+    res = simulate(cfg)
+    ev = evaluate(res.seat_acc, 1.0 / cfg.run.dt_exchange, floor=res.floor_acc, cfg=cfg).to_dict()
+    return float(np.sqrt(np.mean(np.asarray(res.seat_acc) ** 2))), ev
+
+
+def test_case_list_covers_every_item():
+    cases = build_cases(load_config(), SMALL)
+    groups = {c.group for c in cases}
+    assert groups == {"models", "seats", "fig12a", "fig12b", "sensitivity"}
+    seats = {(c.meta["seat"], c.meta["actuator"]) for c in cases if c.group == "seats"}
+    assert seats == {("passive", "ideal"), ("sac", "ideal"), ("nss", "ideal"), ("sac+nss", "ideal"),
+                     ("sac", "semi-active"), ("sac+nss", "semi-active")}
+    assert sum(c.group == "fig12a" for c in cases) == 4 * 2
+    sens = [c for c in cases if c.group == "sensitivity"]
+    assert {(c.meta["seat"], c.meta["value"]) for c in sens} == {
+        (s, v) for s in ("passive", "sac+nss") for v in (3.5, 4.5)}  # the range ends of me_e
+    # the full default plan varies every estimate that has a range or choices
+    full = build_cases(load_config(), Plan(masses=(85.0,), speeds=(4.0,), seeds=1))
+    keys = {c.meta["key"] for c in full if c.group == "sensitivity"}
+    assert {"vehicle.inertia.cab_pitch", "soil.wheel.n", "seat.end_stop.k", "terrain.tracks"} <= keys
+    assert "seat.k_s" not in keys  # a 'paper' value, not an estimate
+    assert "controller.skyhook_c" not in keys  # inactive under the fuzzy-pid law
+
+
+def test_models_table_numbers_come_from_runs(small):
+    comp, _ = small
+    for model in ("1d", "2d"):
+        runs = [_single({"run.model": model, "run.seat": "passive", "run.seed": s}) for s in (0, 1)]
+        rms = [r[0] for r in runs]
+        ours = comp["table6"]["models"][model]["ours"]
+        assert ours["a_rms"]["mean"] == pytest.approx(np.mean(rms), rel=1e-12)
+        assert ours["a_rms"]["std"] == pytest.approx(np.std(rms, ddof=1), rel=1e-12)
+        assert ours["a_w"]["mean"] == pytest.approx(np.mean([r[1]["a_w"] for r in runs]), rel=1e-12)
+        assert ours["psd_peak"]["mean"] == pytest.approx(np.mean([r[1]["psd_peak"] for r in runs]), rel=1e-12)
+        cmpd = comp["table6"]["models"][model]["compare"]["psd_peak_hz"]
+        assert cmpd["paper"] == paper.TABLE6[model]["psd_peak_hz"].value
+        assert cmpd["diff"] == pytest.approx(cmpd["ours"] - cmpd["paper"])
+    # 1-D over 2-D excess per seed, then averaged, with the paper's convention
+    r1 = [_single({"run.model": "1d", "run.seat": "passive", "run.seed": s})[0] for s in (0, 1)]
+    r2 = [_single({"run.model": "2d", "run.seat": "passive", "run.seed": s})[0] for s in (0, 1)]
+    pair = comp["table6"]["pairs"]["1d>2d"]
+    excess = [100 * (a - b) / a for a, b in zip(r1, r2, strict=True)]
+    assert pair["aws_pct"]["mean"] == pytest.approx(np.mean(excess))
+    assert pair["paper_aws_pct"] == 29.1
+
+
+def test_seat_table_reductions_and_orderings(small):
+    comp, _ = small
+    t8 = comp["table8"]
+    a = {s: np.mean([_single({"run.model": "1d", "run.seat": s, "run.seed": sd})[0] for sd in (0, 1)])
+         for s in ("passive", "nss")}
+    assert t8["nss/ideal"]["ours"]["a_rms"]["mean"] == pytest.approx(a["nss"], rel=1e-12)
+    red = t8["nss/ideal"]["reduction_vs_sps"]
+    assert red["paper_aws_pct"] == 70.7
+    assert red["aws_pct"]["n"] == 2
+    # the mean of the per-seed reductions lies between their extremes
+    assert red["aws_pct"]["min"] <= red["aws_pct"]["mean"] <= red["aws_pct"]["max"]
+    # the semi-active variant is reported beside the ideal one, with controller statistics
+    assert "sac+nss/semi-active" in t8 and t8["sac+nss/semi-active"]["controller"]
+    o = comp["orderings"]["seats_aws"]
+    v = o["values"]
+    assert o["holds"] == (v["passive"] > v["sac"] > v["nss"] > v["sac+nss"])
+    assert o["source"].startswith("Fig 11b")
+    e = comp["experiment"]
+    assert e["ours_a_rms"]["mean"] == pytest.approx(a["nss"], rel=1e-12)
+    hi, lo = max(0.2385, a["nss"]), min(0.2385, a["nss"])
+    assert e["ours_vs_measured_pct"] == pytest.approx(100 * (hi - lo) / hi)
+
+
+def test_fig12_curves_and_trend_flags(small):
+    comp, _ = small
+    cv = comp["fig12"]["fig12a"]["curves"]["passive"]
+    assert cv["x"] == [70.0, 100.0]
+    lo = _single({"run.model": "1d", "run.seat": "passive", "seat.mass": 70.0})[0]
+    hi = _single({"run.model": "1d", "run.seat": "passive", "seat.mass": 100.0})[0]
+    assert cv["a_rms"] == pytest.approx([lo, hi], rel=1e-12)
+    assert comp["orderings"]["mass_falls"]["per_seat"]["passive"]["holds"] == (hi < lo)
+    b = comp["fig12"]["fig12b"]["curves"]
+    assert set(b) == {"passive", "sac", "nss", "sac+nss"}
+    holds = all(b[s]["a_rms"][1] > b[s]["a_rms"][0] for s in b)
+    assert comp["orderings"]["speed_rises"]["holds"] == holds
+
+
+def test_sensitivity_rows(small):
+    comp, _ = small
+    sens = comp["sensitivity"]
+    (row,) = sens["parameters"]
+    assert row["key"] == "excitation.me_e" and row["base"] == 3.9
+    ref = sens["reference"]["passive"]["a_rms"]
+    for run in row["runs"]:
+        one = _single({"run.model": "1d", "run.seat": run["seat"], "excitation.me_e": run["value"]})[0]
+        assert run["a_rms"] == pytest.approx(one, rel=1e-12)
+        if run["seat"] == "passive":
+            assert run["a_rms_change_pct"] == pytest.approx(100 * (one / ref - 1))
+    assert any(x["key"] == "controller.skyhook_c" for x in sens["not_varied"])
+
+
+def test_report_files(small):
+    comp, out = small
+    md = (out / "REPORT.md").read_text()
+    for needle in ("Table 6", "Table 8", "Fig 8c", "Fig 11b", "Fig 12", "0.2385", "0.2157", "2.299",
+                   "0.621", "80.1", "eq 23", "Wk", "(larger - smaller) / larger", "semi-active",
+                   "No calibration", "Terrain-seed spread", "`excitation.me_e`"):
+        assert needle in md, needle
+    ours = comp["table6"]["models"]["1d"]["ours"]["a_rms"]
+    assert f"{ours['mean']:.3f} ± {ours['std']:.3f}" in md
+    # every figure linked from the report exists and is a real PNG
+    for name in re.findall(r"!\[[^]]*\]\(([^)]+)\)", md):
+        f = out / name
+        assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 5000
+    doc = json.loads((out / "reproduction.json").read_text())  # strict JSON (no NaN)
+    assert set(doc["orderings"]) >= {"models_aws", "seats_aws", "seats_psd", "mass_falls", "speed_rises",
+                                     "fig12_order"}
+    for o in doc["orderings"].values():
+        assert isinstance(o["holds"], bool) and o["claim"] and o["source"]
+    runs = json.loads((out / "runs.json").read_text())
+    assert len(runs) == comp["n_runs"] and comp["n_unique"] < comp["n_runs"]  # 1-D passive shared
+
+
+def test_calibration_bookkeeping():
+    from compactor_ros.study.reproduce import _calibration
+
+    cal = _calibration(load_config(overrides={"soil.wheel.n": 0.9, "seat.k_s": 15000.0,
+                                              "run.duration_s": 30.0}))
+    ch = {c["key"]: c for c in cal["changes"]}
+    assert set(ch) == {"soil.wheel.n", "seat.k_s"}  # run settings are not calibration
+    assert ch["soil.wheel.n"]["admissible"] is True
+    assert ch["seat.k_s"]["admissible"] is False  # a 'paper' value: not an admissible calibration
+
+
+def test_cli_reproduce_errors(capsys, tmp_path):
+    assert cli_main(["reproduce", "--workers", "0", "--out", str(tmp_path)]) == 2
+    assert "--workers" in capsys.readouterr().err
+    assert cli_main(["reproduce", "--set", "seat.mas=90", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "seat.mas" in err and err.count("\n") == 1
