@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import yaml
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError
-from mcap.records import Channel, Footer, Message, Schema
+from mcap.records import Channel, Footer, Message, Schema, Statistics
 from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -103,6 +103,8 @@ def _records(path: Path, scan: BagScan) -> Iterator[tuple[Channel, Schema | None
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         n_msgs = 0
+        per_channel: dict[int, int] = {}
+        stats: Statistics | None = None
         footer = False
         reader = StreamReader(fh, validate_crcs=True, record_size_limit=1 << 31)
         try:
@@ -112,6 +114,7 @@ def _records(path: Path, scan: BagScan) -> Iterator[tuple[Channel, Schema | None
                     if ch is None:
                         raise BagError(f"{path}: corrupt bag (message on unknown channel {rec.channel_id})")
                     n_msgs += 1
+                    per_channel[rec.channel_id] = per_channel.get(rec.channel_id, 0) + 1
                     yield ch, schemas.get(ch.schema_id), rec
                 elif isinstance(rec, Schema):
                     schemas[rec.id] = rec
@@ -119,6 +122,8 @@ def _records(path: Path, scan: BagScan) -> Iterator[tuple[Channel, Schema | None
                     channels[rec.id] = rec
                     sc = schemas.get(rec.schema_id)
                     scan.topics.setdefault(rec.topic, sc.name if sc is not None else "")
+                elif isinstance(rec, Statistics):
+                    stats = rec
                 elif isinstance(rec, Footer):
                     footer = True
         except InvalidMagic:
@@ -126,6 +131,8 @@ def _records(path: Path, scan: BagScan) -> Iterator[tuple[Channel, Schema | None
                 raise BagError(f"{path}: not an MCAP file (bad magic bytes)") from None
         except (EndOfFile, struct.error):
             scan.complete = False
+            if fh.tell() < path.stat().st_size:  # ran short inside a chunk, not at the end of the file
+                raise BagError(f"{path}: corrupt bag (a record inside a chunk is cut short)") from None
             if n_msgs == 0:
                 raise BagError(f"{path}: truncated bag: no complete message could be read") from None
             scan.warnings.append(
@@ -141,6 +148,12 @@ def _records(path: Path, scan: BagScan) -> Iterator[tuple[Channel, Schema | None
             if type(exc).__module__.split(".")[0] in {"zstandard", "lz4", "backports"}:
                 raise BagError(f"{path}: corrupt bag (chunk decompression failed: {exc})") from None
             raise
+        if stats is not None:  # a complete file: its statistics must match what was read
+            for cid, count in stats.channel_message_counts.items():
+                if per_channel.get(cid, 0) != count:
+                    topic = channels[cid].topic if cid in channels else f"channel {cid}"
+                    raise BagError(f"{path}: corrupt bag ({per_channel.get(cid, 0)} messages readable on "
+                                   f"{topic}, the bag's statistics record says {count})")
 
 
 def _scan_messages(path: str | Path, topics: Iterable[str] | None,
@@ -264,16 +277,19 @@ def _uniform(t: np.ndarray, channels: dict[str, np.ndarray], fs: float | None) -
     dev = np.abs(dt - med)
     gaps = [(float(t[i]), float(dt[i])) for i in np.flatnonzero(dt > GAP_FACTOR * med)]
     uniform = bool(np.all(dev <= UNIFORM_TOL * med + 2e-9))
+    ok = dt <= GAP_FACTOR * med  # intervals that are not gaps: jitter statistics and nominal rate
+    jit_std, jit_max = float(np.std(dt[ok])), float(np.max(dev[ok]))
     if fs is None and uniform:
         rate = (t.size - 1) / float(t[-1] - t[0])
-        return UniformSeries(rate, channels, False, med, float(np.std(dt)), float(np.max(dev)), gaps,
-                             "none (stamps uniform)")
-    rate = float(fs) if fs is not None else 1.0 / med
+        return UniformSeries(rate, channels, False, med, jit_std, jit_max, gaps, "none (stamps uniform)")
+    # nominal rate: mean of the intervals that are not gaps. With jittered stamps this is far less noisy
+    # than 1/median (the intervals telescope: (span − gap lengths) / count).
+    rate = float(fs) if fs is not None else 1.0 / float(np.mean(dt[ok]))
     n = int(np.floor((t[-1] - t[0]) * rate + 1e-9)) + 1
     grid = t[0] + np.arange(n) / rate
     out = {k: np.interp(grid, t, v) for k, v in channels.items()}
-    return UniformSeries(rate, out, True, med, float(np.std(dt)), float(np.max(dev)), gaps,
-                         "linear interpolation onto the median rate")
+    return UniformSeries(rate, out, True, med, jit_std, jit_max, gaps,
+                         "linear interpolation onto the mean non-gap interval")
 
 
 def _stamps(stamp_ns: np.ndarray, log_ns: np.ndarray, warnings: list[str], topic: str) -> np.ndarray:
@@ -317,7 +333,11 @@ class ImuSeries:
     bag_topics: dict[str, str] = field(default_factory=dict)  # every topic of the bag: type
 
     def uniform(self, fs: float | None = None) -> UniformSeries:
-        """Channels ``ax``, ``ay``, ``az`` on a uniform grid (median rate unless ``fs`` [Hz] is given)."""
+        """Channels ``ax``, ``ay``, ``az`` on a uniform grid (nominal rate unless ``fs`` [Hz] is given).
+
+        Uniform stamps are used as recorded; otherwise the signal is linearly interpolated onto
+        t = k/rate from the first stamp, rate = 1/(mean of the intervals that are not gaps).
+        """
         return _uniform(self.t, {"ax": self.ax, "ay": self.ay, "az": self.az}, fs)
 
     def report(self) -> dict[str, Any]:
@@ -339,6 +359,9 @@ def read_imu(path: str | Path, topic: str = "/seat/imu") -> ImuSeries:
                         dtype=np.int64, count=n)
     acc = np.array([(m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
                     for m in msgs], dtype=float).reshape(n, 3)
+    if not np.all(np.isfinite(acc)):
+        bad = int(np.count_nonzero(~np.isfinite(acc).all(axis=1)))
+        raise BagError(f"{path}: topic {topic}: {bad} messages with NaN/infinite linear_acceleration")
     log_ns = np.asarray(logs, dtype=np.int64)
     warns = list(scan.warnings)
     stamp = _stamps(stamp, log_ns, warns, topic)

@@ -1,0 +1,204 @@
+"""Bag reader against bags written by an independent writer (rosbags' rosbag2 Writer, v9, MCAP storage)."""
+
+from __future__ import annotations
+
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from compactor_ros.bag import iter_messages, list_topics, read_imu, read_joint_state
+from compactor_ros.errors import BagError
+
+TS = get_typestore(Stores.ROS2_JAZZY)
+IMU = "sensor_msgs/msg/Imu"
+JS = "sensor_msgs/msg/JointState"
+G = 9.81
+
+
+def _imu(t_ns: int, z: float, frame: str = "seat", x: float = 0.0) -> object:
+    T = TS.types
+    return T[IMU](
+        header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+            sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000), frame_id=frame),
+        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=np.array([-1.0] + [0.0] * 8),
+        angular_velocity=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+        angular_velocity_covariance=np.array([-1.0] + [0.0] * 8),
+        linear_acceleration=T["geometry_msgs/msg/Vector3"](x=x, y=0.0, z=float(z)),
+        linear_acceleration_covariance=np.zeros(9),
+    )
+
+
+def make_imu_bag(path: Path, *, fs: float = 200.0, T: float = 20.0, f: float = 5.0, peak: float = 1.0,
+                 floor_peak: float | None = None, jitter: float = 0.2, gap: tuple[float, float] | None = None,
+                 swaps: int = 0, dups: int = 0, g: float = G, t0_s: int = 100, seed: int = 0,
+                 extra_topics: bool = False) -> dict:
+    """A rosbag2 directory with /seat/imu (and /cab_floor/imu): z = g + peak·sin(2πf t) at each stamp.
+
+    Stamps k/fs + U(−jitter, +jitter)/fs; ``gap`` = (start, length) [s] without messages; ``swaps``
+    adjacent pairs written in reverse order (out-of-order stamps); ``dups`` messages written twice.
+    Returns what was written (the stamps [s] relative to the first sample).
+    """
+    rng = np.random.default_rng(seed)
+    n = round(T * fs)
+    t = np.arange(n) / fs + rng.uniform(-jitter, jitter, n) / fs
+    t[0] = 0.0
+    keep = np.ones(n, bool)
+    if gap is not None:
+        keep &= ~((t >= gap[0]) & (t < gap[0] + gap[1]))
+    t = t[keep]
+    order = list(range(t.size))
+    swap_at = rng.choice(np.arange(10, t.size - 10, 7), size=swaps, replace=False) if swaps else []
+    for i in swap_at:
+        order[i], order[i + 1] = order[i + 1], order[i]
+    dup_at = set(rng.choice(np.arange(10, t.size - 10, 11), size=dups, replace=False).tolist())
+    base_ns = t0_s * 1_000_000_000
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c_seat = w.add_connection("/seat/imu", IMU, typestore=TS)
+        c_floor = w.add_connection("/cab_floor/imu", IMU, typestore=TS) if floor_peak is not None else None
+        if extra_topics:
+            c_js = w.add_connection("/seat/suspension", JS, typestore=TS)
+            w.add_connection("/empty/imu", IMU, typestore=TS)
+        for i in order:
+            t_ns = base_ns + round(t[i] * 1e9)
+            data = TS.serialize_cdr(_imu(t_ns, g + peak * math.sin(2 * math.pi * f * t[i])), IMU)
+            for _ in range(2 if i in dup_at else 1):
+                w.write(c_seat, t_ns + 50_000, data)
+            if c_floor is not None:
+                fz = g + floor_peak * math.sin(2 * math.pi * f * t[i])
+                w.write(c_floor, t_ns + 60_000, TS.serialize_cdr(_imu(t_ns, fz, "cab_floor"), IMU))
+            if extra_topics and i % 10 == 0:
+                js = TS.types[JS](
+                    header=TS.types["std_msgs/msg/Header"](stamp=TS.types["builtin_interfaces/msg/Time"](
+                        sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000), frame_id=""),
+                    name=["seat_suspension", "seat_heave"], position=np.array([0.01 * t[i], 0.0]),
+                    velocity=np.array([0.01, 0.2]), effort=np.array([5.0, 0.0]))
+                w.write(c_js, t_ns, TS.serialize_cdr(js, JS))
+    return {"t": np.sort(t), "swaps": swaps, "dups": dups, "n": int(t.size)}
+
+
+def mcap_file(bag: Path) -> Path:
+    return next(bag.glob("*.mcap"))
+
+
+def cut_summary(src: Path, dst: Path) -> None:
+    """Copy ``src`` without DataEnd, summary and footer (a writer killed after its last chunk)."""
+    data = src.read_bytes()
+    footer = data[-8 - 29:-8]  # opcode, length, summary_start, summary_offset_start, summary_crc
+    assert footer[0] == 0x02
+    summary_start = struct.unpack_from("<Q", footer, 9)[0]
+    dst.write_bytes(data[: summary_start - 13])  # DataEnd record = 1 + 8 + 4 bytes
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    p = tmp_path_factory.mktemp("bags") / "run1"
+    info = make_imu_bag(p, floor_peak=2.0, gap=(7.0, 0.1), swaps=3, dups=2, extra_topics=True)
+    return p, info
+
+
+def test_list_topics(bag: tuple[Path, dict]) -> None:
+    p, _ = bag
+    topics = list_topics(p)
+    assert topics == {"/seat/imu": IMU, "/cab_floor/imu": IMU, "/seat/suspension": JS, "/empty/imu": IMU}
+    assert list_topics(mcap_file(p)) == topics  # a single .mcap file works too
+
+
+def test_read_imu_values_and_timing(bag: tuple[Path, dict]) -> None:
+    p, info = bag
+    s = read_imu(p, "/seat/imu")
+    assert s.count == info["n"] + info["dups"]
+    assert s.t.size == info["n"] and s.duplicates == info["dups"] and s.out_of_order == info["swaps"]
+    assert np.all(np.diff(s.t) > 0)
+    np.testing.assert_allclose(s.t, info["t"] - info["t"][0], atol=1e-9)
+    np.testing.assert_allclose(s.az, G + np.sin(2 * np.pi * 5.0 * info["t"]), atol=1e-12)
+    assert s.frame_id == "seat" and s.stamp0_ns == 100_000_000_000
+    np.testing.assert_allclose(s.log_time - s.t, 50e-6, atol=1e-9)  # receive time trails the stamp
+    u = s.uniform()
+    assert u.resampled and u.fs_hz == pytest.approx(200.0, rel=2e-3)
+    assert 0.2 / 200 / 3 < u.jitter_std_s < 0.2 / 200  # uniform ±0.2 periods: std 0.115 periods
+    assert len(u.gaps) == 1
+    start, length = u.gaps[0]
+    assert start == pytest.approx(7.0, abs=2 / 200) and length == pytest.approx(0.1 + 1 / 200, abs=2 / 200)
+    # the resampled signal is the sine on the grid (linear interpolation error only)
+    tg = s.t[0] + u.t
+    m = (tg < 6.9) | (tg > 7.2)
+    err = u.channels["az"][m] - G - np.sin(2 * np.pi * 5.0 * (tg[m] + info["t"][0]))
+    assert np.max(np.abs(err)) < 0.03
+
+
+def test_uniform_stamps_are_not_resampled(tmp_path: Path) -> None:
+    make_imu_bag(tmp_path / "u", jitter=0.0, T=5.0)
+    u = read_imu(tmp_path / "u").uniform()
+    assert not u.resampled and u.fs_hz == pytest.approx(200.0, rel=1e-9) and u.gaps == []
+
+
+def test_iter_messages_and_joint_state(bag: tuple[Path, dict]) -> None:
+    p, _ = bag
+    got = list(iter_messages(p, ["/seat/suspension"]))
+    assert got and all(t == "/seat/suspension" and ty == JS for t, ty, _, _ in got)
+    assert list(got[0][3].name) == ["seat_suspension", "seat_heave"]
+    js = read_joint_state(p, "/seat/suspension")
+    assert js.names == ["seat_suspension", "seat_heave"] and js.t.size == len(got)
+    np.testing.assert_allclose(js.joint("seat_heave")["velocity"], 0.2)
+    with pytest.raises(BagError, match="joint 'nope'"):
+        js.joint("nope")
+
+
+def test_truncated_summary_is_read_with_warning(bag: tuple[Path, dict], tmp_path: Path) -> None:
+    p, info = bag
+    cut = tmp_path / "crashed.mcap"
+    cut_summary(mcap_file(p), cut)
+    s = read_imu(cut, "/seat/imu")
+    assert s.t.size == info["n"]
+    assert any("truncated" in w for w in s.warnings)
+    # cut in the middle of the data: the complete chunks are still read
+    data = mcap_file(p).read_bytes()
+    half = tmp_path / "half.mcap"
+    half.write_bytes(data[: len(data) // 2])
+    s2 = read_imu(half, "/seat/imu")
+    assert 0 < s2.t.size < info["n"] and any("truncated" in w for w in s2.warnings)
+
+
+@pytest.mark.parametrize(("kind", "match"), [
+    ("text", "not an MCAP file"),
+    ("tiny", "truncated bag: no complete message"),
+    ("corrupt", "corrupt bag"),
+    ("missing", r"topic /nope not found; topics in the bag: .*/seat/imu \(sensor_msgs/msg/Imu\)"),
+    ("wrongtype", "has type sensor_msgs/msg/JointState, expected sensor_msgs/msg/Imu"),
+    ("empty", "topic /empty/imu .* has no messages"),
+    ("nofile", "no such file"),
+])
+def test_bad_inputs(kind: str, match: str, bag: tuple[Path, dict], tmp_path: Path) -> None:
+    p, _ = bag
+    topic = "/seat/imu"
+    target: Path = p
+    if kind == "text":
+        target = tmp_path / "notes.mcap"
+        target.write_text("hello, this is not a bag\n")
+    elif kind == "tiny":
+        target = tmp_path / "tiny.mcap"
+        target.write_bytes(mcap_file(p).read_bytes()[:100])
+    elif kind == "corrupt":
+        # a message record inside the first chunk gets a wrong length: the chunk no longer parses
+        data = bytearray(mcap_file(p).read_bytes())
+        rec_len = 2 + 4 + 8 + 8 + len(TS.serialize_cdr(_imu(0, 0.0), IMU))
+        i = data.index(b"\x05" + struct.pack("<Q", rec_len), 200)
+        data[i + 1: i + 9] = struct.pack("<Q", rec_len + 5000)
+        target = tmp_path / "corrupt.mcap"
+        target.write_bytes(bytes(data))
+    elif kind == "missing":
+        topic = "/nope"
+    elif kind == "wrongtype":
+        topic = "/seat/suspension"
+    elif kind == "empty":
+        topic = "/empty/imu"
+    elif kind == "nofile":
+        target = tmp_path / "absent"
+    with pytest.raises(BagError, match=match):
+        read_imu(target, topic)
