@@ -203,7 +203,26 @@ def seat_force(
 def seat_tangent_stiffness(
     e: float, k_s: float, nss_on: bool, alpha: float, beta1: float, beta2: float, b: float, u_eq: float
 ) -> float:
-    """Tangent stiffness of the seat springs (stops excluded) at deviation ``e`` [N/m]."""
+    """Tangent stiffness of the seat springs (stops excluded) at deviation ``e``.
+
+    Parameters
+    ----------
+    e : float
+        Deflection from static equilibrium [m].
+    k_s : float
+        Vertical spring stiffness [N/m].
+    nss_on : bool
+        True for the NSS seat.
+    alpha, beta1, beta2, b : float
+        NSS geometry ([-], [-], [-], [m]).
+    u_eq : float
+        Static deflection from the bar-horizontal point [m].
+
+    Returns
+    -------
+    float
+        ``k_s`` (passive) or ``d(k_s u - F_N)/du`` at ``u = u_eq + e`` (NSS) [N/m].
+    """
     if nss_on:
         return nss_stiffness(u_eq + e, k_s, alpha, beta1, beta2, b)
     return k_s

@@ -79,7 +79,24 @@ def road_psd(n: ArrayLike, iso_class: str, waviness: float = 2.0, n0: float = N0
 
 
 def band_variance(n_lo: float, n_hi: float, iso_class: str, waviness: float = 2.0, n0: float = N0) -> float:
-    """Analytic ``∫_{n_lo}^{n_hi} G_d(n) dn`` [m²]: the height variance the band should carry."""
+    """Analytic ``∫_{n_lo}^{n_hi} G_d(n) dn``: the height variance the band should carry.
+
+    Parameters
+    ----------
+    n_lo, n_hi : float
+        Band edges [cycle/m].
+    iso_class : str
+        'A' ... 'H'.
+    waviness : float
+        Exponent w [-].
+    n0 : float
+        Reference spatial frequency [cycle/m].
+
+    Returns
+    -------
+    float
+        Variance [m²].
+    """
     g0 = ISO8608_GD0[iso_class]
     if abs(waviness - 1.0) < 1e-12:
         return g0 * n0 * math.log(n_hi / n_lo)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 from scipy.integrate import cumulative_simpson
@@ -12,6 +13,7 @@ from scipy.integrate import cumulative_simpson
 from compactor_ros.config import load_config
 from compactor_ros.errors import ConfigError
 from compactor_ros.model.rig import FloorMotion, floor_sine, make_floor_motion, read_samples_csv
+from compactor_ros.model.seat import seat_force, seat_params
 
 
 def _rig(**over: object):
@@ -162,3 +164,48 @@ def test_bad_rig_inputs(tmp_path: Path) -> None:
         make_floor_motion(_rig(kind="samples", samples_file=str(back)), 0.1)
     with pytest.raises(ConfigError, match="bag input"):
         make_floor_motion(_rig(kind="samples", samples_file=str(tmp_path)), 1.0)
+
+
+@numba.njit(cache=True)
+def _seat_on_rig(z: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float, mass: float, args: tuple,
+                 t_skip: float) -> tuple[float, float]:
+    """RK4 of m z̈_s = seat_force(e, ė) on the floor arrays (sampled at dt/2); returns peak |z̈_s|, |z̈_f|."""
+    n = (z.shape[0] - 1) // 2
+    zs, vs = z[0], v[0]  # seat starts on the floor's motion (e = ė = 0)
+    acc_max, floor_max = 0.0, 0.0
+    (k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) = args
+    for i in range(n - 1):
+        j = 2 * i
+        e1, ed1 = zs - z[j], vs - v[j]
+        a1 = seat_force(e1, ed1, k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) / mass
+        e2, ed2 = zs + 0.5 * dt * vs - z[j + 1], vs + 0.5 * dt * a1 - v[j + 1]
+        a2 = seat_force(e2, ed2, k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) / mass
+        e3, ed3 = zs + 0.5 * dt * (vs + 0.5 * dt * a1) - z[j + 1], vs + 0.5 * dt * a2 - v[j + 1]
+        a3 = seat_force(e3, ed3, k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) / mass
+        e4, ed4 = zs + dt * (vs + 0.5 * dt * a2) - z[j + 2], vs + dt * a3 - v[j + 2]
+        a4 = seat_force(e4, ed4, k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) / mass
+        zs += dt * (vs + dt * (a1 + a2 + a3) / 6.0)
+        vs += dt * (a1 + 2 * a2 + 2 * a3 + a4) / 6.0
+        if i * dt > t_skip:
+            acc_max = max(acc_max, abs(a1))
+            floor_max = max(floor_max, abs(a[j]))
+    return acc_max, floor_max
+
+
+@pytest.mark.parametrize("kind", ["passive", "nss"])
+@pytest.mark.parametrize("f", [0.5, 1.31, 4.0])
+def test_rig_transmissibility_of_seat_laws_matches_1dof(kind: str, f: float) -> None:
+    # Consistent floor kinematics + the seat law give the analytic base-excitation transmissibility
+    # |T| = sqrt((k² + (cω)²) / ((k - mω²)² + (cω)²)) with k the tangent stiffness (small amplitude).
+    amp = 0.05
+    cfg = _rig(kind="sine", freq_hz=f, amp_ms2=amp)
+    p = seat_params(cfg, kind)
+    t_end, dt = 40.0, 1e-3
+    fm = make_floor_motion(cfg, t_end)
+    z, v, a = fm.sample(np.arange(int(t_end / dt) * 2 + 3) * (dt / 2))
+    got, floor = _seat_on_rig(z, v, a, dt, p.mass, p.force_args(), 25.0)
+    w = 2 * math.pi * f
+    k, c, m = p.k_tan, p.c_s, p.mass
+    t_exact = math.sqrt((k**2 + (c * w) ** 2) / ((k - m * w**2) ** 2 + (c * w) ** 2))
+    assert floor == pytest.approx(amp, rel=1e-3)
+    assert got / floor == pytest.approx(t_exact, rel=0.01)
