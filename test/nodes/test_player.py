@@ -1,0 +1,309 @@
+"""Bag player: a rosbags-written bag played into in-process subscribers (private context, bounded loops)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import ClassVar
+
+import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+
+from compactor_ros.cli.main import main as cli_main
+from compactor_ros.cli.play import PlayOptions
+from compactor_ros.errors import BagError, ConfigError
+from compactor_ros.nodes.player_node import BagPlayer, open_bag
+
+T0_NS = 1_000_000_000_000  # bag start: 1000 s
+N = 100  # messages per data topic
+DT_NS = 10_000_000  # 100 Hz → 1 s of bag time
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+def _stamp(ns: int) -> Time:
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _imu(k: int, ns: int) -> Imu:
+    m = Imu()
+    m.header.stamp = _stamp(ns)
+    m.header.frame_id = "seat"
+    m.linear_acceleration.z = 9.81 + 0.01 * k
+    m.linear_acceleration.x = -0.5 * k
+    m.orientation_covariance[0] = -1.0
+    m.angular_velocity_covariance[0] = -1.0
+    return m
+
+
+def _joint(k: int, ns: int) -> JointState:
+    m = JointState()
+    m.header.stamp = _stamp(ns)
+    m.name = ["seat_suspension", "seat_heave"]
+    m.position = [1e-4 * k, 0.0]
+    m.velocity = [1e-3 * k, -2e-3 * k]
+    m.effort = [10.0 * k, 0.0]
+    return m
+
+
+def _diag(k: int, ns: int) -> DiagnosticArray:
+    m = DiagnosticArray()
+    m.header.stamp = _stamp(ns)
+    st = DiagnosticStatus(level=DiagnosticStatus.OK, name="metrics", message=f"k={k}")
+    st.values = [KeyValue(key="a_w", value=f"{0.1 * k:.3f}")]
+    m.status = [st]
+    return m
+
+
+def make_bag(path: Path, *, with_clock: bool = True, extra: tuple[str, str] | None = None) -> dict:
+    """Write a rosbag2 MCAP with rosbags (independent writer); returns {topic: [(log_ns, msg), ...]}."""
+    truth: dict[str, list] = {"/seat/imu": [], "/seat/suspension": [], "/metrics": [], "/note": []}
+    if with_clock:
+        truth["/clock"] = []
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {
+            "/seat/imu": w.add_connection("/seat/imu", "sensor_msgs/msg/Imu", typestore=TYPESTORE),
+            "/seat/suspension": w.add_connection("/seat/suspension", "sensor_msgs/msg/JointState",
+                                                 typestore=TYPESTORE),
+            "/metrics": w.add_connection("/metrics", "diagnostic_msgs/msg/DiagnosticArray",
+                                         typestore=TYPESTORE),
+            "/note": w.add_connection("/note", "std_msgs/msg/String", typestore=TYPESTORE),
+        }
+        if with_clock:
+            conns["/clock"] = w.add_connection("/clock", "rosgraph_msgs/msg/Clock", typestore=TYPESTORE)
+        if extra is not None:
+            conns[extra[0]] = w.add_connection(extra[0], extra[1], typestore=TYPESTORE)
+        for k in range(N):
+            ns = T0_NS + k * DT_NS
+            items = [("/seat/imu", _imu(k, ns)), ("/seat/suspension", _joint(k, ns))]
+            if with_clock:
+                # a recorded clock far from the log time: must not be replayed under --clock
+                items.insert(0, ("/clock", Clock(clock=_stamp(ns + 500_000_000_000))))
+            if k % 25 == 0:
+                items.append(("/metrics", _diag(k, ns)))
+            if k in (3, 60):
+                items.append(("/note", String(data=f"note {k} ünïcode")))
+            for topic, msg in items:
+                w.write(conns[topic], ns, serialize_message(msg))
+                truth[topic].append((ns, msg))
+    return truth
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory) -> tuple[Path, dict]:
+    p = tmp_path_factory.mktemp("bags") / "rec"
+    return p, make_bag(p)
+
+
+@pytest.fixture()
+def ctx():
+    c = Context()
+    rclpy.init(context=c)
+    yield c
+    rclpy.shutdown(context=c)
+
+
+class Sink:
+    """Subscribers on the bag's topics, recording (wall time, message)."""
+
+    TYPES: ClassVar[dict[str, type]] = {"/seat/imu": Imu, "/seat/suspension": JointState,
+                                        "/metrics": DiagnosticArray, "/note": String, "/clock": Clock}
+
+    def __init__(self, ctx, topics):
+        self.node = rclpy.create_node("sink", context=ctx)
+        self.got: dict[str, list] = {t: [] for t in topics}
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        for t in topics:
+            self.node.create_subscription(
+                self.TYPES[t], t, lambda m, t=t: self.got[t].append((time.monotonic(), m)), qos)
+
+
+def play_into(ctx, options: PlayOptions, topics, expect: int, timeout: float = 15.0
+              ) -> tuple[Sink, BagPlayer]:
+    sink = Sink(ctx, topics)
+    player = BagPlayer(options, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(sink.node)
+    ex.add_node(player)
+    deadline = time.monotonic() + timeout
+    # discovery first (bounded), so that nothing is published before the subscribers match
+    pubs = list(player._pubs.values()) + ([player._clock_pub] if player._clock_pub else [])
+    while not all(p.get_subscription_count() > 0 for p in pubs):
+        assert time.monotonic() < deadline, "subscribers never matched"
+        ex.spin_once(timeout_sec=0.01)
+    done = False
+    while time.monotonic() < deadline:
+        if not done:
+            wait = player.poll(time.monotonic())
+            done = wait is None
+        else:
+            wait = 0.01
+        ex.spin_once(timeout_sec=min(wait or 0.0, 0.005))
+        if done and sum(len(v) for v in sink.got.values()) >= expect:
+            break
+    for _ in range(20):  # drain stragglers (bounded)
+        ex.spin_once(timeout_sec=0.005)
+    ex.shutdown()
+    return sink, player
+
+
+def _same(a, b) -> None:
+    """Decoded fields equal (never compare raw CDR: padding differs, spec/ros2.md §9)."""
+    assert type(a) is type(b)
+    assert a == b  # rclpy messages compare field by field
+
+
+def test_every_message_arrives_in_order_with_identical_fields(ctx, bag):
+    path, truth = bag
+    topics = ["/seat/imu", "/seat/suspension", "/metrics", "/note", "/clock"]
+    n_expect = sum(len(truth[t]) for t in topics)
+    sink, player = play_into(ctx, PlayOptions(bag=str(path), rate=2.0), topics, n_expect)
+    assert player.published == n_expect
+    for t in topics:
+        got = [m for _, m in sink.got[t]]
+        want = [m for _, m in truth[t]]
+        assert len(got) == len(want), t
+        for a, b in zip(got, want, strict=True):
+            _same(a, b)
+
+
+def test_rate_scales_the_timing(ctx, bag):
+    path, _ = bag
+    spans = {}
+    for rate in (1.0, 4.0):
+        opts = PlayOptions(bag=str(path), rate=rate, topics=("/seat/imu",))
+        sink, _ = play_into(ctx, opts, ["/seat/imu"], N)
+        t = [w for w, _ in sink.got["/seat/imu"]]
+        assert len(t) == N
+        spans[rate] = t[-1] - t[0]
+    bag_span = (N - 1) * DT_NS / 1e9  # 0.99 s
+    assert spans[1.0] == pytest.approx(bag_span, abs=0.15)
+    assert spans[4.0] == pytest.approx(bag_span / 4, abs=0.1)
+
+
+def test_clock_from_recorded_time_replaces_recorded_clock(ctx, bag):
+    path, truth = bag
+    sink, player = play_into(ctx, PlayOptions(bag=str(path), rate=4.0, clock=True), ["/clock", "/seat/imu"],
+                             N + N)
+    clocks = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in sink.got["/clock"]]
+    log_times = sorted({ns for t in truth if t != "/clock" for ns, _ in truth[t]})
+    assert clocks == sorted(clocks)  # monotonic
+    assert clocks[0] == log_times[0] and clocks[-1] == log_times[-1]
+    assert set(log_times) <= set(clocks)  # one tick per message instant (plus fillers while waiting)
+    assert max(clocks) < T0_NS + 500_000_000_000  # the recorded /clock was not replayed
+    assert "/clock" not in player.played_topics
+
+
+def test_start_offset_and_topic_selection(ctx, bag):
+    path, truth = bag
+    opts = PlayOptions(bag=str(path), rate=4.0, start_offset=0.5, topics=("/seat/suspension", "/note"))
+    want_js = [m for ns, m in truth["/seat/suspension"] if ns >= T0_NS + 500_000_000]
+    want_note = [m for ns, m in truth["/note"] if ns >= T0_NS + 500_000_000]
+    sink, _ = play_into(ctx, opts, ["/seat/suspension", "/note", "/seat/imu"], len(want_js) + len(want_note))
+    assert [m for _, m in sink.got["/seat/suspension"]] == want_js
+    assert [m for _, m in sink.got["/note"]] == want_note
+    assert sink.got["/seat/imu"] == []  # not selected
+
+
+def test_loop_plays_again(ctx, tmp_path):
+    p = tmp_path / "small"
+    truth = make_bag(p, with_clock=False)
+    opts = PlayOptions(bag=str(p), rate=10.0, loop=True, topics=("/note",))
+    sink = Sink(ctx, ["/note"])
+    player = BagPlayer(opts, context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(sink.node)
+    ex.add_node(player)
+    deadline = time.monotonic() + 10.0
+    while player._pubs["/note"].get_subscription_count() == 0 and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.01)
+    while len(sink.got["/note"]) < 6 and time.monotonic() < deadline:
+        wait = player.poll(time.monotonic())
+        assert wait is not None  # a looping player never ends
+        ex.spin_once(timeout_sec=min(wait, 0.005))
+    ex.shutdown()
+    want = [m.data for _, m in truth["/note"]]
+    assert [m.data for _, m in sink.got["/note"]][:6] == want * 3
+    assert player.loops >= 2
+
+
+def test_truncated_bag_plays_up_to_last_complete_chunk(ctx, tmp_path):
+    """A recorder killed mid-write: no summary, a partial last chunk. Written with mcap's own writer."""
+    from mcap.writer import Writer as McapWriter
+
+    from compactor_ros.bag.schema import full_definition
+
+    p = tmp_path / "killed.mcap"
+    msgs = []
+    with p.open("wb") as fh:
+        w = McapWriter(fh, chunk_size=2048)
+        w.start(profile="ros2", library="test")
+        text = full_definition("std_msgs/msg/String").encode()
+        sid = w.register_schema("std_msgs/msg/String", "ros2msg", text)
+        cid = w.register_channel("/note", "cdr", sid)
+        for k in range(400):
+            m = String(data=f"message {k:04d} " + "x" * 40)
+            w.add_message(cid, log_time=T0_NS + k * 1_000_000, publish_time=T0_NS + k * 1_000_000,
+                          data=serialize_message(m))
+            msgs.append(m)
+        w.finish()
+    # cut in the middle of a chunk, from the complete file's chunk index
+    from mcap.reader import make_reader
+
+    with p.open("rb") as fh:
+        chunks = sorted(make_reader(fh).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    j = len(chunks) * 2 // 3
+    cut = chunks[j].chunk_start_offset + chunks[j].chunk_length // 2
+    n_complete = sum(1 for k in range(400) if T0_NS + k * 1_000_000 < chunks[j].message_start_time)
+    raw = p.read_bytes()
+    p.write_bytes(raw[:cut])  # the partial chunk, summary and footer are lost
+    b = open_bag(p)
+    assert b.topics["/note"].msgtype == "std_msgs/msg/String"
+    readable = sum(1 for _ in b.messages())
+    assert b.truncated
+    sink, player = play_into(ctx, PlayOptions(bag=str(p), rate=20.0), ["/note"], readable, timeout=10.0)
+    got = [m for _, m in sink.got["/note"]]
+    assert 100 < len(got) == n_complete < 400  # every message of the complete chunks
+    assert got == msgs[: len(got)]  # a prefix: nothing before the cut is lost or altered
+    assert len(got) == player.published == readable
+
+
+def test_errors_name_the_problem(ctx, tmp_path, bag):
+    path, _ = bag
+    with pytest.raises(BagError, match="bag not found"):
+        open_bag(tmp_path / "nope.mcap")
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap at all")
+    with pytest.raises(BagError, match=r"junk\.mcap"):
+        open_bag(tmp_path / "junk.mcap")
+    with pytest.raises(ConfigError, match="--rate"):
+        PlayOptions(bag=str(path), rate=0.0)
+    with pytest.raises(ConfigError, match="--start-offset"):
+        PlayOptions(bag=str(path), start_offset=-1.0)
+    with pytest.raises(BagError, match="/nope"):
+        BagPlayer(PlayOptions(bag=str(path), topics=("/nope",)), context=ctx)
+    odd = tmp_path / "odd"
+    make_bag(odd, with_clock=False, extra=("/cmd_vel", "geometry_msgs/msg/Twist"))
+    with pytest.raises(BagError, match=r"/cmd_vel \(geometry_msgs/msg/Twist\)"):
+        BagPlayer(PlayOptions(bag=str(odd)), context=ctx)
+    node = BagPlayer(PlayOptions(bag=str(odd), topics=("/note",)), context=ctx)  # selected away: fine
+    node.destroy_node()
+
+
+def test_cli_one_line_errors(tmp_path, capsys):
+    assert cli_main(["play", str(tmp_path / "missing.mcap")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bag not found" in err[0] and err[0].startswith("compactor play: error:")
+    with pytest.raises(SystemExit) as exc:
+        cli_main(["play", str(tmp_path / "x.mcap"), "--rate", "-2"])
+    assert exc.value.code == 2
+    assert "--rate" in capsys.readouterr().err
