@@ -92,6 +92,8 @@ class SeatController:
         self._n_clipped = 0
         self._inj = 0.0
         self._cmd_energy = 0.0
+        self._n_active = 0
+        self._active_energy = 0.0
         self._diss = 0.0
         self._max_u = 0.0
         self._max_fd = 0.0
@@ -158,7 +160,11 @@ class SeatController:
         else:
             u = self.actuator.apply(u_law, dt)  # type: ignore[call-arg]
             self._inj -= u * ec * dt
-        self._cmd_energy -= u * ec * dt
+        p = -u * ec  # power of the command into the seat [W]
+        self._cmd_energy += p * dt
+        if p > 0.0:
+            self._n_active += 1
+            self._active_energy += p * dt
         a = abs(u)
         if a > self._max_u:
             self._max_u = a
@@ -172,6 +178,8 @@ class SeatController:
         F_D != F*; ideal: 0), ``injected_energy_J`` (ideal: -int u_c ec dt, > 0 means the actuator needs
         active power; semi-active: -int F_D ec dt of the damper, <= 0 by construction),
         ``command_energy_J`` (-int u_c ec dt in both modes, for side-by-side reports),
+        ``active_power_fraction`` and ``active_energy_J`` (share of updates with -u_c ec > 0 and the
+        integral of that positive part: what a force actuator would have to supply from a power source),
         ``max_abs_force`` (max |u_c|) [N]; semi-active also ``dissipated_energy_J`` and
         ``max_abs_damper_force`` (max |F_D|) [N]; fuzzy-pid also ``mean_gains`` (mean K_p, K_i, K_d) and
         ``integral`` [m s].
@@ -184,6 +192,8 @@ class SeatController:
             "clipped_fraction": (self._n_clipped / n) if n else 0.0,
             "injected_energy_J": float(self._inj),
             "command_energy_J": float(self._cmd_energy),
+            "active_power_fraction": (self._n_active / n) if n else 0.0,
+            "active_energy_J": float(self._active_energy),
             "max_abs_force": float(self._max_u),
         }
         if self._semi:

@@ -95,8 +95,9 @@ def test_last_rules(cfg):
     assert all(r[3] == pytest.approx(0.5) for r in rules)
 
 
-def test_semi_active_run_is_dissipative_bounded_and_freezes_integral(cfg):
-    c = cfg.with_overrides({"controller.actuator": "semi-active"})
+@pytest.mark.parametrize("c_min_factor", [0.5, 1.0, 2.0])
+def test_semi_active_run_is_dissipative_bounded_and_freezes_integral(cfg, c_min_factor):
+    c = cfg.with_overrides({"controller.actuator": "semi-active", "controller.c_min_factor": c_min_factor})
     ctrl = make_controller(c)
     c_s, f_max = c.seat.c_s, c.controller.f_max
     dt = c.run.dt_exchange
@@ -110,7 +111,8 @@ def test_semi_active_run_is_dissipative_bounded_and_freezes_integral(cfg):
         u = ctrl.update(float(tk), float(ek), float(eck), 0.0)
         f_total = c_s * eck + u  # what the plant applies: the damper force F_D
         assert f_total * eck >= -1e-12
-        assert abs(f_total) <= max(f_max, c_s * abs(eck)) + 1e-9
+        assert abs(f_total) <= max(f_max, c_min_factor * c_s * abs(eck)) + 1e-9
+        assert abs(f_total) >= c_min_factor * c_s * abs(eck) - 1e-9
         st = ctrl.stats()
         if st["clipped_fraction"] * st["n_updates"] > n_clip_prev + 0.5:
             assert st["integral"] == integral_prev  # frozen while clipped
@@ -124,3 +126,22 @@ def test_semi_active_run_is_dissipative_bounded_and_freezes_integral(cfg):
     assert st["dissipated_energy_J"] == pytest.approx(-st["injected_energy_J"])
     assert st["max_abs_damper_force"] <= f_max + 1e-9
     json.dumps(st)
+
+
+def test_active_power_accounting(cfg):
+    ctrl = make_controller(cfg)  # ideal
+    dt = cfg.run.dt_exchange
+    # e = 0, ec = 0.1 m/s: u = k_d ec > 0, so the power -u ec into the seat is < 0: dissipative.
+    for k in range(10):
+        ctrl.update(k * dt, 0.0, 0.1, 0.0)
+    st = ctrl.stats()
+    assert st["active_power_fraction"] == 0.0
+    assert st["active_energy_J"] == 0.0
+    # e = 0.01 m, ec = -0.02 m/s: u = k_p e + k_i I + k_d ec >= 10 - 0.4 N > 0, so -u ec > 0: active power.
+    ctrl.reset()
+    for k in range(10):
+        u = ctrl.update(k * dt, 0.01, -0.02, 0.0)
+    st = ctrl.stats()
+    assert u > 0.0
+    assert st["active_power_fraction"] == 1.0
+    assert st["active_energy_J"] == pytest.approx(st["command_energy_J"]) and st["active_energy_J"] > 0.0
