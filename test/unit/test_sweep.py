@@ -105,6 +105,19 @@ def test_2x2_sweep_equals_four_single_simulations(grid, pooled):
     assert len(set(vals)) == 4
 
 
+def test_2x2_sweep_equals_four_compactor_sim_commands(grid, pooled, capsys):
+    for pt, r in zip(grid.points, pooled, strict=True):
+        rc = cli_main(["sim", "--model", "1d", "--duration", "5", "--warmup", "2",
+                       "--seat", pt.overrides["run.seat"], "--seat-mass", str(pt.overrides["seat.mass"]),
+                       "--seed", str(pt.overrides["run.seed"]), "--json"])
+        assert rc == 0
+        one = json.loads(capsys.readouterr().out)
+        assert one["config_digest"] == pt.digest
+        assert one["seat_a_rms"] == r["metrics"]["a_rms"]
+        for k in ("a_w", "vdv", "psd_peak_below_4hz", "psd_peak_below_4hz_hz"):
+            assert one[k] == r["metrics"][k], k
+
+
 def test_serial_path_equals_pool(grid, pooled):
     serial = run_configs([grid.config(p) for p in grid.points[:2]], workers=1)
     for a, b in zip(serial, pooled[:2], strict=True):
