@@ -458,7 +458,8 @@ def _sensitivity(base: Config, plan: Plan, by: dict[str, Any], per_seat: dict[An
         b = ref.get(seat)
         run = {"seat": seat, "value": c.meta["value"],
                "a_rms": _m(r, "a_rms"), "a_w": _m(r, "a_w"),
-               "psd_peak_below_4hz": _m(r, "psd_peak_below_4hz")}
+               "psd_peak_below_4hz": _m(r, "psd_peak_below_4hz"),
+               "psd_peak_below_4hz_hz": _m(r, "psd_peak_below_4hz_hz")}
         if b is not None:
             run["a_rms_change_pct"] = 100 * (run["a_rms"] / _m(b, "a_rms") - 1)
             run["a_w_change_pct"] = 100 * (run["a_w"] / _m(b, "a_w") - 1)
@@ -762,14 +763,15 @@ def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
           + ", ".join(f"{SEAT_LABEL.get(k, k)} {v['a_rms']:.4f} m/s²" for k, v in ref.items())
           + f"; SAC+NSS reduction {_f(sens['reference_sacnss_reduction_pct'], 1)} % (paper "
           f"{paper.FIG11B_AWS_RED_PCT['sac+nss'].value} %). Sorted by the largest |change|.\n")
-        w("| key | base | value | seat | a_rms (m/s²) | change | a_w change | SAC+NSS reduction |\n"
-          "|---|---|---|---|---|---|---|---|")
+        w("| key | base | value | seat | a_rms (m/s²) | change | a_w change | PSD peak < 4 Hz at (Hz) | "
+          "SAC+NSS reduction |\n|---|---|---|---|---|---|---|---|---|")
         for row in sens["parameters"]:
             for run in row["runs"]:
                 red = row["sacnss_reduction_pct"].get(repr(run["value"]))
                 w(f"| `{row['key']}` | {row['base']} | {run['value']} | {SEAT_LABEL.get(run['seat'])} | "
                   f"{run['a_rms']:.4f} | {_f(run.get('a_rms_change_pct'), 1)} % | "
-                  f"{_f(run.get('a_w_change_pct'), 1)} % | {_f(red, 1)} % |")
+                  f"{_f(run.get('a_w_change_pct'), 1)} % | {_f(run['psd_peak_below_4hz_hz'], 2)} | "
+                  f"{_f(red, 1)} % |")
     if sens["not_varied"]:
         w("\nNot varied: " + "; ".join(f"`{x['key']}` ({x['reason']})" for x in sens["not_varied"]) + ".")
     if "sensitivity" in figs:
@@ -840,27 +842,27 @@ def _figures(out: Path, comp: dict[str, Any], cases: Sequence[Case], results: Se
                   and c.psd]
         if not curves:
             continue
-        fig, ax = plt.subplots(figsize=(6, 3.6))
+        # the ISO engineer's generic PSD overlay (compactor_ros/plots.py), log y
+        from compactor_ros.plots import psd_overlay
+
+        lines = {}
         for c, r in curves:
             text = (MODEL_LABEL.get(c.meta.get("model"), "") if lab == "model" else
                     SEAT_LABEL.get(c.meta["seat"], c.meta["seat"])
                     + (" semi-active" if c.meta.get("actuator") == "semi-active" else ""))
-            ax.plot(r["psd"]["f"], r["psd"]["G"], lw=1.2, label=text)
+            lines[text] = (np.asarray(r["psd"]["f"]), np.asarray(r["psd"]["G"]))
+        ps = comp["settings"]["psd"]
         if group == "models":
-            for v in paper.TABLE6.values():
-                ax.plot(v["psd_peak_hz"].value, v["psd_peak"].value, "kx")
-            ax.plot([], [], "kx", label="paper Table 6 peaks")
+            ref = "paper Table 6 peaks: " + ", ".join(
+                f"{MODEL_LABEL[m]} {v['psd_peak'].value:g} at {v['psd_peak_hz'].value:g} Hz"
+                for m, v in paper.TABLE6.items())
         else:
-            for v in paper.TABLE8_PSD_BELOW_4HZ.values():
-                ax.axhline(v.value, color="0.6", lw=0.6, ls=":")
-            ax.plot([], [], color="0.6", lw=0.6, ls=":", label="paper Table 8 levels")
-        ax.axvline(4.0, color="0.3", lw=0.6, ls="--")
-        ax.set_xlim(0, 10)
-        ax.set_xlabel("frequency (Hz)")
-        ax.set_ylabel("PSD of raw seat acc. (m² s⁻³)")
-        ax.set_title(title + " (raw, Welch/Hann)")
-        ax.legend(fontsize=7)
-        save(fig, name)
+            ref = "paper Table 8 max < 4 Hz: " + ", ".join(
+                f"{SEAT_LABEL[k]} {v.value:g}" for k, v in paper.TABLE8_PSD_BELOW_4HZ.items())
+        note = (f"raw seat acceleration, Welch Hann {100 * ps['overlap']:g} %, df {ps['df_hz']:g} Hz, "
+                f"{ps['averages']} avg, seed {comp['settings']['seed0']}\n{ref}")
+        figs[name] = str(psd_overlay(out / f"{name}.png", lines, title=title, f_max=10.0, note=note,
+                                     ylabel="PSD of raw seat acceleration [m² s⁻³]"))
     for g, xl in (("fig12a", "driver mass (kg)"), ("fig12b", "speed (km/h)")):
         f12 = comp["fig12"].get(g)
         if not f12 or not f12["curves"]:
