@@ -24,7 +24,8 @@ Kinds (``rig.kind``)
   quadratic, z piecewise cubic), then baseline-corrected: the least-squares quadratic ``p(t)`` of z is removed
   from z, ``p'`` from v and ``p''`` from a (removes an acceleration offset such as a gravity or bias term and
   the unknown initial velocity, keeping ``a = v̇``, ``v = ż`` exact). An optional zero-phase high-pass
-  (``rig.highpass_hz`` if the config has it, else off) is applied to a before integrating.
+  (``rig.highpass_hz`` if the config has it, else off) is applied to a before integrating. A path ending in
+  ``.mcap`` or a bag directory is read as a recorded bag: the ``/cab_floor/imu`` topic, ``a = z - g``.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ __all__ = [
     "FloorMotion",
     "floor_sine",
     "make_floor_motion",
+    "read_samples_bag",
     "read_samples_csv",
 ]
 
@@ -305,6 +307,46 @@ def read_samples_csv(path: str | Path, key: str = "rig.samples_file") -> tuple[_
     return arr[:, 0].copy(), arr[:, 1].copy()
 
 
+#: Topic of the cab-floor IMU in recorded bags (architecture.md "bag/").
+FLOOR_IMU_TOPIC = "/cab_floor/imu"
+
+
+def read_samples_bag(path: str | Path, gravity: float, topic: str = FLOOR_IMU_TOPIC,
+                     key: str = "rig.samples_file") -> tuple[_F64, _F64]:
+    """Floor acceleration samples from a recorded rosbag2 (MCAP file or bag directory).
+
+    Parameters
+    ----------
+    path : str or Path
+        Bag written by ``compactor run`` / the recorder (``/cab_floor/imu``, sensor_msgs/msg/Imu).
+    gravity : float
+        g [m/s²]; REP-145 IMUs read ``linear_acceleration.z = z̈ + g``, so ``a = z - g``.
+    topic : str
+        IMU topic.
+    key : str
+        Config key named in error messages.
+
+    Returns
+    -------
+    t, a : ndarray
+        Stamps from the first message [s] and vertical acceleration without gravity [m/s²].
+
+    Raises
+    ------
+    ConfigError
+        The bag cannot be read or lacks the topic (the reader's message, prefixed with the key).
+    """
+    # Lazy: the bag reader (mcap, rosbags) is only needed for this input kind.
+    from compactor_ros.bag.reader import read_imu
+    from compactor_ros.errors import CompactorError
+
+    try:
+        series = read_imu(path, topic)
+    except CompactorError as exc:
+        raise ConfigError(f"{key}: {exc}") from None
+    return np.asarray(series.t, dtype=float), np.asarray(series.az, dtype=float) - gravity
+
+
 def make_floor_motion(cfg: Any, t_end: float) -> FloorMotion:
     """Build the rig's floor motion from ``cfg.rig`` for a run of ``t_end`` seconds (warm-up included).
 
@@ -347,9 +389,10 @@ def make_floor_motion(cfg: Any, t_end: float) -> FloorMotion:
         if not path:
             raise ConfigError("rig.samples_file: rig.kind 'samples' needs a CSV file of t, a")
         p = Path(path)
-        if p.is_dir() or p.suffix.lower() in (".mcap", ".db3"):
-            raise ConfigError(f"rig.samples_file: {p}: bag input is not supported yet; give a CSV of t, a")
-        t, a = read_samples_csv(p)
+        if p.is_dir() or p.suffix.lower() == ".mcap":
+            t, a = read_samples_bag(p, float(cfg.gravity))
+        else:
+            t, a = read_samples_csv(p)
         hp = float(cfg.get("rig.highpass_hz", 0.0) or 0.0)
         return _make_samples(t, a, float(t_end), hp, "rig.samples_file")
     raise ConfigError(f"rig.kind: {kind!r} has no floor motion (choose sine, sweep or samples)")

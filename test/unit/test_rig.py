@@ -162,8 +162,8 @@ def test_bad_rig_inputs(tmp_path: Path) -> None:
     _write_csv(back, np.array([0.0, 0.2, 0.1, 0.3]), np.zeros(4))
     with pytest.raises(ConfigError, match="increasing"):
         make_floor_motion(_rig(kind="samples", samples_file=str(back)), 0.1)
-    with pytest.raises(ConfigError, match="bag input"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(tmp_path)), 1.0)
+    with pytest.raises(ConfigError, match=r"rig\.samples_file"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(tmp_path)), 1.0)  # a directory, not a bag
 
 
 @numba.njit(cache=True)
@@ -209,3 +209,48 @@ def test_rig_transmissibility_of_seat_laws_matches_1dof(kind: str, f: float) -> 
     t_exact = math.sqrt((k**2 + (c * w) ** 2) / ((k - m * w**2) ** 2 + (c * w) ** 2))
     assert floor == pytest.approx(amp, rel=1e-3)
     assert got / floor == pytest.approx(t_exact, rel=0.01)
+
+
+def _write_imu_bag(path: Path, t: np.ndarray, az: np.ndarray, topic: str = "/cab_floor/imu") -> None:
+    """An MCAP rosbag2 written by rosbags (independent of the project's writer)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    Imu = ts.types["sensor_msgs/msg/Imu"]
+    Header = ts.types["std_msgs/msg/Header"]
+    Time = ts.types["builtin_interfaces/msg/Time"]
+    Quat = ts.types["geometry_msgs/msg/Quaternion"]
+    Vec = ts.types["geometry_msgs/msg/Vector3"]
+    cov = np.zeros(9)
+    cov_unknown = cov.copy()
+    cov_unknown[0] = -1.0
+    with Writer(path, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection(topic, Imu.__msgtype__, typestore=ts)
+        for ti, ai in zip(t, az, strict=True):
+            ns = round(float(ti) * 1e9)
+            msg = Imu(header=Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="cab_floor"),
+                      orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0), orientation_covariance=cov_unknown,
+                      angular_velocity=Vec(x=0.0, y=0.0, z=0.0), angular_velocity_covariance=cov_unknown,
+                      linear_acceleration=Vec(x=0.0, y=0.0, z=float(ai)), linear_acceleration_covariance=cov)
+            w.write(conn, ns, ts.serialize_cdr(msg, Imu.__msgtype__))
+
+
+def test_samples_from_recorded_bag(tmp_path: Path) -> None:
+    f, A, T, fs, g = 1.5, 0.8, 30.0, 200.0, 9.81
+    w = 2 * math.pi * f
+    t = 100.0 + np.arange(0.0, T + 0.5 / fs, 1.0 / fs)
+    bag = tmp_path / "run"
+    _write_imu_bag(bag, t, A * np.sin(w * (t - t[0])) + g)  # REP-145: z̈ + g
+    cfg = _rig(kind="samples", samples_file=str(bag))
+    fm = make_floor_motion(cfg, T)
+    tg = np.arange(0.0, T, 1e-3)
+    z, _, acc = fm.sample(tg)
+    np.testing.assert_allclose(acc, A * np.sin(w * tg), atol=5e-3 * A)
+    # baseline-fit leakage of a 45-period record: a few % of the displacement amplitude
+    np.testing.assert_allclose(z, -A / w**2 * np.sin(w * tg), atol=0.05 * A / w**2)
+    # a bag without the floor topic: one clear error naming the key
+    other = tmp_path / "other"
+    _write_imu_bag(other, t[:10], np.zeros(10), topic="/seat/imu")
+    with pytest.raises(ConfigError, match=r"rig\.samples_file.*cab_floor"):
+        make_floor_motion(_rig(kind="samples", samples_file=str(other)), 0.01)
