@@ -2,8 +2,8 @@
 
 Each weighting is the cascade H = H_h·H_l·H_t·H_s of the four Annex A stages (spec/iso2631.md §2); a corner
 at infinity removes its stage. ``Weighting.response(f)`` is the exact analog response used offline (FFT);
-``Weighting.sos(fs)`` is the streaming realisation as scipy second-order sections (bilinear transform, each
-section prewarped, see :data:`PREWARP_AV_HZ`); ``Weighting.stages(fs)`` gives fresh configured stage objects.
+``Weighting.sos(fs)`` is the streaming realisation as scipy second-order sections (bilinear transform,
+each section prewarped, see :data:`PREWARP_AV_LP_HZ`); ``Weighting.stages(fs)`` gives configured stages.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 from compactor_ros.comfort.stages import AVTransition, HighPass, LowPass, Stage, UpwardStep
 from compactor_ros.errors import ConfigError
 
-__all__ = ["PARAMETERS", "PREWARP_AV_HZ", "Weighting", "weighting"]
+__all__ = ["PARAMETERS", "PREWARP_AV_LP_HZ", "Weighting", "weighting"]
 
 _INF = math.inf
 
@@ -41,14 +41,19 @@ USES: dict[str, str] = {
     "Wj": "head, recumbent",
 }
 
-#: Prewarp frequency [Hz] of the acceleration–velocity transition section (design choice, iso2631.md §4).
-#: The high-pass, low-pass and upward step are prewarped at their own corner (geometric mean f5·f6 for the
-#: step). The a-v transition falls as 1/f above f4, so its bilinear error grows towards the top of the band;
-#: prewarping it near the top of the 0.5–80 Hz band instead of at f4 keeps the whole cascade within 1 % of
-#: the analog |H| up to 80 Hz at fs = 1 kHz (measured: +0.65 %; plain bilinear −3.4 %), +0.16 % at 2 kHz.
-#: Below 500 Hz the prewarp frequency is fs/10: +2.7 % up to 80 Hz at 500 Hz; at 200 Hz +1.0 % up to 16 Hz,
-#: −5.3 % at 31.5 Hz (an fs of 200 Hz cannot carry the Wk band to 80 Hz). See test/unit/test_weightings.py.
-PREWARP_AV_HZ = 50.0
+#: Prewarp frequencies [Hz] of the streaming cascade (design choice, iso2631.md §4), used when the
+#: weighting has an acceleration–velocity transition with f3 < ∞ (Wk, Wd, Wc, We): (a-v transition, low-pass).
+#: The a-v transition falls as 1/f above f4, so its bilinear error grows towards the top of the band; the
+#: pair was chosen by a minimax search of the whole cascade's |H| error against the analog response over
+#: 0.5–80 Hz at fs = 1 kHz (prewarping the low-pass above its corner offsets the a-v stage's error).
+#: Measured max |error| to 80 Hz (test/unit/test_weightings.py): 1 kHz 0.16 %, 2 kHz 0.04 %, 500 Hz 0.98 %,
+#: 400 Hz 2.2 % (plain bilinear: 3.4 %, 0.8 %, 13.9 %, 22 %). Below 400 Hz the pair scales with fs
+#: (PREWARP_LOW_RATE × fs): 200 Hz gives 1.05 % to 16 Hz and 7.1 % to 31.5 Hz (200 Hz cannot carry Wk).
+#: The high-pass and upward step are prewarped at their corners (geometric mean f5·f6 for the step), and so is
+#: the low-pass of a weighting without an a-v transition (Wj: 0.71 % to 80 Hz at 1 kHz).
+PREWARP_AV_LP_HZ = (22.0, 130.0)
+PREWARP_LOW_RATE = (0.06, 0.26)
+PREWARP_MIN_FS = 400.0
 
 
 @dataclass(frozen=True)
@@ -74,17 +79,25 @@ class Weighting:
         fs
             Sample rate [Hz]; when given, each stage is configured (digital coefficients, state at rest).
         prewarp
-            Prewarp each section (see :data:`PREWARP_AV_HZ`); False gives the plain bilinear transform.
+            Prewarp each section (see :data:`PREWARP_AV_LP_HZ`); False gives the plain bilinear transform.
         """
         out: list[Stage] = []
+        tuned = fs is not None and math.isfinite(self.f3) and math.isfinite(self.f4) and self.f2 >= 50.0
+        if tuned:
+            assert fs is not None
+            p_av, p_lp = (PREWARP_AV_LP_HZ if fs >= PREWARP_MIN_FS
+                          else (PREWARP_LOW_RATE[0] * fs, PREWARP_LOW_RATE[1] * fs))
         if math.isfinite(self.f1):
             out.append(HighPass(self.f1))
         if math.isfinite(self.f2):
-            out.append(LowPass(self.f2))
+            lp = LowPass(self.f2)
+            if tuned:
+                lp.prewarp_hz = p_lp
+            out.append(lp)
         if math.isfinite(self.f4):
             st = AVTransition(self.f3, self.f4, self.q4)
-            if fs is not None and math.isfinite(self.f3) and self.f2 > PREWARP_AV_HZ:
-                st.prewarp_hz = min(PREWARP_AV_HZ, 0.1 * fs)
+            if tuned:
+                st.prewarp_hz = p_av
             out.append(st)
         if math.isfinite(self.f5) and math.isfinite(self.f6):
             out.append(UpwardStep(self.f5, self.q5, self.f6, self.q6))

@@ -103,8 +103,8 @@ def _digital_error(name: str, fs: float, f: np.ndarray, prewarp: bool = True) ->
 def test_digital_within_1pct_to_80hz_at_1khz(name: str) -> None:
     f = np.logspace(np.log10(0.5), np.log10(80.0), 400)
     err = _digital_error(name, 1000.0, f)
-    assert np.max(np.abs(err)) < 0.01
-    assert np.max(np.abs(_digital_error(name, 2000.0, f))) < 0.003
+    assert np.max(np.abs(err)) < (0.008 if name == "Wj" else 0.002)
+    assert np.max(np.abs(_digital_error(name, 2000.0, f))) < 0.002
 
 
 def test_wf_digital_in_its_band() -> None:
@@ -125,10 +125,12 @@ def test_plain_bilinear_error_matches_spec_table(fs: float, fmax: float, expecte
     assert np.max(np.abs(err[f < 8.0])) < 0.001  # < 0.1 % below 8 Hz at every fs
 
 
-def test_prewarped_behaviour_at_low_rates() -> None:
-    """Documented (weightings.PREWARP_AV_HZ): 500 Hz within 3 % to 80 Hz; 200 Hz within 1.5 % to 16 Hz."""
-    assert np.max(np.abs(_digital_error("Wk", 500.0, np.linspace(0.5, 80.0, 400)))) < 0.03
-    assert np.max(np.abs(_digital_error("Wk", 200.0, np.linspace(0.5, 16.0, 400)))) < 0.015
+def test_prewarped_behaviour_at_other_rates() -> None:
+    """Documented in weightings.PREWARP_AV_LP_HZ: 500 Hz within 1 % to 80 Hz; 200 Hz 1.1 % to 16 Hz."""
+    assert np.max(np.abs(_digital_error("Wk", 500.0, np.linspace(0.5, 80.0, 400)))) < 0.01
+    assert np.max(np.abs(_digital_error("Wk", 400.0, np.linspace(0.5, 80.0, 400)))) < 0.025
+    assert np.max(np.abs(_digital_error("Wk", 200.0, np.linspace(0.5, 16.0, 400)))) < 0.011
+    assert np.max(np.abs(_digital_error("Wj", 1000.0, np.linspace(0.5, 80.0, 400)))) < 0.008
 
 
 def test_stage_filter_equals_scipy_sosfilt() -> None:
@@ -154,4 +156,4 @@ def test_streaming_sine_gain_is_w(f: float) -> None:
     t = np.arange(int(40 * fs)) / fs
     y = signal.sosfilt(weighting("Wk").sos(fs), np.sin(2 * np.pi * f * t))
     tail = y[int(20 * fs):]  # 20 s of warm-up discarded, integer number of periods left
-    assert np.sqrt(2 * np.mean(tail**2)) == pytest.approx(_real_form("Wk", np.array([f]))[0], rel=0.01)
+    assert np.sqrt(2 * np.mean(tail**2)) == pytest.approx(_real_form("Wk", np.array([f]))[0], rel=0.002)
