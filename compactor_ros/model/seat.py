@@ -366,7 +366,8 @@ def seat_params(cfg: Any, kind: str) -> SeatParams:
     Raises
     ------
     ConfigError
-        Unknown kind, or NSS geometry with ``c <= |a - b|`` (no bar-horizontal point).
+        Unknown kind, NSS geometry with ``c <= |a - b|`` (no bar-horizontal point), or an NSS whose
+        tangent stiffness at the static equilibrium is not positive (unstable seat).
     ModelError
         No static equilibrium inside the validity range (fixed preload far from the mass).
     """
@@ -388,6 +389,14 @@ def seat_params(cfg: Any, kind: str) -> SeatParams:
         u_eq = nss_static_equilibrium(mass, m_adj, g, k_s, alpha, beta1, beta2, b)
     else:
         m_adj, u_eq = mass, 0.0
+    if kind == "nss":
+        k_tan = float(nss_stiffness(u_eq, k_s, alpha, beta1, beta2, b))
+        if not k_tan > 0.0:
+            raise ConfigError(
+                f"seat.nss.alpha: the NSS seat's tangent stiffness at its static equilibrium is "
+                f"{k_tan:.1f} N/m (unstable; model.md §7 expects about +194 N/m at the design point): "
+                "reduce alpha or beta2"
+            )
     st = s.end_stop
     return SeatParams(
         mass=mass, k_s=k_s, c_s=c_s, kind=kind, a=a, alpha=alpha, beta1=beta1, beta2=beta2, b=b, c=c,

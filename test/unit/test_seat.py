@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from compactor_ros.config import load_config
-from compactor_ros.errors import ModelError
+from compactor_ros.errors import ConfigError, ModelError
 from compactor_ros.model.seat import (
     end_stop_force,
     nss_force,
@@ -204,3 +204,13 @@ def test_large_mismatch_still_inside_validity() -> None:
     u = nss_static_equilibrium(30.0, 85.0, G, K_S, ALPHA, BETA1, BETA2, B)
     assert 0.15 < u < C
     assert K_S * u - nss_force(u, K_S, ALPHA, BETA1, BETA2, B) == pytest.approx(55.0 * G, rel=1e-9)
+
+
+def test_unstable_nss_geometry_is_rejected() -> None:
+    # alpha = 0.7: k_s [1 - 2 alpha (1 - (beta2 - 1)/beta1)] = -429 N/m at u = 0 (negative: unstable seat)
+    k0 = K_S * (1.0 - 2.0 * 0.7 * (1.0 - (BETA2 - 1.0) / BETA1))
+    assert k0 < 0
+    with pytest.raises(ConfigError, match=r"seat\.nss\.alpha"):
+        seat_params(load_config(overrides={"seat.nss.alpha": 0.7}), "nss")
+    # the passive mechanics ignore the NSS geometry
+    assert seat_params(load_config(overrides={"seat.nss.alpha": 0.7}), "passive").k_tan == K_S
