@@ -202,3 +202,38 @@ def test_bad_inputs(kind: str, match: str, bag: tuple[Path, dict], tmp_path: Pat
         target = tmp_path / "absent"
     with pytest.raises(BagError, match=match):
         read_imu(target, topic)
+
+
+def test_fast_imu_parser_equals_generic_decoder(bag: tuple[Path, dict]) -> None:
+    p, _ = bag
+    a, b = read_imu(p, "/cab_floor/imu"), read_imu(p, "/cab_floor/imu", fast=False)
+    assert a.frame_id == b.frame_id == "cab_floor"
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.az, b.az)
+
+
+@pytest.mark.parametrize("little", [True, False])
+@pytest.mark.parametrize("frame", ["", "s", "seat_link_12"])
+def test_fast_imu_parser_against_rosbags(little: bool, frame: str) -> None:
+    from compactor_ros.bag.reader import _imu_fast
+
+    msg = _imu(1_234_567_890_123, 9.7, frame, x=-0.25)
+    data = bytes(TS.serialize_cdr(msg, IMU, little_endian=little))
+    ref = TS.deserialize_cdr(data, IMU)
+    got = _imu_fast(data)
+    assert got is not None
+    assert (got.sec, got.nanosec, got.frame_id) == (ref.header.stamp.sec, ref.header.stamp.nanosec, frame)
+    assert (got.x, got.y, got.z) == (ref.linear_acceleration.x, ref.linear_acceleration.y, 9.7)
+    assert _imu_fast(data[:40]) is None  # short/foreign payloads fall back to the generic decoder
+
+
+def test_iter_raw_round_trips_through_rosbags(bag: tuple[Path, dict]) -> None:
+    from compactor_ros.bag import iter_raw
+
+    p, info = bag
+    raw = list(iter_raw(p, ["/seat/imu"]))
+    assert len(raw) == info["n"] + info["dups"]
+    topic, typ, log_ns, pub_ns, data = raw[0]
+    assert (topic, typ) == ("/seat/imu", IMU) and log_ns == pub_ns  # rosbags writes publish = log time
+    m = TS.deserialize_cdr(data, IMU)
+    assert log_ns - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec) == 50_000
