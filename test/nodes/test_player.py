@@ -119,13 +119,15 @@ class Sink:
     TYPES: ClassVar[dict[str, type]] = {"/seat/imu": Imu, "/seat/suspension": JointState,
                                         "/metrics": DiagnosticArray, "/note": String, "/clock": Clock}
 
-    def __init__(self, ctx, topics):
+    def __init__(self, ctx, topics, prefix: str = ""):
         self.node = rclpy.create_node("sink", context=ctx)
         self.got: dict[str, list] = {t: [] for t in topics}
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        for t in topics:
-            self.node.create_subscription(
-                self.TYPES[t], t, lambda m, t=t: self.got[t].append((time.monotonic(), m)), qos)
+        self.subs = {
+            t: self.node.create_subscription(
+                self.TYPES[t], prefix + t, lambda m, t=t: self.got[t].append((time.monotonic(), m)), qos)
+            for t in topics
+        }
 
 
 def play_into(ctx, options: PlayOptions, topics, expect: int, timeout: float = 15.0
@@ -137,8 +139,12 @@ def play_into(ctx, options: PlayOptions, topics, expect: int, timeout: float = 1
     ex.add_node(player)
     deadline = time.monotonic() + timeout
     # discovery first (bounded), so that nothing is published before the subscribers match
+    # (both ends: a reader of an earlier test's context may still be known to the writer for a while)
     pubs = list(player._pubs.values()) + ([player._clock_pub] if player._clock_pub else [])
-    while not all(p.get_subscription_count() > 0 for p in pubs):
+    played = set(player.played_topics) | ({"/clock"} if player._clock_pub else set())
+    subs = [s for t, s in sink.subs.items() if t in played]
+    while not (all(p.get_subscription_count() > 0 for p in pubs)
+               and all(s.get_publisher_count() > 0 for s in subs)):
         assert time.monotonic() < deadline, "subscribers never matched"
         ex.spin_once(timeout_sec=0.01)
     done = False
@@ -307,3 +313,40 @@ def test_cli_one_line_errors(tmp_path, capsys):
         cli_main(["play", str(tmp_path / "x.mcap"), "--rate", "-2"])
     assert exc.value.code == 2
     assert "--rate" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("entry", [["compactor_ros.cli.main", "play"], ["compactor_ros.nodes.player_node"]])
+def test_play_as_a_process(ctx, bag, entry):
+    """``compactor play`` and the ``player`` console script in a child process, stopped by PID if late."""
+    import subprocess
+    import sys
+
+    path, truth = bag
+    topics = ["/seat/imu", "/note"]
+    # remap onto topics of this test only: a subscriber of an earlier test whose participant is not yet
+    # forgotten by discovery must not satisfy the player's --wait
+    pre = f"/p{len(entry)}"
+    sink = Sink(ctx, [*topics, "/clock"], prefix=pre)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(sink.node)
+    remap = [a for t in (*topics, "/clock") for a in ("-r", f"{t}:={pre}{t}")]
+    cmd = [sys.executable, "-m", *entry, str(path), "--rate", "4", "--clock", "--wait", "20",
+           "--topics", *topics, "--ros-args", *remap]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 40.0
+        while proc.poll() is None and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+        for _ in range(50):
+            ex.spin_once(timeout_sec=0.01)
+        _out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        ex.shutdown()
+    assert proc.returncode == 0, err
+    for t in topics:
+        assert [m for _, m in sink.got[t]] == [m for _, m in truth[t]], t
+    clocks = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in sink.got["/clock"]]
+    assert clocks and clocks == sorted(clocks) and clocks[-1] == truth["/seat/imu"][-1][0]
