@@ -237,3 +237,46 @@ def test_iter_raw_round_trips_through_rosbags(bag: tuple[Path, dict]) -> None:
     assert (topic, typ) == ("/seat/imu", IMU) and log_ns == pub_ns  # rosbags writes publish = log time
     m = TS.deserialize_cdr(data, IMU)
     assert log_ns - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec) == 50_000
+
+
+def _plain_mcap(path: Path, *, compression: str, fs: float = 400.0, T: float = 12.0) -> None:
+    """A single-file bag from the plain mcap writer (chunk CRCs on), like ``ros2 bag record`` with zstd."""
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapWriter
+
+    text, _ = TS.generate_msgdef(IMU, ros_version=2)
+    with path.open("wb") as fh:
+        w = McapWriter(fh, chunk_size=64 * 1024, compression=CompressionType[compression.upper()])
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema(IMU, "ros2msg", text.encode())
+        cid = w.register_channel("/imu/data", "cdr", sid, metadata={"offered_qos_profiles": "[]"})
+        for k in range(round(T * fs)):
+            t_ns = 1_700_000_000_000_000_000 + round(k * 1e9 / fs)
+            z = G + 0.3 * math.sin(2 * math.pi * 3.0 * k / fs)
+            w.add_message(cid, t_ns + 300_000, bytes(TS.serialize_cdr(_imu(t_ns, z, "imu_link"), IMU)),
+                          t_ns + 200_000, k)
+        w.finish()
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_plain_mcap_writer_bag(compression: str, tmp_path: Path) -> None:
+    p = tmp_path / f"real_{compression}.mcap"
+    _plain_mcap(p, compression=compression)
+    s = read_imu(p, "/imu/data")
+    assert s.t.size == 4800 and s.frame_id == "imu_link" and not s.warnings
+    u = s.uniform()
+    assert u.fs_hz == pytest.approx(400.0, rel=1e-6) and not u.resampled  # epoch stamps, ns rounding
+    np.testing.assert_allclose(u.channels["az"] - G, 0.3 * np.sin(2 * np.pi * 3.0 * np.arange(4800) / 400),
+                               atol=1e-12)
+    np.testing.assert_allclose(s.publish_time - s.t, 200e-6, atol=1e-9)
+
+
+def test_crc_mismatch_is_corrupt(tmp_path: Path) -> None:
+    p = tmp_path / "crc.mcap"
+    _plain_mcap(p, compression="none")
+    data = bytearray(p.read_bytes())
+    i = data.index(b"imu_link", 2000)  # a frame_id inside a message of the first chunk
+    data[i:i + 3] = b"IMU"
+    p.write_bytes(bytes(data))
+    with pytest.raises(BagError, match="CRC mismatch"):
+        read_imu(p, "/imu/data")
