@@ -84,8 +84,7 @@ soil:
     c_es: {value: 70000.0, unit: N s/m, tag: paper, check: positive, why: "elastic layer damping, Table 5"}
     k_ps: {value: 6.44e+6, unit: N/m, tag: paper, check: positive, why: "plastic spring in series, Table 5"}
     epsilon: {value: 0.34, tag: paper, limits: [0.0, 1.0], why: "Table 5; equals k_ps/(k_es + k_ps): checked, not an input (model.md §3)"}
-    plasticity: {value: series, tag: design, choices: [series, ratchet], why: "A: literal series model with unilateral contact (default); B: ratchet set (model.md §3)"}
-    contact_length: {value: 0.2, unit: m, tag: estimate, range: [0.1, 0.4], why: "variant B: stored set decays over the contact length (tau = L/v0)"}
+    plasticity: {value: series, tag: design, choices: [series], why: "variant A: literal series model with unilateral contact (model.md §3); variant B (ratchet) is not implemented"}
   wheel:
     n: {value: 0.7, tag: estimate, range: [0.5, 1.1], why: "Bekker exponent, missing in the paper; Wong's LLL sandy loam (model.md §5); second calibration knob"}
     k_c: {value: 6940.0, unit: N/m^(n+1), tag: paper, check: nonnegative, why: "Bekker cohesive modulus, Table 5"}
@@ -102,7 +101,7 @@ terrain:
   dx: {value: 0.01, unit: m, tag: design, limits: [0.001, 0.05], why: "profile grid (dx <= 0.01 m, model.md §6)"}
   method: {value: harmonic, tag: design, choices: [harmonic, filtered_noise], why: "ISO 8608 synthesis (model.md §6 a/b)"}
   tracks: {value: independent, tag: estimate, choices: [independent, identical], why: "two tracks at -+b4 (Pazooki et al. 2012); identical = no roll input"}
-  envelope_length: {value: 0.0, unit: m, tag: estimate, range: [0.0, 0.4], why: "optional moving average over the contact length (envelopment); 0 = off"}
+  envelope_length: {value: 0.3, unit: m, tag: estimate, range: [0.0, 0.4], why: "moving average over the contact patch (envelopment): the rigid drum's patch is 2*sqrt(D*s0) = 0.34 m at its static sinkage s0 = 20 mm (derived), tyre patches are longer; 0 = off (model.md §6 option)"}
 
 seat:
   mass: {value: 85.0, unit: kg, tag: paper, limits: [30.0, 200.0], why: "m_s (driver + seat), Table 4; Fig 12a sweeps 60-110"}
@@ -144,6 +143,8 @@ rig:
   sweep_f0_hz: {value: 0.5, unit: Hz, tag: run, limits: [0.05, 100.0], why: "sweep start frequency"}
   sweep_f1_hz: {value: 20.0, unit: Hz, tag: run, limits: [0.05, 100.0], why: "sweep end frequency (logarithmic sweep over the run)"}
   samples_file: {value: "", tag: run, why: "CSV (t, a) or bag path for kind 'samples'"}
+  samples_topic: {value: /cab_floor/imu, tag: run, why: "IMU topic read when samples_file is a bag (gravity removed)"}
+  highpass_hz: {value: 0.0, unit: Hz, tag: run, limits: [0.0, 10.0], why: "optional high-pass of recorded samples before integration to floor motion; 0 = off"}
 
 comfort:
   weighting: {value: Wk, tag: standard, choices: [Wk, Wd, Wf, Wc, We, Wj], why: "vertical seat channel: Wk, k = 1 (ISO 2631-1 Table 1)"}

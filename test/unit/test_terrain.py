@@ -23,6 +23,7 @@ L = 2.86  # wheelbase l5 + l6 + l8 [m], model.md §2
 
 
 def _cfg(**over: object):
+    over.setdefault("envelope_length", 0.0)  # the raw ISO 8608 profile unless a test asks for envelopment
     return load_config(overrides={f"terrain.{k}": v for k, v in over.items()})
 
 
