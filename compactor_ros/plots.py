@@ -34,7 +34,8 @@ def save(fig: plt.Figure, path: str | Path) -> Path:
 
 def time_history(path: str | Path, t: np.ndarray, series: Mapping[str, np.ndarray], *, title: str,
                  ylabel: str = "acceleration [m/s²]", xlabel: str = "time [s]",
-                 note: str | None = None) -> Path:
+                 note: str | None = None, stacked: bool = False,
+                 spans: Sequence[tuple[float, float]] = (), span_label: str = "gap") -> Path:
     """Line plot of one or more signals against time.
 
     Parameters
@@ -45,19 +46,27 @@ def time_history(path: str | Path, t: np.ndarray, series: Mapping[str, np.ndarra
         Time [s], shared by all series (or a mapping entry may be a (t, y) pair).
     series
         ``{label: y}`` or ``{label: (t, y)}``.
+    stacked
+        One panel per series (shared time axis) instead of overlaying them.
+    spans
+        (start [s], length [s]) intervals to shade, e.g. gaps in the recording.
     """
-    fig, ax = plt.subplots(figsize=_SIZE)
-    for label, y in series.items():
-        if isinstance(y, tuple):
-            ax.plot(y[0], y[1], lw=0.6, label=label)
-        else:
-            ax.plot(t, y, lw=0.6, label=label)
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    if len(series) > 1 or note:
-        ax.legend(loc="upper right", title=note, fontsize=8, title_fontsize=8)
+    n = len(series) if stacked else 1
+    fig, axes = plt.subplots(n, 1, figsize=(_SIZE[0], _SIZE[1] if n == 1 else 2.6 * n + 0.6),
+                             sharex=True, squeeze=False)
+    for k, (label, y) in enumerate(series.items()):
+        ax = axes[k if stacked else 0, 0]
+        tt, yy = (y[0], y[1]) if isinstance(y, tuple) else (t, y)
+        ax.plot(tt, yy, lw=0.6, label=label, color=f"C{k}")
+    for row in axes[:, 0]:
+        for m, (a, b) in enumerate(spans):
+            row.axvspan(a, a + b, color="C3", alpha=0.2, label=span_label if m == 0 else None)
+        row.set_ylabel(ylabel)
+        row.grid(True, alpha=0.3)
+        if len(series) > 1 or note or spans:
+            row.legend(loc="upper right", title=note, fontsize=8, title_fontsize=8)
+    axes[-1, 0].set_xlabel(xlabel)
+    axes[0, 0].set_title(title)
     return save(fig, path)
 
 

@@ -216,9 +216,12 @@ def _plots(out: Path, recs: list[dict[str, Any]]) -> list[Path]:
         if stem in used:
             stem = f"{stem}_{i}"
         used.add(stem)
+        gaps = [(g["start_s"], g["length_s"]) for g in r["timing"]["gaps"]]
         made.append(plots.time_history(out / f"{stem}_time.png", a["t"], {
-            "seat z, gravity removed": a["acc"], f"{r['weighting']}-weighted": a["weighted"]},
-            title=f"{name}: seat acceleration ({r['topic']})", ylabel="acceleration [m/s²]"))
+            "seat z, gravity removed": a["acc"],
+            f"{r['weighting']}-weighted (filter from {r['filter_start']})": a["weighted"]},
+            title=f"{name}: seat acceleration ({r['topic']})", ylabel="acceleration [m/s²]", stacked=True,
+            spans=gaps, span_label="gap in the stamps (interpolated)"))
         made.append(plots.running_rms_plot(out / f"{stem}_running_rms.png", a["t"], a["running"],
                                            mtvv=r["mtvv"], a_w=r["a_w"], weighted=a["weighted"],
                                            method=r["mtvv_method"],
