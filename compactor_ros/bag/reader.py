@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import struct
+from array import array
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -247,50 +248,43 @@ def _imu_fast(data: bytes) -> _ImuHead | None:
     return _ImuHead(sec, nsec, frame, x, y, z)
 
 
-def _collect(path: str | Path, topic: str, expected: str,
-             fast: Any = None) -> tuple[list[Any], list[int], list[int], BagScan]:
-    """Decode all messages of ``topic`` with checks: topic exists, right type, not empty.
+def _collect(path: str | Path, topic: str, expected: str, sink: Any, fast: Any = None) -> tuple[int, BagScan]:
+    """Decode all messages of ``topic`` into ``sink(msg, log_ns, pub_ns)``; returns (count, scan).
 
+    Checks: the topic exists (else the message lists the bag's topics), has the right type, is not empty.
     ``fast(data)`` may parse a message directly (returning None to fall back to the generic decoder).
     """
     scan = BagScan(Path(path))
-    decoded: list[Any] = []
-    logs: list[int] = []
-    pubs: list[int] = []
+    n = 0
     factory = DecoderFactory()
     dec = None
     for _t, typ, log_ns, pub_ns, sc, ch, data in _scan_messages(path, [topic], scan):
         if typ != expected:
             raise BagError(f"{path}: topic {topic} has type {typ or '(no schema)'}, expected {expected}")
-        if fast is not None and ch.message_encoding == "cdr":
-            m = fast(data)
-            if m is not None:
-                decoded.append(m)
-                logs.append(log_ns)
-                pubs.append(pub_ns)
-                continue
-        if dec is None:
-            try:
-                dec = factory.decoder_for(ch.message_encoding, sc)
-            except Exception as exc:
-                raise BagError(f"{path}: cannot decode topic {topic}: {exc}") from None
+        m = fast(data) if fast is not None and ch.message_encoding == "cdr" else None
+        if m is None:
             if dec is None:
-                raise BagError(f"{path}: topic {topic}: unsupported encoding '{ch.message_encoding}'")
-        try:
-            decoded.append(dec(data))
-        except Exception as exc:
-            raise BagError(f"{path}: corrupt message on {topic} ({type(exc).__name__})") from None
-        logs.append(log_ns)
-        pubs.append(pub_ns)
+                try:
+                    dec = factory.decoder_for(ch.message_encoding, sc)
+                except Exception as exc:
+                    raise BagError(f"{path}: cannot decode topic {topic}: {exc}") from None
+                if dec is None:
+                    raise BagError(f"{path}: topic {topic}: unsupported encoding '{ch.message_encoding}'")
+            try:
+                m = dec(data)
+            except Exception as exc:
+                raise BagError(f"{path}: corrupt message on {topic} ({type(exc).__name__})") from None
+        sink(m, log_ns, pub_ns)
+        n += 1
     if topic not in scan.topics:
         have = ", ".join(f"{t} ({ty})" for t, ty in sorted(scan.topics.items())) or "none"
         raise BagError(f"{path}: topic {topic} not found; topics in the bag: {have}")
     if scan.topics[topic] != expected:
         raise BagError(f"{path}: topic {topic} has type {scan.topics[topic] or '(no schema)'}, "
                        f"expected {expected}")
-    if not decoded:
+    if n == 0:
         raise BagError(f"{path}: topic {topic} ({expected}) has no messages")
-    return decoded, logs, pubs, scan
+    return n, scan
 
 
 # --- series --------------------------------------------------------------------------------------------
@@ -410,17 +404,30 @@ def read_imu(path: str | Path, topic: str = "/seat/imu", *, fast: bool = True) -
     Raises :class:`BagError` naming the file for: not MCAP, truncated before any message, corrupt,
     missing topic (the message lists the topics that exist), wrong type, empty topic.
     """
-    msgs, logs, pubs, scan = _collect(path, topic, IMU_TYPE, _imu_fast if fast else None)
-    msgs = [m if isinstance(m, _ImuHead) else _ImuHead(
-        m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id, m.linear_acceleration.x,
-        m.linear_acceleration.y, m.linear_acceleration.z) for m in msgs]
-    n = len(msgs)
-    stamp = np.fromiter((m.sec * 1_000_000_000 + m.nanosec for m in msgs), dtype=np.int64, count=n)
-    acc = np.array([(m.x, m.y, m.z) for m in msgs], dtype=float).reshape(n, 3)
+    cols = {k: array("q") for k in ("stamp", "log", "pub")}
+    xyz = array("d")
+    frames: list[str] = []
+
+    def sink(m: Any, log_ns: int, pub_ns: int) -> None:  # compact storage: ~48 bytes per message
+        if not isinstance(m, _ImuHead):
+            m = _ImuHead(m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id,
+                         m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
+        if not frames:
+            frames.append(str(m.frame_id))
+        cols["stamp"].append(m.sec * 1_000_000_000 + m.nanosec)
+        cols["log"].append(log_ns)
+        cols["pub"].append(pub_ns)
+        xyz.extend((m.x, m.y, m.z))
+
+    n, scan = _collect(path, topic, IMU_TYPE, sink, _imu_fast if fast else None)
+    stamp = np.frombuffer(cols["stamp"], dtype=np.int64).copy()
+    acc = np.frombuffer(xyz, dtype=float).reshape(n, 3).copy()
+    pubs = np.frombuffer(cols["pub"], dtype=np.int64)
+    logs = np.frombuffer(cols["log"], dtype=np.int64)
     if not np.all(np.isfinite(acc)):
         bad = int(np.count_nonzero(~np.isfinite(acc).all(axis=1)))
         raise BagError(f"{path}: topic {topic}: {bad} messages with NaN/infinite linear_acceleration")
-    log_ns = np.asarray(logs, dtype=np.int64)
+    log_ns = logs
     warns = list(scan.warnings)
     stamp = _stamps(stamp, log_ns, warns, topic)
     idx, ooo, dup = _order(stamp)
@@ -430,9 +437,9 @@ def read_imu(path: str | Path, topic: str = "/seat/imu", *, fast: bool = True) -
         warns.append(f"{topic}: {dup} duplicate stamps (first kept)")
     s0 = int(stamp[idx[0]])
     return ImuSeries(
-        path=str(path), topic=topic, frame_id=str(msgs[int(idx[0])].frame_id), stamp0_ns=s0,
+        path=str(path), topic=topic, frame_id=frames[0], stamp0_ns=s0,
         t=(stamp[idx] - s0) * 1e-9, ax=acc[idx, 0], ay=acc[idx, 1], az=acc[idx, 2],
-        log_time=(log_ns[idx] - s0) * 1e-9, publish_time=(np.asarray(pubs, np.int64)[idx] - s0) * 1e-9,
+        log_time=(log_ns[idx] - s0) * 1e-9, publish_time=(pubs[idx] - s0) * 1e-9,
         count=n, out_of_order=ooo, duplicates=dup, warnings=warns, bag_topics=dict(scan.topics),
     )
 
@@ -466,7 +473,14 @@ class JointStateSeries:
 
 def read_joint_state(path: str | Path, topic: str = "/seat/suspension") -> JointStateSeries:
     """All ``sensor_msgs/msg/JointState`` messages of ``topic``; joints matched by name."""
-    msgs, logs, _pubs, scan = _collect(path, topic, JOINT_STATE_TYPE)
+    msgs: list[Any] = []
+    logs: list[int] = []
+
+    def sink(m: Any, log_ns: int, _pub_ns: int) -> None:
+        msgs.append(m)
+        logs.append(log_ns)
+
+    _n, scan = _collect(path, topic, JOINT_STATE_TYPE, sink)
     names: list[str] = []
     for m in msgs:
         for nm in m.name:
