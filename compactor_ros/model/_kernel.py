@@ -1,4 +1,4 @@
-"""Numba kernel of the plant: right-hand side, fixed-step classic RK4, one exchange, whole run.
+"""Numba kernel of the plant: right-hand side and fixed-step classic RK4 (one exchange; whole run).
 
 Everything here is ``@njit(cache=True)`` on packed arrays built by :mod:`compactor_ros.model.plant`; the
 layout is documented there (``_pack``). The state is ``y = [q (n), q̇ (n), δ_e (n_soil)]``: mechanical DOF
@@ -58,194 +58,209 @@ ST_LEN = 8
 M_LEN = 8
 # aux (float64): e, ec, seat force (gravity incl., u_c excl.)
 AUX_LEN = 4
+# rows of the work array W (n_rows × ny): RK4 stages, stage state, measurement derivative, forces, state
+W_K1, W_K2, W_K3, W_K4, W_YT, W_DY, W_Q, W_Y = range(8)
+W_ROWS = 8
 
 
 @njit(cache=True)
-def rhs(t, y, u, fi, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-        cs_idx, cs_val, sp, fp, ip, tracks, floor, dy, qbuf, aux, stats, rec):
-    """Time derivative of the state ``y`` at time ``t`` with the command ``u`` held (writes ``dy``).
+def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par,
+            el_soil, cs_idx, cs_val, sp, fp, ip, tracks, floor, trig, W, aux, stats, meas):
+    """Advance ``y`` by ``nsub`` classic RK4 substeps from t_k with ``u`` held, then measure.
 
-    ``fi`` is the index of ``t`` on the floor-motion grid (seat rig), ``rec`` = 1 accumulates ``stats``.
+    ``nsub = ip[IP_SUB]`` integrates one exchange [t_k, t_k+1) and measures at t_k+1; ``nsub = 0`` only
+    measures at t_k. The right-hand side is written out once inside the stage loop (no inner function
+    taking arrays: numba reference-counts every array passed or aliased, which dominated the cost).
+    Returns 0, or 1 if the state or the seat acceleration became non-finite (NaN from an element law).
     """
     n = ip[IP_N]
     ne = ip[IP_NE]
     sd = ip[IP_SEAT]
-    x_path = fp[FP_V0] * t
+    ns = ip[IP_SUB]
+    ny = y.shape[0]
+    h = fp[FP_H]
     x0 = fp[FP_X0]
     dxg = fp[FP_DX]
-    Q = qbuf  # generalized forces
-    fe = fp[FP_F0] * math.sin(fp[FP_OMEGA] * t)  # F_e = m_e e ω² sin ωt (section 2.3, model.md §4)
-    for i in range(n):
-        Q[i] = grav[i] + exc[i] * fe
-    drum_lost = 0
-    wheel_lost = 0
-    for j in range(ne):
-        d = 0.0
-        dd = 0.0
-        for m in range(el_nnz[j]):
-            c = el_idx[j, m]
-            d += el_val[j, m] * y[c]
-            dd += el_val[j, m] * y[n + c]
-        kind = el_kind[j]
-        p = el_par[j]
-        if kind == K_LIN:
-            # hydraulic mount (eqs 4-6) / isolator (eq 7): f = f0 + k d + c ḋ + c_h ḋ|ḋ|, tension positive
-            f = p[3] + p[0] * d + p[1] * dd + p[2] * dd * abs(dd)
-            gf = -f
-        elif kind == K_TYRE:
-            # tyre: compression force F_t = −(f0 + k d) − c ḋ, only while compressed and pushing (model.md §5)
-            fs = -(p[2] + p[0] * d)
-            if fs > 0.0:
-                ft = fs - p[1] * dd
-                if ft < 0.0:
-                    ft = 0.0
-            else:
-                ft = 0.0
-            if ft == 0.0:
-                wheel_lost = 1
-            gf = ft
-        elif kind == K_SOIL:
-            # drum soil (model.md §3): δ = s0 + q_d − z_point, series k_ps + Kelvin-Voigt layer
-            qd = interp_track(tracks[int(p[4])], x0, dxg, x_path + p[5])
-            s = el_soil[j]
-            fg, dde = drum_soil(p[3] + qd - d, y[2 * n + s], p[0], p[1], p[2])
-            dy[2 * n + s] = dde
-            if fg == 0.0:
-                drum_lost = 1
-            if rec and fg < stats[ST_MIN_FG]:
-                stats[ST_MIN_FG] = fg
-            gf = fg
+    t0 = (k * ip[IP_DT_NS]) / 1e9
+    tr0 = tracks[0]
+    tr1 = tracks[1]
+    sw0 = math.sin(fp[FP_OMEGA] * t0)
+    cw0 = math.cos(fp[FP_OMEGA] * t0)
+    for m in range(ny):
+        W[W_Y, m] = y[m]
+    n_eval = 4 * nsub + 1
+    for ev in range(n_eval):
+        i = ev // 4
+        st = ev - 4 * i
+        rec = 0
+        if ev == n_eval - 1:  # measurement at the end of the interval
+            k_m = k + 1 if nsub > 0 else k
+            t = (k_m * ip[IP_DT_NS]) / 1e9
+            fi = 2 * k_m * ns
+            src = W_Y
+            dst = W_DY
+        elif st == 0:
+            t = t0 + i * h
+            fi = 2 * (k * ns + i)
+            src = W_Y
+            dst = W_K1
+            rec = 1
+        elif st == 1:
+            t = t0 + i * h + 0.5 * h
+            fi = 2 * (k * ns + i) + 1
+            for m in range(ny):
+                W[W_YT, m] = W[W_Y, m] + 0.5 * h * W[W_K1, m]
+            src = W_YT
+            dst = W_K2
+        elif st == 2:
+            t = t0 + i * h + 0.5 * h
+            fi = 2 * (k * ns + i) + 1
+            for m in range(ny):
+                W[W_YT, m] = W[W_Y, m] + 0.5 * h * W[W_K2, m]
+            src = W_YT
+            dst = W_K3
         else:
-            # Bekker soil under a tread node (model.md §5): s = s0 + q_w − z_t, F_B ≥ 0
-            qw = interp_track(tracks[int(p[6])], x0, dxg, x_path + p[7])
-            fb = p[8] * bekker_force(p[5] + qw - d, p[0], p[1], p[2], p[3], p[4])
-            if fb == 0.0:
-                wheel_lost = 1
-            gf = fb
-        # generalized force of an upward force gf on the row's A point (and −gf on B)
-        for m in range(el_nnz[j]):
-            Q[el_idx[j, m]] += el_val[j, m] * gf
-    # seat suspension (eq 18 sign-corrected, model.md §7): e = z_s − z_cs (deviation), m_s z̈_s = F − u_c
-    zcs = 0.0
-    vcs = 0.0
-    for m in range(ip[IP_CSNNZ]):
-        c = cs_idx[m]
-        zcs += cs_val[m] * y[c]
-        vcs += cs_val[m] * y[n + c]
-    if ip[IP_RIG] == 1:
-        zcs += floor[0, fi]
-        vcs += floor[1, fi]
-    e = y[sd] - zcs
-    ec = y[n + sd] - vcs
-    fseat = seat_force(e, ec, sp[SP_KS], sp[SP_CS], sp[SP_NSS] != 0.0, sp[SP_ALPHA], sp[SP_B1], sp[SP_B2],
-                       sp[SP_B], sp[SP_UEQ], sp[SP_P0MG], sp[SP_CLR], sp[SP_SK], sp[SP_SC])
-    aux[0] = e
-    aux[1] = ec
-    aux[2] = fseat
-    Q[sd] = fseat - u  # seat gravity is inside fseat
-    react = fseat + sp[SP_MS] * sp[SP_G] - u  # total upward suspension force on the seat
-    for m in range(ip[IP_CSNNZ]):
-        Q[cs_idx[m]] -= cs_val[m] * react
-    if rec:
-        stats[ST_STEPS] += 1.0
-        stats[ST_DRUM_LOST] += drum_lost
-        stats[ST_WHEEL_LOST] += wheel_lost
-        ae = abs(e)
-        if ae > stats[ST_MAX_E]:
-            stats[ST_MAX_E] = ae
-        if ae > sp[SP_CLR]:
-            stats[ST_STOP] += 1.0
-            if stats[ST_STOP_FLAG] == 0.0:
-                stats[ST_STOP_HITS] += 1.0
-            stats[ST_STOP_FLAG] = 1.0
-        else:
-            stats[ST_STOP_FLAG] = 0.0
-    # accelerations: q̈ = M⁻¹ Q
-    for i in range(n):
-        s = 0.0
+            t = t0 + i * h + h
+            fi = 2 * (k * ns + i) + 2
+            for m in range(ny):
+                W[W_YT, m] = W[W_Y, m] + h * W[W_K3, m]
+            src = W_YT
+            dst = W_K4
+        # ---------------- right-hand side: W[dst] = f(t, W[src], u) ----------------
+        x_path = fp[FP_V0] * t
+        # F_e = m_e e ω² sin ωt (section 2.3, model.md §4); sin(ω(t_k + τ)) by angle addition with the
+        # tabulated cos ωτ, sin ωτ of the half-substep offsets τ = j h/2 (two libm calls per exchange)
+        jt = fi - 2 * k * ns
+        fe = fp[FP_F0] * (sw0 * trig[0, jt] + cw0 * trig[1, jt])
         for m in range(n):
-            s += minv[i, m] * Q[m]
-        dy[n + i] = s
-    for i in range(n):
-        dy[i] = y[n + i]
-
-
-@njit(cache=True)
-def exchange(k, u, y, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-             cs_idx, cs_val, sp, fp, ip, tracks, floor, work, aux, stats, meas):
-    """Advance ``y`` from t_k to t_{k+1} (``ip[IP_SUB]`` RK4 substeps, ``u`` held) and measure at t_{k+1}.
-
-    Returns 0, or 1 if the state became non-finite (NaN from an element law).
-    """
-    ns = ip[IP_SUB]
-    h = fp[FP_H]
-    dt_ns = ip[IP_DT_NS]
-    t0 = (k * dt_ns) / 1e9
-    ny = y.shape[0]
-    k1 = work[0]
-    k2 = work[1]
-    k3 = work[2]
-    k4 = work[3]
-    yt = work[4]
-    for i in range(ns):
-        t = t0 + i * h
-        fi = 2 * (k * ns + i)
-        rhs(t, y, u, fi, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-            cs_idx, cs_val, sp, fp, ip, tracks, floor, k1, work[6], aux, stats, 1)
-        for m in range(ny):
-            yt[m] = y[m] + 0.5 * h * k1[m]
-        rhs(t + 0.5 * h, yt, u, fi + 1, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-            cs_idx, cs_val, sp, fp, ip, tracks, floor, k2, work[6], aux, stats, 0)
-        for m in range(ny):
-            yt[m] = y[m] + 0.5 * h * k2[m]
-        rhs(t + 0.5 * h, yt, u, fi + 1, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-            cs_idx, cs_val, sp, fp, ip, tracks, floor, k3, work[6], aux, stats, 0)
-        for m in range(ny):
-            yt[m] = y[m] + h * k3[m]
-        rhs(t + h, yt, u, fi + 2, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-            cs_idx, cs_val, sp, fp, ip, tracks, floor, k4, work[6], aux, stats, 0)
-        for m in range(ny):
-            y[m] = y[m] + (h / 6.0) * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+            W[W_Q, m] = grav[m] + exc[m] * fe  # generalized forces
+        drum_lost = 0
+        wheel_lost = 0
+        for j in range(ne):
+            d = 0.0
+            dd = 0.0
+            for m in range(el_nnz[j]):
+                c = el_idx[j, m]
+                d += el_val[j, m] * W[src, c]
+                dd += el_val[j, m] * W[src, n + c]
+            kind = el_kind[j]
+            if kind == K_LIN:
+                # hydraulic mount (eqs 4-6) / isolator (eq 7): f = f0 + k d + c ḋ + c_h ḋ|ḋ|, tension +
+                f = el_par[j, 3] + el_par[j, 0] * d + el_par[j, 1] * dd + el_par[j, 2] * dd * abs(dd)
+                gf = -f
+            elif kind == K_TYRE:
+                # tyre: compression force F_t = −(f0 + k d) − c ḋ while compressed and pushing (model.md §5)
+                fs = -(el_par[j, 2] + el_par[j, 0] * d)
+                if fs > 0.0:
+                    ft = fs - el_par[j, 1] * dd
+                    if ft < 0.0:
+                        ft = 0.0
+                else:
+                    ft = 0.0
+                if ft == 0.0:
+                    wheel_lost = 1
+                gf = ft
+            elif kind == K_SOIL:
+                # drum soil (model.md §3): δ = s0 + q_d − z_point, series k_ps + Kelvin-Voigt layer,
+                # unilateral on the total force
+                if el_par[j, 4] == 0.0:
+                    qd = interp_track(tr0, x0, dxg, x_path + el_par[j, 5])
+                else:
+                    qd = interp_track(tr1, x0, dxg, x_path + el_par[j, 5])
+                s = 2 * n + el_soil[j]
+                fg, dde = drum_soil(el_par[j, 3] + qd - d, W[src, s], el_par[j, 0], el_par[j, 1],
+                                    el_par[j, 2])
+                W[dst, s] = dde
+                if fg == 0.0:
+                    drum_lost = 1
+                if rec and fg < stats[ST_MIN_FG]:
+                    stats[ST_MIN_FG] = fg
+                gf = fg
+            else:
+                # Bekker soil under a tread node (model.md §5): s = s0 + q_w − z_t, F_B ≥ 0
+                if el_par[j, 6] == 0.0:
+                    qw = interp_track(tr0, x0, dxg, x_path + el_par[j, 7])
+                else:
+                    qw = interp_track(tr1, x0, dxg, x_path + el_par[j, 7])
+                fb = el_par[j, 8] * bekker_force(el_par[j, 5] + qw - d, el_par[j, 0], el_par[j, 1],
+                                                 el_par[j, 2], el_par[j, 3], el_par[j, 4])
+                if fb == 0.0:
+                    wheel_lost = 1
+                gf = fb
+            # generalized force of an upward force gf on the row's A point (and −gf on B)
+            for m in range(el_nnz[j]):
+                W[W_Q, el_idx[j, m]] += el_val[j, m] * gf
+        # seat suspension (eq 18 sign-corrected, model.md §7): e = z_s − z_cs − u_eq, m_s z̈_s = F − u_c
+        zcs = 0.0
+        vcs = 0.0
+        for m in range(ip[IP_CSNNZ]):
+            c = cs_idx[m]
+            zcs += cs_val[m] * W[src, c]
+            vcs += cs_val[m] * W[src, n + c]
+        if ip[IP_RIG] == 1:
+            zcs += floor[0, fi]
+            vcs += floor[1, fi]
+        e = W[src, sd] - zcs
+        ec = W[src, n + sd] - vcs
+        fseat = seat_force(e, ec, sp[SP_KS], sp[SP_CS], sp[SP_NSS] != 0.0, sp[SP_ALPHA], sp[SP_B1],
+                           sp[SP_B2], sp[SP_B], sp[SP_UEQ], sp[SP_P0MG], sp[SP_CLR], sp[SP_SK], sp[SP_SC])
+        W[W_Q, sd] = fseat - u  # the seat's weight is inside fseat
+        react = fseat + sp[SP_MS] * sp[SP_G] - u  # total upward suspension force on the seat
+        for m in range(ip[IP_CSNNZ]):
+            W[W_Q, cs_idx[m]] -= cs_val[m] * react
+        if rec:
+            stats[ST_STEPS] += 1.0
+            stats[ST_DRUM_LOST] += drum_lost
+            stats[ST_WHEEL_LOST] += wheel_lost
+            ae = abs(e)
+            if ae > stats[ST_MAX_E]:
+                stats[ST_MAX_E] = ae
+            if ae > sp[SP_CLR]:
+                stats[ST_STOP] += 1.0
+                if stats[ST_STOP_FLAG] == 0.0:
+                    stats[ST_STOP_HITS] += 1.0
+                stats[ST_STOP_FLAG] = 1.0
+            else:
+                stats[ST_STOP_FLAG] = 0.0
+        # q̈ = M⁻¹ Q, q̇
+        for m in range(n):
+            acc = 0.0
+            for c in range(mi_nnz[m]):
+                acc += mi_val[m, c] * W[W_Q, mi_idx[m, c]]
+            W[dst, n + m] = acc
+            W[dst, m] = W[src, n + m]
+        # ---------------- end of right-hand side ----------------
+        if dst == W_K4:
+            for m in range(ny):
+                W[W_Y, m] = W[W_Y, m] + (h / 6.0) * (W[W_K1, m] + 2.0 * W[W_K2, m] + 2.0 * W[W_K3, m]
+                                                     + W[W_K4, m])
+        elif dst == W_DY:
+            afl = 0.0
+            for m in range(ip[IP_CSNNZ]):
+                afl += cs_val[m] * W[W_DY, n + cs_idx[m]]
+            if ip[IP_RIG] == 1:
+                afl += floor[2, fi]
+            meas[0] = t
+            meas[1] = W[W_DY, n + sd]  # z̈_s, gravity excluded (deviation coordinates)
+            meas[2] = afl  # z̈_cs
+            meas[3] = e
+            meas[4] = ec
+            meas[5] = W[W_Y, n + sd]  # ż_s (absolute: the static state is at rest)
+            meas[6] = react  # total upward suspension force on the seat
+            meas[7] = u
     bad = 0
     for m in range(ny):
+        y[m] = W[W_Y, m]
         if not math.isfinite(y[m]):
             bad = 1
-    measure(k + 1, u, y, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-            cs_idx, cs_val, sp, fp, ip, tracks, floor, work, aux, stats, meas)
     if not math.isfinite(meas[1]):
         bad = 1
     return bad
 
 
 @njit(cache=True)
-def measure(k, u, y, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-            cs_idx, cs_val, sp, fp, ip, tracks, floor, work, aux, stats, meas):
-    """Sensor values at t_k = k·dt with the command ``u`` (applied over the interval ending at t_k)."""
-    n = ip[IP_N]
-    sd = ip[IP_SEAT]
-    t = (k * ip[IP_DT_NS]) / 1e9
-    fi = 2 * k * ip[IP_SUB]
-    dy = work[5]
-    rhs(t, y, u, fi, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-        cs_idx, cs_val, sp, fp, ip, tracks, floor, dy, work[6], aux, stats, 0)
-    afl = 0.0
-    for m in range(ip[IP_CSNNZ]):
-        afl += cs_val[m] * dy[n + cs_idx[m]]
-    if ip[IP_RIG] == 1:
-        afl += floor[2, fi]
-    meas[0] = t
-    meas[1] = dy[n + sd]  # z̈_s, gravity excluded (deviation coordinates)
-    meas[2] = afl  # z̈_cs
-    meas[3] = aux[0]  # e
-    meas[4] = aux[1]  # ė
-    meas[5] = y[n + sd]  # ż_s (absolute: the static state is at rest)
-    meas[6] = aux[2] + sp[SP_MS] * sp[SP_G] - u  # total upward suspension force on the seat
-    meas[7] = u
-
-
-@njit(cache=True)
-def run_open(k_start, k_end, n_warm, y, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-             cs_idx, cs_val, sp, fp, ip, tracks, floor, work, aux, stats, meas, out):
+def run_open(k_start, k_end, n_warm, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, el_idx, el_val,
+             el_par, el_soil, cs_idx, cs_val, sp, fp, ip, tracks, floor, trig, work, aux, stats, meas, out):
     """Whole-run loop without a controller (u = 0): exchanges k_start … k_end − 1.
 
     After exchange k the measurement at t_{k+1} goes to ``out[:, k + 1 − n_warm]`` when that index is inside
@@ -253,8 +268,9 @@ def run_open(k_start, k_end, n_warm, y, minv, grav, exc, el_kind, el_nnz, el_idx
     """
     n_rec = out.shape[1]
     for k in range(k_start, k_end):
-        bad = exchange(k, 0.0, y, minv, grav, exc, el_kind, el_nnz, el_idx, el_val, el_par, el_soil,
-                       cs_idx, cs_val, sp, fp, ip, tracks, floor, work, aux, stats, meas)
+        bad = advance(k, 0.0, ip[IP_SUB], y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, el_idx,
+                      el_val, el_par, el_soil, cs_idx, cs_val, sp, fp, ip, tracks, floor, trig, work, aux,
+                      stats, meas)
         if bad:
             return k
         r = k + 1 - n_warm

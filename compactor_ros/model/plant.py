@@ -215,11 +215,17 @@ class Plant:
         ip[kn.IP_NSOIL] = len(de0)
         ip[kn.IP_DT_NS] = self.dt_ns
         self.ny = 2 * n + len(de0)
+        tau = np.arange(2 * self.substeps + 1) * (fp[kn.FP_H] / 2)  # half-substep offsets in an exchange
+        trig = np.ascontiguousarray(np.vstack([np.cos(omega * tau), np.sin(omega * tau)]))
+        minv = np.linalg.inv(vm.M)
+        minv[np.abs(minv) < 1e-300] = 0.0
+        mi_nnz, mi_idx, mi_val = _pack_rows(list(minv))  # M⁻¹ by rows, nonzeros only
         self._args = (
-            np.ascontiguousarray(np.linalg.inv(vm.M)), grav, vm.exc_row.astype(np.float64).copy(), kind, nnz,
+            mi_nnz, mi_idx, mi_val, grav, vm.exc_row.astype(np.float64).copy(), kind, nnz,
             idx, val, par, soil_ix, cs_idx[0].copy(), cs_val[0].copy(), sp, fp, ip, tr_q, floor,
+            trig,
         )
-        self._work = np.zeros((7, self.ny))
+        self._work = np.zeros((kn.W_ROWS, self.ny))
         self._aux = np.zeros(kn.AUX_LEN)
         self._stats = np.zeros(kn.ST_LEN)
         self._meas = np.zeros(kn.M_LEN)
@@ -252,7 +258,7 @@ class Plant:
         return self._measure(0.0)
 
     def _measure(self, u: float) -> Measurement:
-        kn.measure(self.k, u, self.y, *self._args, self._work, self._aux, self._stats, self._meas)
+        kn.advance(self.k, u, 0, self.y, *self._args, self._work, self._aux, self._stats, self._meas)
         return Measurement.from_array(self._meas)
 
     def _check(self, bad: int, k: int) -> None:
@@ -266,15 +272,16 @@ class Plant:
 
     def step(self, u: float) -> Measurement:
         """Integrate one exchange period with the command ``u`` [N] held; measurement at its end."""
-        bad = kn.exchange(self.k, float(u), self.y, *self._args, self._work, self._aux, self._stats,
-                          self._meas)
+        bad = kn.advance(self.k, float(u), self.substeps, self.y, *self._args, self._work, self._aux,
+                         self._stats, self._meas)
         self._check(bad, self.k)
         self.k += 1
         return Measurement.from_array(self._meas)
 
     def step_into(self, u: float, out: np.ndarray) -> None:
         """Like :meth:`step` but writes the 8 measurement values into ``out`` (no allocation)."""
-        bad = kn.exchange(self.k, float(u), self.y, *self._args, self._work, self._aux, self._stats, out)
+        bad = kn.advance(self.k, float(u), self.substeps, self.y, *self._args, self._work, self._aux,
+                         self._stats, out)
         self._check(bad, self.k)
         self.k += 1
 
