@@ -22,8 +22,13 @@ gives 5 time constants, during which the controller should stay passive.
 Measured on a passive 1-DOF seat (config seat.mass, k_s, c_s; f_n = 1.31 Hz) over a random 0.5–20 Hz floor
 plus 35 Hz, truth from scipy lsim, 60 s at 1 kHz (test_estimator.py): r.m.s. error of e after ``settle_s``
 8.6 % (f_c = 0.05 Hz), 17.1 % (0.1), 25.7 % (0.15), 34.4 % (0.2); of ė 7.5 / 14.9 / 22.3 / 29.8 %. The error
-is the phase lead, ≈ 2 f_c/f_n: a lower corner is more accurate but settles slower and lets bias steps
-and noise wander further (e std from white noise of density q grows as q/ω_c^1.5).
+is the phase lead, ≈ 2 f_c/f_n. On simulated runs (compactor_ros.sim, 3-D model, defaults, 120 s, warm-up 0
+so the plant starts at rest like the estimator), r.m.s. error of e at f_c = 0.05 / 0.1 / 0.15 / 0.2 Hz:
+passive 8.0 / 13.7 / 20.5 / 27.3 %, sac 7.2 / 12.9 / 19.4 / 25.9 %, sac+nss 7.5 / 15.0 / 22.6 / 30.2 %,
+nss 17 / 32 / 45 / 55 % (its e holds slow, sub-Hz wander); of ė 6–7 / 13–14 / 19–21 / 25–28 % for all four.
+The 1-D test in test_estimator.py checks that this error equals the one predicted from the true e's
+spectrum and the analytic response (no drift). A lower corner is more accurate but settles slower and
+lets bias steps and noise wander further (e std from white noise of density q grows as q/ω_c^1.5).
 
 Discretisation: exact for a piecewise-linear input (first-order hold) with the true dt between stamps,
 so any sample rate and jittered stamps are handled; Φ(dt) = e^{A dt} and the FOH input matrices are

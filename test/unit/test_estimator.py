@@ -186,3 +186,32 @@ def test_from_config(tmp_path):
     assert est.corner_hz == 0.15 and est.max_gap_s == 0.2
     with pytest.raises(ConfigError, match=r"nope\.corner_hz"):
         DeflectionEstimator.from_config(load_config(schema_path=schema), prefix="nope")
+
+
+@pytest.mark.parametrize("seat", ["passive", "sac"])
+def test_simulated_run_error_is_the_designed_filter(seat):
+    """On a simulated 1-D run (compactor_ros.sim), e from seat_acc − floor_acc vs the plant's true e.
+
+    The plant starts at static equilibrium (warm-up 0), as the estimator assumes. The r.m.s. error
+    must equal the one predicted from the true e's spectrum and the analytic response,
+    ε² = Σ P_e(f) |HP₃(j2πf) − 1|² / Σ P_e(f), i.e. it is all high-pass phase/amplitude error and no drift.
+    """
+    from compactor_ros.sim import simulate
+
+    cfg = load_config(overrides=["run.model=1d", f"run.seat={seat}", "run.duration_s=60", "run.warmup_s=0"])
+    res = simulate(cfg)
+    fs = 1.0 / cfg.run.dt_exchange
+    est = DeflectionEstimator(FC)
+    e_hat, ec_hat = est.estimate(res.t, res.seat_acc, res.floor_acc)
+    s = res.t - res.t[0] >= est.settle_s
+    e, ec = res.e[s], res.ec[s]
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    err = rms(e_hat[s] - e) / rms(e)
+    err_ec = rms(ec_hat[s] - ec) / rms(ec)
+    f, p = signal.welch(e - e.mean(), fs=fs, nperseg=2**14)
+    predicted = math.sqrt(np.sum(p * np.abs(design_response(np.maximum(f, 1e-6), FC) - 1) ** 2) / np.sum(p))
+    fp, pp = signal.welch(ec - ec.mean(), fs=fs, nperseg=2**14)
+    pred_ec = math.sqrt(np.sum(pp * np.abs(design_response(np.maximum(fp, 1e-6), FC) - 1) ** 2) / np.sum(pp))
+    assert err == pytest.approx(predicted, rel=0.25)
+    assert err_ec == pytest.approx(pred_ec, rel=0.25)
+    assert err < 0.25 and err_ec < 0.2
