@@ -117,8 +117,6 @@ class Case:
 INACTIVE: dict[str, tuple[Any, str]] = {
     "vehicle.articulation.": (lambda c, s: c.get("vehicle.articulation.mode") == "penalty",
                               "articulation.mode is 'constraint' (penalty spring unused)"),
-    "soil.drum.contact_length": (lambda c, s: c.get("soil.drum.plasticity") == "ratchet",
-                                 "soil.drum.plasticity is 'series' (variant B only)"),
     "seat.nss.m_adj": (lambda c, s: "nss" in s and c.get("seat.nss.preload") == "fixed",
                        "seat.nss.preload is 'adjusted' (m_adj = driver mass)"),
     "seat.nss.preload": (lambda c, s: "nss" in s and c.get("seat.nss.m_adj") != c.get("seat.mass"),
@@ -130,6 +128,17 @@ INACTIVE: dict[str, tuple[Any, str]] = {
     "controller.skyhook_c": (lambda c, s: "sac" in s and c.get("controller.law") == "skyhook",
                              "controller.law is 'fuzzy-pid'"),
     "controller.": (lambda c, s: "sac" in s, "no controller on this seat"),
+    # model.md §2/§6: the 1-D model has no wheels and no rotations; 1-D and 2-D have no roll, use track 1
+    "vehicle.tyre.": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no wheels"),
+    "soil.wheel.": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no wheels"),
+    "vehicle.inertia.cab_pitch": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no pitch"),
+    "vehicle.inertia.rear_pitch": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no pitch"),
+    "vehicle.inertia.front_pitch": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no pitch"),
+    "vehicle.inertia.": (lambda c, s: c.get("run.model") == "3d", "roll exists in the 3-D model only"),
+    "vehicle.geometry.cab_cg_y": (lambda c, s: c.get("run.model") == "3d", "lateral offsets: 3-D only"),
+    "vehicle.geometry.seat_y_sign": (lambda c, s: c.get("run.model") == "3d", "lateral offsets: 3-D only"),
+    "vehicle.geometry.seat_x_sign": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no pitch"),
+    "terrain.tracks": (lambda c, s: c.get("run.model") == "3d", "1-D and 2-D use track 1 only"),
     "seat.nss.": (lambda c, s: "nss" in s, "no NSS on this seat"),
 }
 
@@ -489,8 +498,8 @@ def _sensitivity(base: Config, plan: Plan, by: dict[str, Any], per_seat: dict[An
         if not vals:
             skipped.append({"key": k, "reason": "no stated range (limits only)"})
             continue
-        reasons = {s: _inactive_reason(base.with_overrides({"run.seat": s}), k, s)
-                   for s in plan.sensitivity_seats}
+        reasons = {s: _inactive_reason(base.with_overrides({"run.seat": s, "run.model": plan.seat_model}),
+                                       k, s) for s in plan.sensitivity_seats}
         if all(reasons.values()):
             skipped.append({"key": k, "reason": "; ".join(sorted(set(reasons.values())))})
         elif plan.sensitivity is not None and k not in plan.sensitivity:

@@ -262,7 +262,11 @@ def run_sim_task(task: SimTask) -> dict[str, Any]:
         given); ``summary`` (``SimResult.summary()``); ``wall_s`` [s]; with ``psd_fmax`` also ``psd``:
         ``{"f": [Hz], "G": [m² s⁻³]}`` of the raw seat acceleration (iso2631.md §9 practice).
     """
-    cfg = load_config(None, overrides=task.values)
+    try:
+        cfg = load_config(None, overrides=task.values)
+    except ConfigError as err:
+        raise CompactorError(f"worker cannot rebuild the client's configuration ({err}): the worker's "
+                             "config/compactor.yaml schema differs from the client's") from None
     if cfg.digest() != task.digest:
         raise CompactorError("worker rebuilt a different configuration (digest mismatch): the worker's "
                              "compactor_ros/config schema differs from the client's")
