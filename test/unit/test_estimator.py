@@ -215,3 +215,72 @@ def test_simulated_run_error_is_the_designed_filter(seat):
     assert err == pytest.approx(predicted, rel=0.25)
     assert err_ec == pytest.approx(pred_ec, rel=0.25)
     assert err < 0.25 and err_ec < 0.2
+
+
+def _rig_loop(seat: str, use_estimate: bool, T: float = 30.0, seed: int = 0):
+    """Plant + controller at 1 kHz fed by two 500 Hz 'real' IMUs through SensorMonitor and estimator.
+
+    This is the controller node's wall-clock path without ROS: stamps jittered by 40 µs, bias and
+    noise on both IMUs (REP-145, +g), a 0.2 s NaN burst on the seat IMU at t = 10 s; the command is
+    zero while a monitor is in FAULT or the estimator has not settled, held between sensor samples.
+    """
+    from compactor_ros.model.plant import Plant
+    from compactor_ros.sensing.faults import MonitorLimits, SensorMonitor
+    from compactor_ros.sim.loop import make_seat_controller
+
+    cfg = load_config(overrides=["run.model=1d", f"run.seat={seat}", f"run.duration_s={T}", "run.warmup_s=0"])
+    plant, ctrl, g = Plant(cfg), make_seat_controller(cfg), cfg.gravity
+    rng = np.random.default_rng(seed)
+    sigma = 1.5e-3 * math.sqrt(250.0)  # 1.5e-3 m/s²/√Hz at 500 Hz
+    est = DeflectionEstimator(FC)
+    lim = MonitorLimits(stale_after_s=0.05, saturation=16 * g, stuck_n=50, recover_after_n=25)
+    mons = [SensorMonitor("/seat/imu", lim), SensorMonitor("/cab_floor/imu", lim)]
+    m, u = plant.reset(), 0.0
+    acc, defl, us, safe, t_log = [], [], [], [], []
+    e_hat = ec_hat = 0.0
+    for k in range(plant.n_record):
+        if k % 2 == 0:
+            ts = m.t + rng.normal(0.0, 40e-6)
+            ys = m.seat_acc + g + 0.04 + rng.normal(0.0, sigma)
+            yf = m.floor_acc + g - 0.03 + rng.normal(0.0, sigma)
+            if 10.0 <= m.t < 10.2:
+                ys = math.nan
+            ok = [mon.feed(ts, y, m.t)[0] for mon, y in zip(mons, (ys, yf), strict=True)]
+            for mon in mons:
+                mon.tick(m.t)
+            if all(ok):
+                e_hat, ec_hat = est.update(ts, ys, yf)
+            if ctrl is not None:
+                if not use_estimate:
+                    u = ctrl.update(m.t, m.e, m.ec, m.seat_vel)
+                elif any(mon.safe() for mon in mons) or not est.settled(ts):
+                    u = 0.0
+                else:
+                    u = ctrl.update(ts, e_hat, ec_hat, m.seat_vel)
+            safe.append(any(mon.safe() for mon in mons))
+            t_log.append(m.t)
+        acc.append(m.seat_acc)
+        defl.append(m.e)
+        us.append(u)
+        m = plant.step(u)
+    return np.array(acc), np.array(defl), np.array(us), np.array(safe), np.array(t_log), mons
+
+
+def test_closed_loop_on_real_sensor_stream_stays_bounded():
+    """Issue 7: a noisy, biased, jittered 500 Hz stream with a dropout drives the controller via e_hat."""
+    a_p, e_p, _, _, _, _ = _rig_loop("passive", False)
+    a_s, e_s, u_s, safe, t_log, mons = _rig_loop("sac", True)
+    late = slice(len(a_s) // 2, None)
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    # bounded: no blow-up, deflection within the passive seat's envelope plus 20 %
+    assert np.all(np.isfinite(a_s)) and rms(a_s[late]) < 1.5 * rms(a_p[late])
+    assert np.max(np.abs(e_s)) < 1.2 * np.max(np.abs(e_p))
+    # the dropout: one episode on the seat IMU, none on the floor, safe (u = 0) during it, left after
+    assert [len(m.episodes) for m in mons] == [1, 0]
+    ep = mons[0].episodes[0]
+    assert 9.99 < ep.start_s < 10.01 and 10.2 < ep.end_s < 10.3
+    in_fault = (t_log >= 10.0) & (t_log < 10.2)
+    assert safe[in_fault].all() and not safe[t_log > 10.4].any()
+    t_full = np.arange(len(u_s)) * 1e-3
+    assert np.all(u_s[(t_full > 10.001) & (t_full < 10.2)] == 0.0)
+    assert np.any(u_s[t_full > 16.0] != 0.0)  # active again once the estimator has settled (15.9 s)
