@@ -305,11 +305,22 @@ class BagPlayer(Node):
         self._wall0 = None
 
     def wait_for_subscribers(self, timeout_s: float, executor: Any = None) -> bool:
-        """Wait up to ``timeout_s`` [s, wall] until every played topic has a subscriber; True if so."""
+        """Wait up to ``timeout_s`` [s, wall] until every played topic has a subscriber; True if so.
+
+        A subscriber that has just gone away may still be counted by discovery for a moment; the wait
+        only guarantees that someone was listening.
+        """
         deadline = time.monotonic() + timeout_s
         pubs = list(self._pubs.values()) + ([self._clock_pub] if self._clock_pub else [])
         while True:
             if all(p.get_subscription_count() > 0 for p in pubs):
+                # the reader side may match a moment later than the writer side: let it settle
+                settle = time.monotonic() + 0.25
+                while time.monotonic() < settle:
+                    if executor is not None:
+                        executor.spin_once(timeout_sec=0.01)
+                    else:
+                        time.sleep(0.01)
                 return True
             if time.monotonic() >= deadline:
                 lonely = [p.topic_name for p in pubs if p.get_subscription_count() == 0]
