@@ -1,0 +1,204 @@
+"""Vehicle assembly (model.md §1-§2, §11): kinematics, symmetry, static loads, linear eigenfrequencies.
+
+Independent truths: hand moment balances from Table 4, the coordinate table of model.md §1, and the
+eigenfrequency table of model.md §11 (computed by the spec author independently of this code).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from compactor_ros.config import load_config
+from compactor_ros.errors import ConfigError
+from compactor_ros.model.geometry import (
+    KIND_BEKKER,
+    KIND_SOIL,
+    KIND_TYRE,
+    build_rig,
+    build_vehicle,
+    eigenfrequencies,
+    linear_matrices,
+    static_solve,
+    support_loads,
+)
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config()
+
+
+def _vm(cfg, model, **ov):
+    c = cfg.with_overrides(ov) if ov else cfg
+    return static_solve(build_vehicle(c, model))
+
+
+def _freqs(vm, **kw):
+    _, M, K, _ = linear_matrices(vm, **kw)
+    return eigenfrequencies(M, K)[0]
+
+
+@pytest.mark.parametrize("model", ["1d", "2d", "3d"])
+def test_matrices_symmetric_and_mass_positive(cfg, model):
+    vm = _vm(cfg, model)
+    for wheels in ("tread", "series", "rigid"):
+        _, M, K, C = linear_matrices(vm, wheels=wheels)
+        assert np.allclose(M, M.T, rtol=0, atol=1e-9)
+        assert np.all(np.linalg.eigvalsh(M) > 0)
+        # K, C are symmetric by construction (Σ k rowᵀ row); check the raw assembly, not a symmetrised copy
+        Kraw = sum(el.k * np.outer(el.row, el.row) for el in vm.elements if el.kind not in (KIND_SOIL,
+                                                                                              KIND_BEKKER))
+        assert np.array_equal(Kraw, Kraw.T)
+        assert np.all(np.linalg.eigvalsh(K) > 0)  # stable, no rigid-body mode
+        assert np.all(np.linalg.eigvalsh(C) >= -1e-9)
+
+
+def test_seat_base_kinematics_follow_the_coordinate_table(cfg):
+    # model.md §1: z_cs = z_c + l1 φ_c + b1 θ_c (seat at (−l1, +b1) on the cab); 2-D drops θ; 1-D uses z_c
+    g = cfg.vehicle.geometry
+    vm3 = _vm(cfg, "3d")
+    expect = np.zeros(vm3.n)
+    expect[vm3.index("z_c")] = 1.0
+    expect[vm3.index("phi_c")] = g.l1
+    expect[vm3.index("theta_c")] = g.b1
+    assert np.allclose(vm3.seat_base_row, expect)
+    vm2 = _vm(cfg, "2d")
+    assert vm2.seat_base_row[vm2.index("phi_c")] == pytest.approx(g.l1)
+    vm1 = _vm(cfg, "1d")
+    assert list(vm1.seat_base_row) == [0.0, 1.0, 0.0, 0.0]
+    # mirrored seat (config item): signs flip
+    vmm = _vm(cfg, "3d", **{"vehicle.geometry.seat_x_sign": 1, "vehicle.geometry.seat_y_sign": -1})
+    assert vmm.seat_base_row[vmm.index("phi_c")] == pytest.approx(-g.l1)
+    assert vmm.seat_base_row[vmm.index("theta_c")] == pytest.approx(-g.b1)
+
+
+def test_front_frame_slaved_by_pitch_rigid_joint(cfg):
+    # z_fb = z_rb − (l6 + l8) φ_rb: the drum isolator's frame end moves with J = [1, −2.26]
+    g = cfg.vehicle.geometry
+    vm = _vm(cfg, "2d")
+    iso = vm.element("isolator").row
+    assert iso[vm.index("z_rb")] == pytest.approx(1.0)
+    assert iso[vm.index("phi_rb")] == pytest.approx(-(g.l6 + g.l8))
+    assert iso[vm.index("z_d")] == pytest.approx(-1.0)
+
+
+def _hand_loads(cfg):
+    """Drum and per-wheel static loads by moments about the wheel axle (Table 4, model.md §1 table)."""
+    m = cfg.vehicle.mass
+    g = cfg.vehicle.geometry
+    L = g.l5 + g.l6 + g.l8
+    x_cab = g.l3 + g.l4
+    # x measured from the wheel axle: rear CG at l5, cab CG at l5 + x_cab, seat at l5 + x_cab − l1,
+    # front frame + drum at L
+    mom = (m.rear_frame * g.l5 + m.cab * (g.l5 + x_cab) + cfg.seat.mass * (g.l5 + x_cab - g.l1)
+           + (m.front_frame + m.drum) * L)
+    total = (m.rear_frame + m.cab + cfg.seat.mass + m.front_frame + m.drum) * G
+    drum = mom * G / L
+    return total, drum, (total - drum) / 2
+
+
+def test_static_loads_2d_match_moment_balance_and_spec(cfg):
+    vm = _vm(cfg, "2d")
+    loads = support_loads(vm)
+    total, drum, _ = _hand_loads(cfg)
+    assert total == pytest.approx(124.0e3, abs=50)  # model.md §1: 124.0 kN
+    assert loads["soil"] + loads["tyre"] == pytest.approx(total, rel=1e-12)
+    assert loads["soil"] == pytest.approx(drum, rel=1e-10)
+    assert loads["soil"] == pytest.approx(83.9e3, abs=50)  # model.md §2 deductions
+    assert loads["tyre"] / 2 == pytest.approx(20.0e3, abs=50)
+    # the Bekker soil also carries the tread mass (2 tread nodes lumped)
+    assert loads["bekker"] == pytest.approx(loads["tyre"] + 2 * cfg.vehicle.tyre.tread_mass * G, rel=1e-12)
+    # static mount deflections (model.md §2): 4.1 mm stiff, 8.5 mm soft
+    assert loads["mount_stiff"] / vm.element("mount_stiff").k == pytest.approx(4.1e-3, abs=0.05e-3)
+    assert loads["mount_soft"] / vm.element("mount_soft").k == pytest.approx(8.5e-3, abs=0.05e-3)
+
+
+def test_static_loads_1d_and_3d(cfg):
+    total, drum, wheel = _hand_loads(cfg)
+    assert support_loads(_vm(cfg, "1d"))["soil"] == pytest.approx(total, rel=1e-12)  # whole weight on drum
+    vm = _vm(cfg, "3d")
+    ld = support_loads(vm)
+    assert ld["soil1"] + ld["soil2"] == pytest.approx(drum, rel=1e-10)
+    assert ld["tyre1"] + ld["tyre2"] == pytest.approx(2 * wheel, rel=1e-10)
+    # lateral balance: Σ y F = weight moment of the laterally offset seat (cab CG on the centre line)
+    g = cfg.vehicle.geometry
+    my = (-g.b4 * (ld["soil1"] + ld["tyre1"]) + g.b5 * (ld["soil2"] + ld["tyre2"]))
+    assert my == pytest.approx(cfg.seat.mass * G * g.b1, rel=1e-9)
+    # four mounts carry cab + seat
+    cab_seat = (cfg.vehicle.mass.cab + cfg.seat.mass) * G
+    assert sum(ld[f"mount{i}"] for i in range(1, 5)) == pytest.approx(cab_seat)
+    for el in vm.elements:  # the static solve leaves every support in compression with its sinkage
+        if el.kind in (KIND_SOIL, KIND_BEKKER, KIND_TYRE):
+            assert el.params["W"] > 0
+        if el.kind == KIND_BEKKER:
+            assert 0.09 < el.params["s0"] < 0.12  # model.md §5: 0.106 m at 20.0 kN, n = 0.7
+
+
+def test_unloaded_support_is_a_config_error(cfg):
+    # a weight moment that puts the CG far ahead of the drum would lift the wheels: reject, naming the key
+    vm = build_vehicle(cfg, "2d")
+    vm.gravity[vm.index("phi_rb")] = 1e7
+    with pytest.raises(ConfigError, match=r"vehicle\.geometry"):
+        static_solve(vm)
+
+
+# ---- model.md §11 eigenfrequency table --------------------------------------------------------------
+def test_eigen_1d_matches_spec(cfg):
+    assert _freqs(_vm(cfg, "1d")) == pytest.approx([1.31, 2.60, 7.82, 9.74], abs=0.006)
+    single = {"vehicle.drum_isolator.lumping_1d": "single"}
+    assert _freqs(_vm(cfg, "1d", **single)) == pytest.approx([1.31, 2.35, 7.13, 8.38], abs=0.006)
+    # soil k_ps or k_es instead of k_L: the vehicle mode moves to 3.02 / 3.65 (Σk_d), 2.62 / 2.96 (single)
+    assert _freqs(_vm(cfg, "1d"), soil="kps")[1] == pytest.approx(3.02, abs=0.006)
+    assert _freqs(_vm(cfg, "1d"), soil="kes")[1] == pytest.approx(3.65, abs=0.006)
+    assert _freqs(_vm(cfg, "1d", **single), soil="kps")[1] == pytest.approx(2.62, abs=0.006)
+    assert _freqs(_vm(cfg, "1d", **single), soil="kes")[1] == pytest.approx(2.96, abs=0.006)
+
+
+def test_eigen_2d_matches_spec(cfg):
+    vm = _vm(cfg, "2d")
+    assert _freqs(vm, wheels="rigid") == pytest.approx([1.30, 2.04, 2.71, 3.60, 8.06, 10.96], abs=0.006)
+    assert _freqs(vm, wheels="series") == pytest.approx([1.27, 1.54, 2.09, 3.55, 8.02, 10.96], abs=0.006)
+    f15 = _freqs(_vm(cfg, "2d", **{"seat.k_s": 15000.0}), wheels="series")
+    assert f15[:4] == pytest.approx([1.47, 1.98, 2.26, 3.55], abs=0.006)
+    vm800 = _vm(cfg, "2d")
+    i = vm800.index("phi_c")
+    vm800.M[i, i] += 800.0 - cfg.vehicle.inertia.cab_pitch  # I_cy = 800 (outside the config range)
+    assert _freqs(vm800, wheels="rigid")[:3] == pytest.approx([1.29, 1.63, 2.71], abs=0.006)
+
+
+def test_eigen_cab_alone_and_nss_seat(cfg):
+    vm = _vm(cfg, "2d")
+    idx = [vm.index("z_c"), vm.index("phi_c")]
+    K = sum(el.k * np.outer(el.row[idx], el.row[idx]) for el in vm.elements if el.name.startswith("mount"))
+    M = np.diag([cfg.vehicle.mass.cab, cfg.vehicle.inertia.cab_pitch])
+    assert eigenfrequencies(M, K)[0] == pytest.approx([2.04, 7.66], abs=0.006)
+    from compactor_ros.model.seat import seat_params
+
+    sp = seat_params(cfg, "nss")
+    rig = build_rig(cfg, seat_k=sp.k_tan)
+    assert _freqs(rig)[0] == pytest.approx(0.24, abs=0.006)
+
+
+def test_3d_symmetric_contains_the_2d_modes(cfg):
+    # with a symmetric cab (b2 = b3) and the seat on the centre line, the 3-D vertical/pitch modes are the 2-D
+    # modes exactly (the 2-D lumping sums each pair), the rest are roll modes
+    sym = {"vehicle.geometry.b1": 0.0, "vehicle.geometry.b3": cfg.vehicle.geometry.b2}
+    f2 = _freqs(_vm(cfg, "2d", **sym))
+    f3 = _freqs(_vm(cfg, "3d", **sym))
+    for f in f2:
+        assert np.min(np.abs(f3 - f)) < 1e-9 * f
+
+
+def test_penalty_articulation_reproduces_the_constraint(cfg):
+    pen = {"vehicle.articulation.mode": "penalty"}
+    for model in ("2d", "3d"):
+        fc = _freqs(_vm(cfg, model), wheels="rigid")
+        fp = _freqs(_vm(cfg, model, **pen), wheels="rigid")
+        assert fp[-1] > 100.0  # joint mode far above the 35 Hz excitation (model.md §2)
+        assert fp[:-1] == pytest.approx(fc, rel=2e-3)
+        lc, lp = support_loads(_vm(cfg, model)), support_loads(_vm(cfg, model, **pen))
+        for k, v in lc.items():
+            assert lp[k] == pytest.approx(v, rel=1e-9, abs=1e-6)
