@@ -350,3 +350,64 @@ def test_play_as_a_process(ctx, bag, entry):
         assert [m for _, m in sink.got[t]] == [m for _, m in truth[t]], t
     clocks = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in sink.got["/clock"]]
     assert clocks and clocks == sorted(clocks) and clocks[-1] == truth["/seat/imu"][-1][0]
+
+
+def test_playback_into_metrics_node_matches_analyze(ctx, tmp_path, capsys):
+    """Issue 7: a simulated run's bag played into the metrics node gives ``compactor analyze``'s metrics.
+
+    The bag is written here with rosbags from ``compactor_ros.sim.simulate`` (REP-145: z = z̈ + g,
+    stamps = log times = sim time of the recorded interval).
+    """
+    import json
+
+    from rclpy.parameter import Parameter
+
+    from compactor_ros.config import load_config
+    from compactor_ros.sim import simulate
+
+    metrics_node = pytest.importorskip("compactor_ros.nodes.metrics_node")
+    ov = ["run.model=1d", "run.duration_s=4", "run.warmup_s=1"]
+    cfg = load_config(overrides=ov)
+    res = simulate(cfg)
+    p = tmp_path / "sim_bag"
+    with Writer(p, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        cs = w.add_connection("/seat/imu", "sensor_msgs/msg/Imu", typestore=TYPESTORE)
+        cf = w.add_connection("/cab_floor/imu", "sensor_msgs/msg/Imu", typestore=TYPESTORE)
+        for k in range(res.t.size):
+            ns = round(res.t[k] * 1e9)
+            for c, a, frame in ((cs, res.seat_acc[k], "seat"), (cf, res.floor_acc[k], "cab_floor")):
+                m = Imu()
+                m.header.stamp = _stamp(ns)
+                m.header.frame_id = frame
+                m.linear_acceleration.z = float(a) + cfg.gravity
+                m.orientation_covariance[0] = -1.0
+                m.angular_velocity_covariance[0] = -1.0
+                w.write(c, ns, serialize_message(m))
+    capsys.readouterr()
+    assert cli_main(["analyze", str(p), "--json", *[a for o in ov for a in ("--set", o)]]) == 0
+    want = json.loads(capsys.readouterr().out)[0]
+
+    node = metrics_node.MetricsNode(context=ctx, parameter_overrides=[Parameter("overrides", value=ov)])
+    player = BagPlayer(PlayOptions(bag=str(p), rate=2.0), context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(player)
+    deadline = time.monotonic() + 30.0
+    while not all(pub.get_subscription_count() > 0 for pub in player._pubs.values()):
+        assert time.monotonic() < deadline, "metrics node never matched"
+        ex.spin_once(timeout_sec=0.01)
+    done = False
+    while time.monotonic() < deadline:
+        if not done:
+            wait = player.poll(time.monotonic())
+            done = wait is None
+        ex.spin_once(timeout_sec=min(wait or 0.0, 0.005))
+        if done and node.acc.samples >= res.t.size:
+            break
+    node.finish()
+    ex.shutdown()
+    got = node.summary
+    assert got is not None and got["samples"] == res.t.size
+    for key in ("a_w", "vdv", "mtvv", "crest_factor", "a_rms"):
+        assert got[key] == pytest.approx(want[key], rel=0.005), key
+    node.destroy_node()
