@@ -99,6 +99,8 @@ class Plant:
         A pre-built, statically solved vehicle model (tests modify damping etc.); default from ``cfg``.
     terrain : TerrainTracks or 'flat', optional
         Terrain override; default ``make_tracks(cfg, run.seed, ...)``.
+    seat : SeatParams, optional
+        Seat mechanics override (tests); default ``seat_params(cfg, ...)`` for ``run.seat``.
 
     Attributes
     ----------
@@ -114,13 +116,14 @@ class Plant:
         Seat mechanics.
     """
 
-    def __init__(self, cfg: Any, vehicle: VehicleModel | None = None, terrain: Any = None) -> None:
+    def __init__(self, cfg: Any, vehicle: VehicleModel | None = None, terrain: Any = None,
+                 seat: SeatParams | None = None) -> None:
         self.cfg = cfg
         run = cfg.run
         self.seat_kind = str(run.seat)
         if self.seat_kind not in SEAT_MECHANICS:
             raise ConfigError(f"run.seat: {self.seat_kind!r} is not one of {', '.join(SEAT_MECHANICS)}")
-        self.seat: SeatParams = seat_params(cfg, SEAT_MECHANICS[self.seat_kind])
+        self.seat: SeatParams = seat if seat is not None else seat_params(cfg, SEAT_MECHANICS[self.seat_kind])
         self.rig = str(cfg.rig.kind) != "none"
         self.model = "rig" if self.rig else str(run.model)
         if vehicle is None:

@@ -1,0 +1,261 @@
+"""The nonlinear plant and its RK4 kernel against independent truths (issue 2 acceptance list).
+
+Truths: the analytic 1-DOF transmissibility, the eigenvalues of the assembled M, K (scipy.linalg.eigh),
+conservation of energy (potentials written here in closed form, including the Bekker integral), the
+structure of RK4's error, the 3-D → 2-D reduction, and determinism.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from compactor_ros.config import load_config
+from compactor_ros.errors import ModelError
+from compactor_ros.model.geometry import (
+    KIND_BEKKER,
+    KIND_LIN,
+    KIND_SOIL,
+    KIND_TYRE,
+    build_vehicle,
+    eigenfrequencies,
+    linear_matrices,
+    static_solve,
+)
+from compactor_ros.model.plant import Plant
+from compactor_ros.model.seat import seat_params
+from compactor_ros.sim.result import rms
+
+QUIET = {"excitation.frequency_hz": 0.0}
+
+
+def _cfg(**ov):
+    return load_config(overrides=ov)
+
+
+def _undamped(cfg, model):
+    """Vehicle with every damper removed; c_es → ∞ freezes the soil's elastic layer (soil = k_ps spring)."""
+    vm = static_solve(build_vehicle(cfg, model))
+    for el in vm.elements:
+        el.c = 0.0
+        el.ch = 0.0
+        if el.kind == KIND_SOIL:
+            el.params["c_es"] = np.inf
+    return vm
+
+
+def _undamped_seat(cfg):
+    return dataclasses.replace(seat_params(cfg, "passive"), c_s=0.0, stop_c=0.0)
+
+
+def _energy(p: Plant) -> float:
+    """Kinetic + potential energy (gravity, preloaded springs, soil, Bekker) of the undamped plant [J]."""
+    vm = p.vehicle
+    n = vm.n
+    q, v = p.y[:n], p.y[n:2 * n]
+    E = 0.5 * v @ vm.M @ v - vm.gravity @ q  # gravity of every body incl. the seat: V = −Gᵀq
+    for el in vm.elements:
+        d = el.row @ q
+        pp = el.params
+        if el.kind in (KIND_LIN, KIND_TYRE):  # preloaded linear spring: ∫(f0 + k d) dd
+            E += el.f0 * d + 0.5 * el.k * d * d
+        elif el.kind == KIND_SOIL:  # plastic spring with the layer frozen at δ_e0: ½ k_ps (δ − δ_e0)²
+            s0, de = pp["s0"], pp["delta_e0"]
+            E += 0.5 * pp["k_ps"] * ((s0 - d - de) ** 2 - (s0 - de) ** 2)
+        elif el.kind == KIND_BEKKER:  # ∫ F_B ds with F_B = C s^((2n+1)/2) (Bekker 1969, Wong 2001 ch. 2)
+            C = (3 - pp["n"]) / 3 * (pp["k_c"] + pp["width"] * pp["k_phi"]) * np.sqrt(pp["diameter"])
+            m = (2 * pp["n"] + 3) / 2
+            E += pp["gain"] * C * ((pp["s0"] - d) ** m - pp["s0"] ** m) / m
+    e = q[vm.seat_dof] - vm.seat_base_row @ q  # seat spring, preload m_s g (compression)
+    E += -p.seat.mass * p.seat.g * e + 0.5 * p.seat.k_s * e * e
+    return float(E)
+
+
+def _zero_crossing_freq(x: np.ndarray, dt: float) -> float:
+    s = np.signbit(x)
+    i = np.flatnonzero(s[1:] != s[:-1])
+    tz = (i + x[i] / (x[i] - x[i + 1])) * dt
+    return (len(tz) - 1) / 2 / (tz[-1] - tz[0])
+
+
+# ---------------------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("model", ["1d", "2d", "3d"])
+@pytest.mark.parametrize("seat", ["passive", "nss"])
+def test_static_equilibrium_is_at_rest(model, seat):
+    p = Plant(_cfg(**QUIET, **{"run.model": model, "run.seat": seat, "run.duration_s": 1.0,
+                               "run.warmup_s": 0.0}), terrain="flat")
+    out = p.run_open()
+    assert np.max(np.abs(out[1])) < 1e-9  # seat acceleration
+    assert np.max(np.abs(out[2])) < 1e-9  # floor acceleration
+    assert np.max(np.abs(out[3])) < 1e-12  # deflection
+    assert out[6] == pytest.approx(p.seat.mass * p.seat.g, rel=1e-12)  # suspension carries the seat
+
+
+def test_rig_transmissibility_matches_1dof_formula():
+    cfg0 = _cfg()
+    m, k, c = float(cfg0.seat.mass), float(cfg0.seat.k_s), float(cfg0.seat.c_s)
+    fn = np.sqrt(k / m) / (2 * np.pi)
+    for f in (0.5 * fn, fn, 2.0 * fn, 5.0):
+        dur = round(max(4.0, 4.0 / f), 3)
+        cfg = _cfg(**{"rig.kind": "sine", "rig.freq_hz": f, "rig.amp_ms2": 0.25, "run.seat": "passive",
+                      "run.warmup_s": 20.0, "run.duration_s": dur})
+        p = Plant(cfg)
+        out = p.run_open()
+        t, a_s, a_f = out[0], out[1], out[2]
+        w = 2 * np.pi * f
+        A = np.column_stack([np.sin(w * t), np.cos(w * t)])  # steady-state harmonic fit
+        amp_s = np.linalg.norm(np.linalg.lstsq(A, a_s, rcond=None)[0])
+        amp_f = np.linalg.norm(np.linalg.lstsq(A, a_f, rcond=None)[0])
+        assert amp_f == pytest.approx(0.25, rel=1e-6)  # the prescribed floor
+        T = np.sqrt((k**2 + (c * w) ** 2) / ((k - m * w**2) ** 2 + (c * w) ** 2))
+        assert amp_s / amp_f == pytest.approx(T, rel=0.01), f
+        assert p.stats()["end_stop_hits"] == 0
+
+
+@pytest.mark.parametrize("model", ["1d", "2d", "3d"])
+def test_free_vibration_frequencies_match_eigh(model):
+    cfg = _cfg(**QUIET, **{"run.model": model, "run.duration_s": 5.0, "run.warmup_s": 0.0})
+    p = Plant(cfg, vehicle=_undamped(cfg, model), terrain="flat", seat=_undamped_seat(cfg))
+    _, M, K, _ = linear_matrices(p.vehicle, soil="kps")  # c_es → ∞: the soil acts through k_ps
+    f, phi = eigenfrequencies(M, K)
+    q0 = phi @ np.ones(len(f))
+    q0 *= 1e-4 / np.abs(q0).max()  # small: the Bekker law is linear to O(1e-3) here
+    p.set_state(q0)
+    n = p.vehicle.n
+    Q = np.empty((p.n_record, n))
+    for k in range(p.n_record):
+        p.step(0.0)
+        Q[k] = p.y[:n]
+    eta = Q @ M @ phi  # modal coordinates
+    f_sim = np.array([_zero_crossing_freq(eta[:, i], p.dt) for i in range(len(f))])
+    assert f_sim == pytest.approx(f, rel=1e-4)
+
+
+def test_energy_conserved_to_integrator_order():
+    errs = []
+    for dt in (0.002, 0.001):
+        cfg = _cfg(**QUIET, **{"run.model": "2d", "run.duration_s": 4.0, "run.warmup_s": 0.0,
+                               "run.substeps": 1, "run.dt_exchange": dt})
+        p = Plant(cfg, vehicle=_undamped(cfg, "2d"), terrain="flat", seat=_undamped_seat(cfg))
+        _, M, K, _ = linear_matrices(p.vehicle, soil="kps")
+        _, phi = eigenfrequencies(M, K)
+        q0 = phi @ np.ones(phi.shape[1])
+        q0 *= 2e-3 / np.abs(q0).max()
+        p.set_state(q0)
+        e0 = _energy(p)
+        e_osc = 0.5 * q0 @ K @ q0
+        dev = 0.0
+        for _ in range(p.n_record):
+            p.step(0.0)
+            dev = max(dev, abs(_energy(p) - e0))
+        errs.append(dev / e_osc)
+    assert errs[1] < 1e-3
+    assert errs[0] / errs[1] > 2**4 * 0.9  # RK4: at least 4th order (≈ 2^5 for near-linear oscillators)
+
+
+def test_halving_the_step_changes_seat_rms_little():
+    r = []
+    for sub in (10, 20):
+        cfg = _cfg(**{"run.model": "3d", "run.seat": "passive", "run.duration_s": 20.0, "run.warmup_s": 2.0,
+                      "run.substeps": sub})
+        r.append(rms(Plant(cfg).run_open()[1]))
+    assert r[1] == pytest.approx(r[0], rel=0.005)
+
+
+def test_3d_symmetric_reduces_to_2d():
+    sym = {"vehicle.geometry.b1": 0.0, "vehicle.geometry.b3": 0.7, "terrain.tracks": "identical",
+           "run.duration_s": 4.0, "run.warmup_s": 0.0}
+    o2 = Plant(_cfg(**sym, **{"run.model": "2d"})).run_open()
+    o3 = Plant(_cfg(**sym, **{"run.model": "3d"})).run_open()
+    scale = np.abs(o2[1]).max()
+    assert scale > 0.1
+    assert np.max(np.abs(o3[1] - o2[1])) < 1e-9 * scale  # seat acceleration
+    assert np.max(np.abs(o3[3] - o2[3])) < 1e-9 * np.abs(o2[3]).max()  # deflection
+
+
+@pytest.mark.parametrize("model", ["1d", "2d", "3d"])
+def test_base_case_excitation_keeps_drum_in_contact(model):
+    # model.md §3: at 35 Hz the drum is mass-controlled, the dynamic soil force is far below the preload
+    p = Plant(_cfg(**{"run.model": model, "run.duration_s": 2.0, "run.warmup_s": 0.0}), terrain="flat")
+    p.run_open()
+    st = p.stats()
+    assert st["drum_contact_lost_frac"] == 0.0
+    static = min(el.params["W"] for el in p.vehicle.elements if el.kind == KIND_SOIL)
+    assert st["min_drum_soil_force_n"] > 0.5 * static
+
+
+def test_1d_base_case_with_terrain_stays_in_contact():
+    p = Plant(_cfg(**{"run.model": "1d"}))  # 60 s + 10 s warm-up, class D terrain, 35 Hz
+    p.run_open()
+    assert p.stats()["drum_contact_lost_frac"] == 0.0
+
+
+def test_stiff_soil_makes_the_drum_hop():
+    # k_L = ε k_es ≈ 80 MN/m with ε kept at 0.34 (k_es and k_ps scaled together)
+    s = 80e6 / (0.34 * 12.5e6)
+    for model in ("1d", "3d"):
+        cfg = _cfg(**{"run.model": model, "run.duration_s": 2.0, "run.warmup_s": 0.0,
+                      "soil.drum.k_es": 12.5e6 * s, "soil.drum.k_ps": 6.44e6 * s})
+        p = Plant(cfg, terrain="flat")
+        p.run_open()
+        st = p.stats()
+        assert st["drum_contact_lost_frac"] > 0.01
+        assert st["min_drum_soil_force_n"] == 0.0
+
+
+def test_per_exchange_stepping_equals_whole_run_bit_for_bit():
+    cfg = _cfg(**{"run.model": "3d", "run.seat": "nss", "run.duration_s": 1.5, "run.warmup_s": 0.5})
+    p = Plant(cfg)
+    whole = p.run_open()
+    m0 = p.reset()
+    assert m0.t == 0.0
+    rows = []
+    for k in range(p.n_total - 1):
+        m = p.step(0.0)
+        if k + 1 >= p.n_warmup:
+            rows.append([m.t, m.seat_acc, m.floor_acc, m.e, m.ec, m.seat_vel, m.force, m.u])
+    stepped = np.array(rows).T
+    assert np.array_equal(stepped, whole[:, :stepped.shape[1]])
+    # times are integer nanoseconds / 1e9, exactly as the node graph stamps them
+    k = np.arange(p.n_warmup, p.n_warmup + stepped.shape[1])
+    assert np.array_equal(stepped[0], (k * p.dt_ns) / 1e9)
+    # reset reproduces a fresh run
+    p.reset()
+    again = p.run_open()
+    assert np.array_equal(again, whole)
+
+
+def test_seed_determinism():
+    base = {"run.model": "2d", "run.duration_s": 1.0, "run.warmup_s": 0.5}
+    a = Plant(_cfg(**base, **{"run.seed": 7})).run_open()
+    b = Plant(_cfg(**base, **{"run.seed": 7})).run_open()
+    c = Plant(_cfg(**base, **{"run.seed": 8})).run_open()
+    assert np.array_equal(a, b)
+    assert not np.allclose(a[1], c[1])
+
+
+def test_nss_outside_validity_raises_model_error():
+    cfg = _cfg(**{"rig.kind": "sine", "rig.freq_hz": 1.0, "rig.amp_ms2": 20.0, "run.seat": "nss",
+                  "run.duration_s": 2.0, "run.warmup_s": 0.0})
+    seat = dataclasses.replace(seat_params(cfg, "nss"), stop_k=0.0, stop_c=0.0)  # no end-stops
+    p = Plant(cfg, seat=seat)
+    with pytest.raises(ModelError, match="NSS"):
+        p.run_open()
+    p.reset()
+    with pytest.raises(ModelError, match="validity"):
+        for _ in range(p.n_total):
+            p.step(0.0)
+
+
+def test_command_enters_with_minus_sign():
+    # eq. 18 convention: m_s z̈_s = … − u_c; at rest a command u pushes the seat down by u / m_s
+    p = Plant(_cfg(**QUIET, **{"run.model": "1d", "run.duration_s": 1.0, "run.warmup_s": 0.0}),
+              terrain="flat")
+    p.reset()
+    u = 50.0
+    m = p.step(u)
+    assert m.u == u
+    assert m.seat_acc == pytest.approx(-u / p.seat.mass, rel=0.01)
+    assert m.e < 0
