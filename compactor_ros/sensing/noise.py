@@ -1,4 +1,5 @@
-"""A "real sensor" model: rate resampling, stamp jitter, white noise, bias, saturation, NaN dropouts.
+"""A "real sensor" model (rate, stamp jitter, white noise, bias, saturation, NaN dropouts) and the
+streaming resampler that brings such a stream back onto a uniform grid for the ISO weighting filters.
 
 Pure functions over numpy arrays; every random draw comes from a ``numpy.random.Generator``
 (``np.random.default_rng(seed)``), so a seed reproduces a stream exactly. Use it to turn a simulated,
@@ -17,7 +18,9 @@ import numpy as np
 from compactor_ros.errors import ConfigError
 
 __all__ = [
+    "PairedResampler",
     "SensorModel",
+    "StreamResampler",
     "add_bias",
     "add_dropouts",
     "add_white_noise",
@@ -190,3 +193,115 @@ class SensorModel:
         y = saturate(y, self.saturation)
         y = add_dropouts(y, self.dropout_rate, self.dropout_len, self.rate_hz, rng)
         return ts, y
+
+
+class StreamResampler:
+    """Streaming linear resampling of a jittered sensor stream onto a uniform grid (wall-clock mode).
+
+    The ISO 2631-1 weighting filters are designed for one fixed rate, while real sensors deliver
+    100 Hz–2 kHz with jittered stamps. Each ``push(t, x)`` emits the grid points
+    ``t_k = t0 + k/rate_hz`` in ``(t_prev, t]``, linearly interpolated between the previous and this
+    sample. Grid points inside a gap longer than ``max_gap_s`` (a stale or faulty stream) are emitted as
+    NaN, so that the evaluator counts them as excluded instead of silently bridging the gap.
+
+    Parameters
+    ----------
+    rate_hz
+        Grid rate [Hz] (usually the sensor's nominal rate).
+    max_gap_s
+        Longest interval between two samples that is still interpolated [s].
+    t0
+        Grid origin [s]; default: the first sample's stamp.
+    """
+
+    def __init__(self, rate_hz: float, max_gap_s: float, t0: float | None = None) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ConfigError(f"rate_hz: {rate_hz!r} must be a positive number")
+        if not (max_gap_s > 0):
+            raise ConfigError(f"max_gap_s: {max_gap_s!r} must be positive")
+        self.rate_hz = float(rate_hz)
+        self.max_gap_s = float(max_gap_s)
+        self.t0 = t0
+        self._k = 0  # next grid index to emit
+        self._prev: tuple[float, float] | None = None
+
+    def grid_time(self, k: int) -> float:
+        """Stamp of grid point ``k`` [s]."""
+        assert self.t0 is not None
+        return self.t0 + k / self.rate_hz
+
+    def push(self, t: float, x: float) -> list[tuple[int, float, float]]:
+        """Add one sample (stamp [s], value); returns the new grid points as ``(k, t_k, x_k)``.
+
+        A stamp that does not advance is ignored; a non-finite value ends the interpolation
+        (the following grid points up to the next finite sample are NaN).
+        """
+        if not math.isfinite(t):
+            return []
+        if self.t0 is None:
+            self.t0 = float(t)
+        if self._prev is not None and t <= self._prev[0]:
+            return []
+        out: list[tuple[int, float, float]] = []
+        if self._prev is None:
+            # grid points before the first sample have nothing to interpolate from
+            while self.grid_time(self._k) < t - 1e-12:
+                self._k += 1
+            if abs(self.grid_time(self._k) - t) <= 1e-12:
+                out.append((self._k, self.grid_time(self._k), float(x)))
+                self._k += 1
+            self._prev = (float(t), float(x))
+            return out
+        tp, xp = self._prev
+        bridge = (t - tp) <= self.max_gap_s and math.isfinite(x) and math.isfinite(xp)
+        while True:
+            tk = self.grid_time(self._k)
+            if tk > t + 1e-12:
+                break
+            if bridge:
+                w = (tk - tp) / (t - tp)
+                xk = xp + w * (x - xp)
+            else:
+                xk = float(x) if abs(tk - t) <= 1e-12 and math.isfinite(x) else math.nan
+            out.append((self._k, tk, xk))
+            self._k += 1
+        self._prev = (float(t), float(x))
+        return out
+
+
+class PairedResampler:
+    """Two streams (seat and floor IMU) resampled onto one grid and paired by grid index.
+
+    ``push(i, t, x)`` for stream ``i`` in {0, 1} returns the newly complete pairs
+    ``(t_k, x0_k, x1_k)`` in grid order; the metrics node feeds them to the comfort accumulator
+    (seat, floor) exactly as in lock-step mode.
+    """
+
+    def __init__(self, rate_hz: float, max_gap_s: float, t0: float | None = None) -> None:
+        self._r = (StreamResampler(rate_hz, max_gap_s, t0), StreamResampler(rate_hz, max_gap_s, t0))
+        self._pending: tuple[dict[int, tuple[float, float]], dict[int, tuple[float, float]]] = ({}, {})
+        self._next: int | None = None
+
+    def push(self, i: int, t: float, x: float) -> list[tuple[float, float, float]]:
+        """Add a sample of stream ``i`` [stamp s, value]; returns the complete pairs ``(t_k, x0, x1)``."""
+        r = self._r[i]
+        if r.t0 is None:
+            other = self._r[1 - i].t0
+            r.t0 = other if other is not None else float(t)
+        for k, tk, xk in r.push(t, x):
+            self._pending[i][k] = (tk, xk)
+        if self._next is None:
+            common = set(self._pending[0]) & set(self._pending[1])
+            if not common:
+                return []
+            self._next = min(common)
+            for p in self._pending:
+                for k in [k for k in p if k < self._next]:
+                    del p[k]
+        out = []
+        a, b = self._pending
+        while self._next in a and self._next in b:
+            (tk, x0), (_, x1) = a.pop(self._next), b.pop(self._next)
+            out.append((tk, x0, x1))
+            self._next += 1
+        return out

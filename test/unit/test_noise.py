@@ -167,3 +167,75 @@ def test_estimator_on_noisy_biased_jittered_stream():
     # without the bias capture, the 0.07 m/s² relative bias is a step at start: transient ≈ b/ω_c²
     b_over_w2 = 0.07 / (2 * np.pi * 0.1) ** 2
     assert 0.2 * b_over_w2 < results[0.0][1] < 1.5 * b_over_w2
+
+
+def test_stream_resampler_linear_is_exact_and_gap_gives_nan():
+    from compactor_ros.sensing.noise import StreamResampler
+
+    rng = np.random.default_rng(9)
+    t = np.arange(2000) / 500.0 + rng.uniform(-4e-4, 4e-4, 2000)
+    t[0] = 0.0
+    x = 2.0 * t + 1.0
+    x[1000:1010] = np.nan  # a dropout: the grid points around it are NaN, not bridged
+    r = StreamResampler(500.0, max_gap_s=0.01)
+    out = [p for ti, xi in zip(t, x, strict=True) for p in r.push(ti, xi)]
+    k = np.array([p[0] for p in out])
+    tk = np.array([p[1] for p in out])
+    xk = np.array([p[2] for p in out])
+    np.testing.assert_array_equal(k, np.arange(k.size))  # every grid point once, in order
+    np.testing.assert_allclose(tk, k / 500.0, atol=1e-12)
+    good = np.isfinite(xk)
+    np.testing.assert_allclose(xk[good], 2.0 * tk[good] + 1.0, atol=1e-9)
+    bad_t = tk[~good]
+    assert bad_t.min() > t[999] - 1e-12 and bad_t.max() < t[1010] + 1e-12 and 8 <= bad_t.size <= 12
+    assert r.push(t[-1], 0.0) == []  # a stamp that does not advance is ignored
+
+
+def test_paired_resampler_on_jittered_streams():
+    from compactor_ros.sensing.noise import PairedResampler
+
+    rng = np.random.default_rng(10)
+    f = 3.0
+    w = 2 * np.pi * f
+    ts = np.arange(5000) / 500.0 + rng.normal(0, 40e-6, 5000)
+    tf = np.arange(5000) / 500.0 + 0.0007 + rng.normal(0, 40e-6, 5000)  # another clock phase
+    pr = PairedResampler(500.0, max_gap_s=0.02)
+    events = sorted([(t, 0, np.sin(w * t)) for t in ts] + [(t, 1, np.cos(w * t)) for t in tf])
+    pairs = [p for t, i, x in events for p in pr.push(i, t, x)]
+    tk = np.array([p[0] for p in pairs])
+    assert np.all(np.diff(tk) == pytest.approx(1 / 500.0, abs=1e-9))
+    assert len(pairs) > 4990
+    h = max(np.max(np.diff(ts)), np.max(np.diff(tf)))
+    err = (w * h) ** 2 / 8 * 1.01  # linear-interpolation bound for a unit sine, widest sample gap h
+    assert np.max(np.abs([p[1] - np.sin(w * p[0]) for p in pairs])) < err
+    assert np.max(np.abs([p[2] - np.cos(w * p[0]) for p in pairs])) < err
+
+
+@pytest.mark.parametrize("sensor_hz", [500.0, 480.0])
+def test_resampled_jittered_stream_gives_the_iso_metrics(sensor_hz):
+    """Wall-clock metrics path: a jittered stream resampled onto a 500 Hz grid keeps a_w, VDV, MTVV.
+
+    Measured: at 500 Hz with 80 µs jitter the resampled metrics are within 0.08 % (the jitter itself is
+    harmless); a sensor that really runs at 480 Hz is within 0.42 % when resampled by its stamps, but
+    1.6 % (a_w) and 2.6 % (VDV) off if its samples are taken as uniform 500 Hz.
+    """
+    from compactor_ros.comfort import evaluate
+    from compactor_ros.sensing.noise import StreamResampler
+
+    rng = np.random.default_rng(12)
+    fine = np.arange(0, 60, 1 / 4000.0)
+    sos = signal.butter(4, [0.5, 40.0], btype="band", fs=4000.0, output="sos")
+    x = signal.sosfilt(sos, rng.normal(0, 6.0, fine.size))
+    ts, ys = SensorModel(rate_hz=sensor_hz, jitter_s=80e-6).apply(fine, x, rng)
+    r = StreamResampler(500.0, max_gap_s=0.01, t0=0.0)
+    out = [p for ti, yi in zip(ts, ys, strict=True) for p in r.push(ti, yi)]
+    tk = np.array([p[1] for p in out])
+    grid = np.array([p[2] for p in out])
+    assert np.all(np.isfinite(grid)) and grid.size > 29_990
+    ideal = np.interp(tk, fine, x)  # what a perfectly clocked 500 Hz sensor would have read
+    want, got = evaluate(ideal, 500.0).to_dict(), evaluate(grid, 500.0).to_dict()
+    for key in ("a_w", "vdv", "mtvv"):
+        assert got[key] == pytest.approx(want[key], rel=0.005), key
+    if sensor_hz != 500.0:  # taking the raw samples as uniform 500 Hz would not do
+        raw = evaluate(ys, 500.0).to_dict()
+        assert abs(raw["vdv"] / want["vdv"] - 1) > 0.01
