@@ -42,7 +42,7 @@ def make_seat_controller(cfg: Any) -> Any:
 
 
 def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
-             plant: Plant | None = None) -> SimResult:
+             plant: Plant | None = None, controller: Any = None) -> SimResult:
     """Run one configuration in-process and return the recorded interval.
 
     Parameters
@@ -53,12 +53,15 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
         Called with the completed fraction in [0, 1] about a hundred times per run.
     plant : Plant, optional
         A pre-built plant for ``cfg`` (tests); default ``Plant(cfg)``.
+    controller : object, optional
+        Anything with ``reset()``, ``update(t, e, ec, seat_vel) -> u`` and ``stats()``; default
+        ``make_controller(cfg)`` for seats sac / sac+nss, none for passive / nss.
 
     Returns
     -------
     SimResult
     """
-    ctrl = make_seat_controller(cfg)
+    ctrl = controller if controller is not None else make_seat_controller(cfg)
     plant = plant if plant is not None else Plant(cfg)
     n_w, n_r = plant.n_warmup, plant.n_record
     n_tot = n_w + n_r
