@@ -25,7 +25,7 @@ def make_executor(kind: str, context: Any = None) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
-def spin_main(factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
+def spin_main(factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "") -> int:
     """init → build the node → spin until SIGINT/SIGTERM/shutdown → ``node.finish()`` → destroy.
 
     A ``CompactorError`` while building the node is logged on one line and gives exit code 2.
@@ -34,16 +34,25 @@ def spin_main(factory: Callable[[], Any], args: Sequence[str] | None = None) -> 
     from rclpy.executors import ExternalShutdownException
 
     from compactor_ros.errors import CompactorError
+    from compactor_ros.nodes._params import usage, wants_help
 
-    rclpy.init(args=list(args) if args is not None else sys.argv)
+    argv = list(args) if args is not None else sys.argv
+    if name and wants_help(argv):
+        print(usage(name))
+        return 0
+    rclpy.init(args=argv)
     node = None
     code = 0
     try:
         node = factory()
         executor = make_executor(getattr(node, "executor_kind", "single"))
         executor.add_node(node)
+        ctx = node.context
         try:
-            executor.spin()
+            # spin_once loop, not spin(): the EventsExecutor's spin() does not return on SIGINT,
+            # while spin_once raises ExternalShutdownException once rclpy's handler shut the context down
+            while ctx.ok():
+                executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         code = int(getattr(node, "exit_code", 0))

@@ -50,7 +50,7 @@ MSG_CLASSES: dict[str, Any] = {
 SUSPENSION_JOINTS = ["seat_suspension", "seat_heave"]
 ACTUATOR_JOINTS = ["seat_actuator"]
 #: Ack stamp meaning "ready, nothing processed yet" (stamps are >= 0 in sim runs).
-ACK_NONE_NS = -1_000_000_000
+ACK_NONE_NS = -1
 
 
 def ns_to_time(t_ns: int) -> Time:

@@ -26,7 +26,7 @@ from compactor_ros.bag.schema import TOPICS
 from compactor_ros.config import Config, load_config
 from compactor_ros.errors import ConfigError
 
-__all__ = ["RECORD_OFFSET", "TABLE", "RosParam", "Timing", "declare", "load_node_config", "timing",
+__all__ = ["TABLE", "RosParam", "Timing", "declare", "load_node_config", "timing",
            "validate"]
 
 
@@ -81,8 +81,10 @@ _PLANT = (
              "s", (0.001, 60.0)),
     RosParam("fallback", "zero", "command when a reply times out: zero force (passive) or hold last",
              choices=("zero", "hold")),
-    RosParam("wait_for", [""], "nodes (by ack name) to wait for before the first step; paced nodes "
-             "(recorder, metrics) are also waited for during the run"),
+    RosParam("wait_for", [""], "nodes (by ack name) whose readiness ack the plant waits for before "
+             "the first step (e.g. controller, metrics, recorder)"),
+    RosParam("pace", [""], "nodes (by ack name) whose progress acks pace the plant: it never leads "
+             "them by more than max_lead_steps (recorder, metrics: no message lost)"),
     RosParam("start_timeout", 20.0, "wall time to wait for the nodes in wait_for and topic matches",
              "s", (0.0, 600.0)),
     RosParam("max_lead_steps", 400, "largest number of steps the plant may run ahead of a paced node; "
@@ -198,7 +200,12 @@ def load_node_config(values: dict[str, Any]) -> Config:
 
 @dataclass(frozen=True)
 class Timing:
-    """Exchange timing of a run in integer nanoseconds: t_k = k * dt_ns (docs/architecture.md)."""
+    """Exchange timing of a run in integer nanoseconds: t_k = k * dt_ns (docs/architecture.md).
+
+    The plant publishes the samples k = 0 .. n_total - 1 (the controller in the loop from k = 0); the
+    recorded and evaluated interval is k = n_warmup .. n_total - 1, the same as ``Plant.run_open`` and the
+    in-process loop keep: the warm-up is simulated, never recorded or evaluated.
+    """
 
     dt_ns: int
     n_warmup: int
@@ -206,35 +213,57 @@ class Timing:
 
     @property
     def n_total(self) -> int:
-        """Steps integrated; the plant publishes samples k = 0 .. n_total."""
+        """Samples published by the plant (k = 0 .. n_total - 1)."""
         return self.n_warmup + self.n_record
 
     @property
     def first_ns(self) -> int:
-        """Stamp of the first recorded sample: the warm-up is simulated, never recorded or evaluated."""
-        return (self.n_warmup + RECORD_OFFSET) * self.dt_ns
+        """Stamp of the first recorded sample [ns]."""
+        return self.n_warmup * self.dt_ns
 
     @property
     def last_ns(self) -> int:
-        """Stamp of the last recorded sample."""
-        return (self.n_warmup + RECORD_OFFSET + self.n_record - 1) * self.dt_ns
+        """Stamp of the last recorded sample [ns]."""
+        return (self.n_total - 1) * self.dt_ns
 
     @property
     def final_ns(self) -> int:
-        """Stamp of the plant's last published sample (k = n_total)."""
-        return self.n_total * self.dt_ns
+        """Stamp of the plant's last published sample and of its 'finished' status [ns]."""
+        return self.last_ns
 
     def recorded(self, t_ns: int) -> bool:
+        """True for stamps inside the recorded interval."""
         return self.first_ns <= t_ns <= self.last_ns
 
 
-#: Index offset of the first recorded sample after the warm-up: the recorded interval is the samples
-#: k = n_warmup + RECORD_OFFSET ... (n_record of them), the same the in-process loop keeps (sim/loop.py).
-RECORD_OFFSET = 1
-
-
 def timing(cfg: Config) -> Timing:
-    """Integer-ns timing of ``cfg`` (run.dt_exchange, run.warmup_s, run.duration_s)."""
-    dt = float(cfg.run.dt_exchange)
-    dt_ns = round(dt * 1e9)
-    return Timing(dt_ns, round(float(cfg.run.warmup_s) / dt), round(float(cfg.run.duration_s) / dt))
+    """Integer-ns timing of ``cfg``, the same arithmetic as ``model.plant.Plant``."""
+    dt_ns = round(float(cfg.run.dt_exchange) * 1e9)
+    return Timing(dt_ns, round(float(cfg.run.warmup_s) * 1e9 / dt_ns),
+                  round(float(cfg.run.duration_s) * 1e9 / dt_ns))
+
+
+def usage(node: str) -> str:
+    """``--help`` text of a node executable: its ROS parameters with defaults, units and ranges."""
+    lines = [f"usage: {node} [--ros-args -p NAME:=VALUE ... -r FROM:=TO ... --params-file FILE]", "",
+             f"ROS 2 node '{node}' of compactor_ros. Parameters:"]
+    for p in TABLE[node]:
+        extra = []
+        if p.unit:
+            extra.append(p.unit)
+        if p.range is not None:
+            extra.append(f"range [{p.range[0]}, {p.range[1]}]")
+        if p.choices:
+            extra.append("one of " + "|".join(p.choices))
+        tail = f" ({'; '.join(extra)})" if extra else ""
+        lines.append(f"  {p.name} = {_clean(p.default)!r}{tail}\n      {p.description}")
+    lines.append("Model numbers come only from config_path (+ overrides): see config/compactor.yaml.")
+    return "\n".join(lines)
+
+
+def wants_help(argv: Sequence[str]) -> bool:
+    """True when ``-h``/``--help`` is among the non-ROS arguments."""
+    from rclpy.utilities import remove_ros_args
+
+    rest = remove_ros_args(list(argv))[1:]
+    return "-h" in rest or "--help" in rest

@@ -12,7 +12,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from compactor_ros.bag import schema
 
-__all__ = ["ACK_QOS", "COMMAND_QOS", "SENSOR_QOS", "STATUS_QOS", "profile", "topic_qos"]
+__all__ = ["ACK_QOS", "ACK_READER_QOS", "COMMAND_QOS", "RECORDER_DEPTH", "SENSOR_QOS", "STATUS_QOS",
+           "profile", "topic_qos"]
 
 _HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
 _RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}
@@ -37,5 +38,10 @@ def topic_qos(key: str, **kw: Any) -> QoSProfile:
 SENSOR_QOS = profile(schema.SENSOR_QOS)
 COMMAND_QOS = profile(schema.COMMAND_QOS)
 STATUS_QOS = profile(schema.STATUS_QOS)
-#: /run/ack: one latched value per writer (readiness and progress of paced consumers).
+#: /run/ack writers: one latched value each (readiness and progress of paced consumers).
 ACK_QOS = profile(schema.LATCHED_QOS, depth=1)
+#: /run/ack reader: keyless topic = one instance shared by all writers, so a depth-1 reader would let one
+#: node's latched ack overwrite another's before it is taken: keep many.
+ACK_READER_QOS = profile(schema.LATCHED_QOS, depth=100)
+#: Depth of the recorder's readers: the plant may lead it by up to max_lead_steps on every topic.
+RECORDER_DEPTH = int(schema.SENSOR_QOS["depth"])

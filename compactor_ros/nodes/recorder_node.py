@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+import rclpy.logging
 import yaml
 from rclpy.node import Node
 
@@ -57,7 +58,10 @@ class RecorderNode(Node):
         for k in keys:
             spec = topic(k)
             sub = self.create_subscription(MSG_CLASSES[spec.msgtype], v[f"topics.{k}"],
-                                           self._callback(k), _qos.profile(spec.qos), raw=True)
+                                           self._callback(k),
+                                           _qos.profile(spec.qos, depth=max(int(spec.qos["depth"]),
+                                                                            _qos.RECORDER_DEPTH)),
+                                           raw=True)
             self._names[k] = sub.topic_name  # after remapping
             self.bag.add_topic(sub.topic_name, spec.msgtype, spec.qos)
             self._subs.append(sub)
@@ -119,12 +123,14 @@ class RecorderNode(Node):
         }
         self.bag.close(custom)
         counts = ", ".join(f"{k} {n}" for k, n in self.bag.counts.items())
-        self.get_logger().info(f"bag {self.bag.path} closed: {self.bag.message_count} messages ({counts})")
+        # after shutdown: a plain rclpy logger (the node's would try to publish to /rosout)
+        rclpy.logging.get_logger(self.get_name()).info(
+            f"bag {self.bag.path} closed: {self.bag.message_count} messages ({counts})")
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``recorder``."""
-    return spin_main(RecorderNode, args)
+    return spin_main(RecorderNode, args, "recorder")
 
 
 if __name__ == "__main__":

@@ -40,7 +40,7 @@ class FakePlant(Node):
         self.status = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
                                             "/run/status", _qos.topic_qos("status"))
         self.acks: dict[str, int] = {}
-        self.create_subscription(Header, "/run/ack", self._on_ack, _qos.ACK_QOS)
+        self.create_subscription(Header, "/run/ack", self._on_ack, _qos.ACK_READER_QOS)
         self.si, self.fi = cv.ImuPublisherMsg("seat"), cv.ImuPublisherMsg("cab_floor")
 
     def _on_ack(self, msg: Header) -> None:
@@ -64,7 +64,7 @@ def test_records_exact_interval_and_acks(ctx, tmp_path: Path) -> None:
     assert ctx.spin_until(lambda: plant.acks.get("recorder") == cv.ACK_NONE_NS, 5.0)  # latched ready
     assert ctx.spin_until(lambda: plant.seat.get_subscription_count() >= 1 and
                           plant.status.get_subscription_count() >= 1, 5.0)
-    for k in range(tm.n_total + 1):
+    for k in range(tm.n_total):
         plant.step(k, tm.dt_ns)
         if k % 100 == 99:  # pace on the recorder's ack, as the plant node does
             assert ctx.spin_until(lambda k=k: plant.acks["recorder"] >= (k - 100) * tm.dt_ns, 5.0)

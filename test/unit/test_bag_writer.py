@@ -213,3 +213,57 @@ def test_sigkill_loses_at_most_the_last_chunk(tmp_path: Path) -> None:
     per_chunk = chunk // len(_imu_cdr(0, 0.0))
     assert 2000 - len(stamps) <= per_chunk + 1  # only the open chunk is lost
     assert stamps == [k * 1_000_000 for k in range(len(stamps))]
+
+
+def _fake_result(seat: str, n: int = 1500):
+    from types import SimpleNamespace
+
+    from compactor_ros.config import load_config
+
+    cfg = load_config(None, [f"run.seat={seat}", "run.duration_s=1.5", "run.warmup_s=0.5"])
+    k = np.arange(500, 500 + n)
+    t = (k * 1_000_000) / 1e9
+    rng = np.random.default_rng(1)
+    cols = {c: rng.normal(size=n) for c in ("seat_acc", "floor_acc", "e", "ec", "seat_vel", "force", "u")}
+    return SimpleNamespace(t=t, config=cfg, **cols), k
+
+
+@pytest.mark.parametrize("seat", ["passive", "sac+nss"])
+def test_sim_bag_decodes_with_rosbags(tmp_path: Path, seat: str) -> None:
+    from compactor_ros.bag.simbag import write_sim_bag
+
+    res, k = _fake_result(seat)
+    counts = write_sim_bag(tmp_path / "sim", res)
+    n = len(k)
+    assert counts["/seat/imu"] == counts["/cab_floor/imu"] == counts["/clock"] == n
+    assert counts.get("/seat/command", 0) == (n if seat == "sac+nss" else 0)
+    got: dict[str, list] = {}
+    with AnyReader([tmp_path / "sim"], default_typestore=TS) as r:
+        for conn, t, raw in r.messages():
+            got.setdefault(conn.topic, []).append((t, r.deserialize(raw, conn.msgtype)))
+    g = res.config.gravity
+    seat_msgs = got["/seat/imu"]
+    assert [t for t, _ in seat_msgs] == list(k * 1_000_000)
+    np.testing.assert_array_equal([m.linear_acceleration.z for _, m in seat_msgs], res.seat_acc + g)
+    m0 = seat_msgs[0][1]
+    assert m0.header.frame_id == "seat" and m0.orientation_covariance[0] == -1.0
+    assert m0.angular_velocity_covariance[0] == -1.0 and not np.any(m0.linear_acceleration_covariance)
+    floor = [m.linear_acceleration.z for _, m in got["/cab_floor/imu"]]
+    np.testing.assert_array_equal(floor, res.floor_acc + g)
+    assert got["/cab_floor/imu"][0][1].header.frame_id == "cab_floor"
+    js = [m for _, m in got["/seat/suspension"]]
+    assert list(js[0].name) == ["seat_suspension", "seat_heave"]
+    np.testing.assert_array_equal([m.position[0] for m in js], res.e)
+    np.testing.assert_array_equal([m.velocity[0] for m in js], res.ec)
+    np.testing.assert_array_equal([m.velocity[1] for m in js], res.seat_vel)
+    np.testing.assert_array_equal([m.effort[0] for m in js], res.force)
+    clock = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in got["/clock"]]
+    assert clock == list(k * 1_000_000)
+    if seat == "sac+nss":
+        cmd = got["/seat/command"]
+        assert list(cmd[0][1].name) == ["seat_actuator"]
+        np.testing.assert_array_equal([m.effort[0] for _, m in cmd], res.u)
+    (t_end, status), = got["/run/status"]
+    assert t_end == k[-1] * 1_000_000 and status.status[0].message == "finished"
+    kv = {x.key: x.value for x in status.status[0].values}
+    assert kv["state"] == "finished" and kv["seat"] == seat

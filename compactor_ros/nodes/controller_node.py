@@ -1,0 +1,106 @@
+"""controller: the seat controller (``control.make_controller``) answering every suspension sample.
+
+t comes from ``header.stamp`` of the message it answers, never from ``now()`` (spec/ros2.md §6: the /clock
+and data writers are not ordered). The command (sensor_msgs/JointState 'seat_actuator', effort [u_c] N)
+echoes that stamp; the fired fuzzy rules go out on /controller/rules every ``rules_decimation`` steps.
+Readiness is acked on /run/ack only once the command publisher is matched, so the plant's first step is
+never answered into the void.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from compactor_ros.errors import ConfigError
+from compactor_ros.nodes import _convert as cv
+from compactor_ros.nodes import _qos, spin_main
+from compactor_ros.nodes._params import declare, load_node_config, timing
+
+__all__ = ["ControllerNode", "main"]
+
+
+class ControllerNode(Node):
+    """Wraps one seat controller; see the module docstring."""
+
+    def __init__(self, controller: Any = None, **kwargs: Any) -> None:
+        super().__init__("controller", **kwargs)
+        v = declare(self, "controller")
+        self.executor_kind = v["executor"]
+        self.cfg = load_node_config(v)
+        self.timing = timing(self.cfg)
+        if controller is None:
+            from compactor_ros.control import make_controller
+
+            controller = make_controller(self.cfg)
+        if controller is None:
+            raise ConfigError(f"controller: run.seat '{self.cfg.run.seat}' has no controller "
+                              "(only sac and sac+nss)")
+        self.ctrl = controller
+        self.ctrl.reset()
+        self._decim = int(v["rules_decimation"])
+        self._n = 0
+        self._t_last = -1
+        self.cmd_pub = self.create_publisher(cv.MSG_CLASSES["sensor_msgs/msg/JointState"],
+                                             v["topics.command"], _qos.topic_qos("command"))
+        self.rules_pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
+                                               v["topics.rules"], _qos.topic_qos("rules"))
+        self.create_subscription(cv.MSG_CLASSES["sensor_msgs/msg/JointState"], v["topics.suspension"],
+                                 self._on_suspension, _qos.topic_qos("suspension"))
+        self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"], v["topics.status"],
+                                 self._on_status, _qos.topic_qos("status"))
+        self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
+                                              _qos.ACK_QOS)
+        self._ready = False
+        # steady clock: with use_sim_time a ROS-clock timer would not fire before the first /clock
+        self._ready_timer = self.create_timer(0.02, self._check_ready,
+                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.finished = False
+
+    def _check_ready(self) -> None:
+        if self.cmd_pub.get_subscription_count() >= 1:
+            self._ready = True
+            self._ack_pub.publish(cv.ack_msg(self.get_name(), cv.ACK_NONE_NS))
+            self._ready_timer.cancel()
+
+    def _on_suspension(self, msg: Any) -> None:
+        t_ns = cv.stamp_ns(msg.header.stamp)
+        if t_ns <= self._t_last:
+            return  # repeated or out-of-order sample: already answered
+        self._t_last = t_ns
+        e, ec, seat_vel, _force = cv.suspension_values(msg)
+        u = self.ctrl.update(t_ns / 1e9, e, ec, seat_vel)
+        self.cmd_pub.publish(cv.command_msg(t_ns, u))
+        self._n += 1
+        if self._n % self._decim == 0:
+            self._publish_rules(t_ns, u)
+
+    def _publish_rules(self, t_ns: int, u: float) -> None:
+        rules = self.ctrl.last_rules() if hasattr(self.ctrl, "last_rules") else []
+        values: dict[str, Any] = {"u_c [N]": u, "n_fired": len(rules)}
+        for r in rules:
+            idx, e_set, ec_set, strength = r
+            values[f"rule {idx}: e {e_set}, ec {ec_set}"] = float(strength)
+        self.rules_pub.publish(cv.diagnostic_array(t_ns, "controller/rules", values,
+                                                   message=f"{len(rules)} rules fired"))
+
+    def _on_status(self, msg: Any) -> None:
+        _name, state, _values = cv.diagnostic_values(msg)
+        if state == "finished" and not self.finished:
+            self.finished = True
+            stats = self.ctrl.stats() if hasattr(self.ctrl, "stats") else {}
+            self.get_logger().info("controller stats: " + json.dumps(stats, default=str))
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``controller``."""
+    return spin_main(ControllerNode, args, "controller")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

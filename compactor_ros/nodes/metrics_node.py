@@ -1,0 +1,197 @@
+"""metrics: the streaming ISO 2631-1 evaluator (``comfort.ComfortAccumulator``) on /seat/imu + /cab_floor/imu.
+
+Seat and floor samples are paired by ``header.stamp`` (never ``now()``), gravity is subtracted (REP-145,
+spec/ros2.md §10) and warm-up stamps are ignored (docs/architecture.md), so the filter starts from rest at
+the first recorded sample exactly as ``compactor analyze`` does on the bag. Running a_w, VDV, MTVV and crest
+factor go out on /metrics (diagnostic_msgs/DiagnosticArray, keys with units) every ``publish_period`` of
+sim time; when the plant's 'finished' status arrives and every sample is in, the final summary is published,
+logged as JSON and written to ``summary_path``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+
+from compactor_ros.nodes import _convert as cv
+from compactor_ros.nodes import _qos, spin_main
+from compactor_ros.nodes._params import declare, load_node_config, timing
+
+__all__ = ["RUNNING_KEYS", "MetricsNode", "main"]
+
+#: Running values published on /metrics: snapshot key → (KeyValue key with unit).
+RUNNING_KEYS = {
+    "a_w": "a_w [m/s^2]",
+    "vdv": "vdv [m/s^1.75]",
+    "mtvv": "mtvv [m/s^2]",
+    "crest_factor": "crest_factor [-]",
+    "running_rms": "running_rms [m/s^2]",
+    "a_rms": "a_rms [m/s^2]",
+    "seat_value": "seat_value [%]",
+    "samples": "samples [-]",
+    "duration_s": "duration [s]",
+}
+
+
+class MetricsNode(Node):
+    """Streaming comfort evaluation of the recorded interval; see the module docstring."""
+
+    def __init__(self, accumulator: Any = None, **kwargs: Any) -> None:
+        super().__init__("metrics", **kwargs)
+        v = declare(self, "metrics")
+        self.executor_kind = v["executor"]
+        self.cfg = load_node_config(v)
+        self.timing = timing(self.cfg)
+        self.g = float(self.cfg.gravity)
+        fs = 1e9 / self.timing.dt_ns
+        if accumulator is None:
+            from compactor_ros.comfort import ComfortAccumulator
+
+            accumulator = ComfortAccumulator(fs, cfg=self.cfg, with_floor=True)
+        self.acc = accumulator
+        self.fs = fs
+        self.summary_path = v["summary_path"]
+        self._period_ns = round(float(v["publish_period"]) * 1e9)
+        self._next_pub = self.timing.first_ns + self._period_ns
+        self._ack_every_ns = int(v["ack_every"]) * self.timing.dt_ns
+        self._seat: dict[int, float] = {}
+        self._floor: dict[int, float] = {}
+        self._next = self.timing.first_ns  # next stamp to evaluate
+        self._last_seat = cv.ACK_NONE_NS
+        self._last_floor = cv.ACK_NONE_NS
+        self._acked = cv.ACK_NONE_NS
+        self._finished_status = False
+        self.summary: dict[str, Any] | None = None
+        self.seat_topic = v["topics.seat_imu"]
+        imu = cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
+        self.create_subscription(imu, v["topics.seat_imu"], self._on_seat, _qos.topic_qos("seat_imu"))
+        self.create_subscription(imu, v["topics.floor_imu"], self._on_floor, _qos.topic_qos("floor_imu"))
+        self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"], v["topics.status"],
+                                 self._on_status, _qos.topic_qos("status"))
+        self.pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
+                                         v["topics.metrics"], _qos.topic_qos("metrics"))
+        self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
+                                              _qos.ACK_QOS)
+        self._ack(cv.ACK_NONE_NS)
+
+    # --- inputs ------------------------------------------------------------------------------------
+    def _on_seat(self, msg: Any) -> None:
+        t = cv.stamp_ns(msg.header.stamp)
+        if t > self._last_seat:
+            self._last_seat = t
+        if t >= self._next:
+            self._seat[t] = cv.imu_acc_z(msg) - self.g  # REP-145: gravity included
+        self._advance()
+
+    def _on_floor(self, msg: Any) -> None:
+        t = cv.stamp_ns(msg.header.stamp)
+        if t > self._last_floor:
+            self._last_floor = t
+        if t >= self._next:
+            self._floor[t] = cv.imu_acc_z(msg) - self.g
+        self._advance()
+
+    def _on_status(self, msg: Any) -> None:
+        _name, state, _values = cv.diagnostic_values(msg)
+        if state == "finished":
+            self._finished_status = True
+            self._advance()
+
+    # --- evaluation --------------------------------------------------------------------------------
+    def _advance(self) -> None:
+        tm = self.timing
+        dt = tm.dt_ns
+        seat, floor = self._seat, self._floor
+        while self._next <= tm.last_ns and self._next in seat and self._next in floor:
+            t = self._next
+            self.acc.add(seat.pop(t), floor=floor.pop(t))
+            self._next = t + dt
+            if self._next >= self._next_pub:
+                self._publish_running(t)
+                self._next_pub += self._period_ns
+        if self._next > tm.last_ns:  # every recorded sample evaluated
+            if self.summary is None and self._finished_status:
+                self._finalise(complete=True)
+            done = tm.final_ns if self._finished_status else tm.final_ns - 1
+        else:
+            done = min(self._last_seat, self._last_floor, self._next - dt)
+        if done != self._acked and (done >= tm.final_ns - 1 or done - self._acked >= self._ack_every_ns):
+            self._ack(done)
+
+    def _publish_running(self, t_ns: int) -> None:
+        snap = self.acc.snapshot()
+        values = {label: snap.get(key) for key, label in RUNNING_KEYS.items()}
+        values["t [s]"] = t_ns / 1e9
+        self.pub.publish(cv.diagnostic_array(t_ns, "metrics/running", values, message="running",
+                                             hardware_id=self.seat_topic))
+
+    def _finalise(self, complete: bool) -> None:
+        tm = self.timing
+        n = int(getattr(self.acc, "samples", 0))
+        if n < 2:
+            self.get_logger().warning(f"only {n} samples evaluated; no summary")
+            return
+        res = self.acc.result().to_dict()
+        summary = {
+            "complete": complete,
+            "topic": self.seat_topic,
+            "samples": n,
+            "fs_hz": self.fs,
+            "t_first_s": tm.first_ns / 1e9,
+            "t_last_s": (tm.first_ns + (n - 1) * tm.dt_ns) / 1e9,
+            "expected_samples": tm.n_record,
+            "config_digest": self.cfg.digest(),
+            "model": str(self.cfg.run.model),
+            "seat": str(self.cfg.run.seat),
+            "seed": int(self.cfg.run.seed),
+        }
+        summary.update(res)
+        self.summary = summary
+        self.pub.publish(cv.diagnostic_array(
+            tm.final_ns, "metrics/final",
+            {k: v for k, v in summary.items() if isinstance(v, (int, float, str, bool)) or v is None},
+            message="final" if complete else "final (incomplete run)", hardware_id=self.seat_topic))
+        text = json.dumps(summary, default=_json_default, sort_keys=True)
+        self.get_logger().info("comfort summary: " + text)
+        if self.summary_path:
+            p = Path(self.summary_path)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            tmp = p.with_name(p.name + ".tmp")
+            tmp.write_text(text + "\n")
+            os.replace(tmp, p)
+
+    def _ack(self, t_ns: int) -> None:
+        self._acked = t_ns
+        self._ack_pub.publish(cv.ack_msg(self.get_name(), t_ns))
+
+    def finish(self) -> None:
+        """On shutdown: an interrupted run still gets a (marked incomplete) summary of what arrived."""
+        if self.summary is None:
+            try:
+                self._finalise(complete=False)
+            except Exception as exc:  # shutting down: log, never raise from here
+                self.get_logger().warning(f"no summary at shutdown: {exc}")
+
+
+def _json_default(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if hasattr(v, "tolist"):
+        return v.tolist()
+    return str(v)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``metrics``."""
+    return spin_main(MetricsNode, args, "metrics")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,276 @@
+"""plant: the time master. Steps ``model.plant.Plant`` one exchange at a time and publishes the sensors.
+
+At each exchange k (t_k = k·dt_ns, spec/ros2.md §7): publish /clock(t_k), /cab_floor/imu and /seat/imu
+(REP-145: z'' + g), /seat/suspension, all stamped t_k; for the sac / sac+nss seats wait (bounded) for the
+controller's command stamped t_k, else hold the fallback and count the miss; then integrate [t_k, t_k+1)
+with that command held. Paced consumers (recorder, metrics) ack their progress on /run/ack and the plant
+never leads them by more than ``max_lead_steps`` (below the sensor QoS depth: nothing is lost). At the end
+a 'finished' /run/status (latched) lets metrics and recorder finalise; the plant exits 0.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from compactor_ros.errors import CompactorError
+from compactor_ros.nodes import _convert as cv
+from compactor_ros.nodes import _qos, make_executor
+from compactor_ros.nodes._params import declare, load_node_config, timing, usage, wants_help
+
+__all__ = ["LISTENERS", "PlantNode", "main"]
+
+#: Which plant topics each known consumer subscribes (used to wait for the topic matches at start).
+LISTENERS: dict[str, tuple[str, ...]] = {
+    "recorder": ("clock", "seat_imu", "floor_imu", "suspension", "status"),
+    "metrics": ("seat_imu", "floor_imu", "status"),
+    "controller": ("suspension", "status"),
+}
+
+
+class PlantNode(Node):
+    """The plant node; :meth:`run` is its whole life (it is a driver loop, not a spinning server)."""
+
+    def __init__(self, plant: Any = None, **kwargs: Any) -> None:
+        super().__init__("plant", **kwargs)
+        v = declare(self, "plant")
+        self.params = v
+        self.executor_kind = v["executor"]
+        self.cfg = load_node_config(v)
+        self.timing = timing(self.cfg)
+        if plant is None:
+            from compactor_ros.model.plant import Plant
+
+            plant = Plant(self.cfg)
+        self.plant = plant
+        n_w, n_r = getattr(plant, "n_warmup", None), getattr(plant, "n_record", None)
+        if (n_w, n_r) != (None, None) and (n_w, n_r) != (self.timing.n_warmup, self.timing.n_record):
+            raise CompactorError(f"plant: step counts {n_w}+{n_r} differ from the node's "
+                                 f"{self.timing.n_warmup}+{self.timing.n_record}")
+        self.g = float(self.cfg.gravity)
+        self.lockstep = str(self.cfg.run.seat) in ("sac", "sac+nss")
+        t = v
+        self.pub = {
+            "clock": self.create_publisher(cv.MSG_CLASSES["rosgraph_msgs/msg/Clock"], t["topics.clock"],
+                                           _qos.topic_qos("clock")),
+            "seat_imu": self.create_publisher(cv.MSG_CLASSES["sensor_msgs/msg/Imu"], t["topics.seat_imu"],
+                                              _qos.topic_qos("seat_imu")),
+            "floor_imu": self.create_publisher(cv.MSG_CLASSES["sensor_msgs/msg/Imu"], t["topics.floor_imu"],
+                                               _qos.topic_qos("floor_imu")),
+            "suspension": self.create_publisher(cv.MSG_CLASSES["sensor_msgs/msg/JointState"],
+                                                t["topics.suspension"], _qos.topic_qos("suspension")),
+            "status": self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
+                                            t["topics.status"], _qos.topic_qos("status")),
+        }
+        var = float(v["imu_noise_variance"])
+        self._seat_msg = cv.ImuPublisherMsg("seat", var)
+        self._floor_msg = cv.ImuPublisherMsg("cab_floor", var)
+        self._cmd_sub = None
+        if self.lockstep:
+            self._cmd_sub = self.create_subscription(cv.MSG_CLASSES["sensor_msgs/msg/JointState"],
+                                                     t["topics.command"], self._on_command,
+                                                     _qos.topic_qos("command"))
+        self.acks: dict[str, int] = {}
+        self.create_subscription(cv.MSG_CLASSES["std_msgs/msg/Header"], t["topics.ack"], self._on_ack,
+                                 _qos.ACK_READER_QOS)
+        self.wait_for = list(v["wait_for"])
+        self.pace = list(v["pace"])
+        self.max_lead_ns = int(v["max_lead_steps"]) * self.timing.dt_ns
+        self.misses = 0
+        self.dropped_pace: list[str] = []
+        self._want = -1
+        self._cmd: float | None = None
+        self._last_warn = -1e9
+        self.exit_code = 0
+
+    # --- callbacks ---------------------------------------------------------------------------------
+    def _on_command(self, msg: Any) -> None:
+        t = cv.stamp_ns(msg.header.stamp)
+        if t == self._want:
+            self._cmd = cv.command_u(msg)
+        # stale replies (t < wanted: answered after a timeout) are dropped
+
+    def _on_ack(self, msg: Any) -> None:
+        name, t = cv.ack_ns(msg)
+        if t > self.acks.get(name, cv.ACK_NONE_NS - 1):
+            self.acks[name] = t
+
+    # --- helpers -----------------------------------------------------------------------------------
+    def _warn(self, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last_warn >= float(self.params["warn_throttle"]):
+            self._last_warn = now
+            self.get_logger().warning(text)
+
+    def _missing(self) -> list[str]:
+        out = [f"node {n}" for n in self.wait_for if n not in self.acks]
+        need: dict[str, int] = {}
+        for n in self.wait_for:
+            for key in LISTENERS.get(n, ()):
+                need[key] = need.get(key, 0) + 1
+        for key, count in need.items():
+            have = self.pub[key].get_subscription_count()
+            if have < count:
+                out.append(f"{self.pub[key].topic_name} ({have}/{count} subscribers)")
+        if self._cmd_sub is not None and "controller" in self.wait_for and \
+                self._cmd_sub.get_publisher_count() < 1:
+            out.append(f"{self._cmd_sub.topic_name} (no publisher)")
+        return out
+
+    def wait_ready(self, executor: Any) -> bool:
+        """Wait (bounded by start_timeout) for the wait_for nodes' readiness and the topic matches."""
+        deadline = time.monotonic() + float(self.params["start_timeout"])
+        while True:
+            missing = self._missing()
+            if not missing:
+                return True
+            if time.monotonic() >= deadline:
+                self.get_logger().warning("start timeout; going on without: " + ", ".join(missing))
+                return False
+            executor.spin_once(timeout_sec=0.02)
+
+    def _pace(self, executor: Any, t_ns: int) -> None:
+        """Block (bounded) while a paced node lags more than max_lead_steps behind t_ns."""
+        if not self.pace:
+            return
+        lag = t_ns - min(self.acks.get(n, cv.ACK_NONE_NS) for n in self.pace)
+        if lag <= self.max_lead_ns // 2:
+            return
+        executor.spin_once(timeout_sec=0.0)
+        deadline = None
+        while True:
+            slow = [n for n in self.pace if t_ns - self.acks.get(n, cv.ACK_NONE_NS) > self.max_lead_ns]
+            if not slow:
+                return
+            now = time.monotonic()
+            if deadline is None:
+                deadline = now + float(self.params["ack_timeout"])
+            elif now >= deadline:
+                self.get_logger().error(f"no progress from {', '.join(slow)} for "
+                                        f"{self.params['ack_timeout']} s; no longer pacing on them")
+                for n in slow:
+                    self.pace.remove(n)
+                    self.dropped_pace.append(n)
+                return
+            executor.spin_once(timeout_sec=0.005)
+
+    def _wait_command(self, executor: Any, t_ns: int, last_u: float) -> float:
+        deadline = None
+        while self._cmd is None:
+            now = time.monotonic()
+            if deadline is None:
+                deadline = now + float(self.params["reply_timeout"])
+            elif now >= deadline:
+                self.misses += 1
+                u = last_u if self.params["fallback"] == "hold" else 0.0
+                self._warn(f"Timeout ({self.params['reply_timeout']} s) while waiting for the seat command "
+                           f"at t = {t_ns / 1e9:.3f} s; applying {self.params['fallback']} "
+                           f"(u = {u:g} N), {self.misses} missed so far")
+                return u
+            executor.spin_once(timeout_sec=min(0.1, max(deadline - now, 0.0)))
+        return self._cmd
+
+    def _publish(self, t_ns: int, m: Any) -> None:
+        self.pub["clock"].publish(cv.clock_msg(t_ns))
+        self.pub["floor_imu"].publish(self._floor_msg.fill(t_ns, m.floor_acc + self.g))
+        self.pub["seat_imu"].publish(self._seat_msg.fill(t_ns, m.seat_acc + self.g))
+        self.pub["suspension"].publish(cv.suspension_msg(t_ns, m.e, m.ec, m.seat_vel, m.force,
+                                                         getattr(m, "z_s", float("nan"))))
+
+    def _status(self, t_ns: int, state: str, k: int, wall: float) -> None:
+        tm = self.timing
+        sim = k * tm.dt_ns / 1e9
+        self.pub["status"].publish(cv.diagnostic_array(t_ns, "plant", {
+            "state": state, "step": k, "steps_total": tm.n_total, "n_warmup": tm.n_warmup,
+            "n_record": tm.n_record, "dt_exchange_s": tm.dt_ns / 1e9, "misses": self.misses,
+            "wall_s": wall, "real_time_factor": sim / wall if wall > 0 else 0.0,
+            "model": str(self.cfg.run.model), "seat": str(self.cfg.run.seat), "seed": int(self.cfg.run.seed),
+            "config_digest": self.cfg.digest(), "dropped_pace": ",".join(self.dropped_pace),
+        }, message=state))
+
+    # --- the run -----------------------------------------------------------------------------------
+    def run(self, executor: Any) -> int:
+        """Simulate the whole run (warm-up + recorded interval); returns the process exit code."""
+        tm = self.timing
+        log = self.get_logger()
+        self.wait_ready(executor)
+        plant = self.plant
+        m = plant.reset()
+        self._status(0, "running", 0, 0.0)
+        t0 = time.monotonic()
+        period = float(self.params["progress_period"])
+        next_log = t0 + period if period > 0 else float("inf")
+        u = 0.0
+        ctx = self.context
+        log.info(f"running {self.cfg.run.model} / {self.cfg.run.seat}: {tm.n_total} steps of "
+                 f"{tm.dt_ns / 1e6:g} ms ({tm.n_warmup} warm-up), "
+                 f"{'lock-step with the controller' if self.lockstep else 'free-running'}")
+        for k in range(tm.n_total):
+            t_ns = k * tm.dt_ns
+            self._pace(executor, t_ns)
+            if self.lockstep:
+                self._want, self._cmd = t_ns, None
+            self._publish(t_ns, m)
+            if self.lockstep:
+                u = self._wait_command(executor, t_ns, u)
+            elif (k & 127) == 0 and not ctx.ok():
+                raise ExternalShutdownException()
+            if k < tm.n_total - 1:
+                m = plant.step(u)  # [t_k, t_k+1) with u_k held (zero-order hold)
+            now = time.monotonic()
+            if now >= next_log:
+                next_log = now + period
+                sim = t_ns / 1e9
+                log.info(f"t = {sim:.1f} / {tm.n_total * tm.dt_ns / 1e9:.1f} s sim, "
+                         f"RTF {sim / (now - t0):.2f}x, misses {self.misses}")
+        wall = time.monotonic() - t0
+        self._status(tm.final_ns, "finished", tm.n_total, wall)
+        # let paced consumers finish (bounded); they ack the final stamp once everything is in
+        deadline = time.monotonic() + float(self.params["ack_timeout"])
+        while any(self.acks.get(n, cv.ACK_NONE_NS) < tm.final_ns for n in self.pace):
+            if time.monotonic() >= deadline:
+                late = [n for n in self.pace if self.acks.get(n, cv.ACK_NONE_NS) < tm.final_ns]
+                log.warning("final ack missing from " + ", ".join(late))
+                break
+            executor.spin_once(timeout_sec=0.02)
+        sim = tm.n_total * tm.dt_ns / 1e9
+        summary = {"steps": tm.n_total, "sim_s": sim, "wall_s": wall, "real_time_factor": sim / wall,
+                   "misses": self.misses, "dropped_pace": self.dropped_pace}
+        log.info("finished: " + json.dumps(summary))
+        return 0
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Console script ``plant``: run the simulation once and exit (0 done, 2 bad config, 130 interrupted)."""
+    argv = list(args) if args is not None else sys.argv
+    if wants_help(argv):
+        print(usage("plant"))
+        return 0
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = PlantNode()
+        executor = make_executor(node.executor_kind)
+        executor.add_node(node)
+        return node.run(executor)
+    except CompactorError as err:
+        print(f"[ERROR] [plant]: {err}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        print("[WARN] [plant]: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
