@@ -78,7 +78,7 @@ class Measurement:
 def _pack_rows(rows: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     width = max([int(np.count_nonzero(r)) for r in rows] + [1])
     nnz = np.zeros(len(rows), dtype=np.int64)
-    idx = np.zeros((max(len(rows), 1), width), dtype=np.int64)
+    idx = np.zeros((max(len(rows), 1), width), dtype=np.uint64)
     val = np.zeros((max(len(rows), 1), width))
     for j, r in enumerate(rows):
         nz = np.flatnonzero(r)

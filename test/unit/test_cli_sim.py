@@ -93,3 +93,11 @@ def test_subprocess_error_has_no_traceback():
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert "run.duration_s" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bag_output(capsys, tmp_path):
+    pytest.importorskip("compactor_ros.bag.simbag")
+    bag = tmp_path / "bag"
+    rc, _, err = _run(capsys, "--model", "1d", *FAST, "--bag", str(bag))
+    assert rc == 0, err
+    assert any(p.suffix == ".mcap" for p in bag.rglob("*"))

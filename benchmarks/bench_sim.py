@@ -1,0 +1,84 @@
+"""Wall time and real-time factor of in-process runs (issue 2 performance target: ≥ 100× real time).
+
+Measures, for the 3-D model with the NSS seat (60 s recorded + 10 s warm-up, the paper's base case) and a few
+other cases:
+* ``cold``: first run in a fresh process (numba cache loaded or compiled, terrain built, plant assembled);
+* ``warm``: the same run again in the same process (integration only, plus plant construction);
+* CPU time of the warm run (``time.process_time``), which is what the machine's other load cannot inflate.
+
+The real-time factor is simulated time (warm-up included) / wall time. Run: ``.venv/bin/python
+benchmarks/bench_sim.py [--quick]``. Each case runs in its own subprocess so that "cold" is honest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+CASES = [
+    ("3d", "nss", 60.0),
+    ("3d", "passive", 60.0),
+    ("3d", "sac+nss", 60.0),
+    ("2d", "nss", 60.0),
+    ("1d", "nss", 60.0),
+]
+
+_CHILD = r"""
+import json, sys, time
+t_import = time.perf_counter()
+from compactor_ros.config import load_config
+from compactor_ros.model.plant import Plant
+from compactor_ros.sim import simulate
+model, seat, dur = sys.argv[1], sys.argv[2], float(sys.argv[3])
+cfg = load_config(overrides={"run.model": model, "run.seat": seat, "run.duration_s": dur})
+sim_t = float(cfg.run.duration_s) + float(cfg.run.warmup_s)
+t0 = time.perf_counter()
+res = simulate(cfg)
+cold = time.perf_counter() - t0
+t0 = time.perf_counter(); c0 = time.process_time()
+p = Plant(cfg)
+build = time.perf_counter() - t0
+res = simulate(cfg, plant=p)
+warm = time.perf_counter() - t0
+cpu = time.process_time() - c0
+print(json.dumps({"model": model, "seat": seat, "sim_s": sim_t, "cold_s": cold, "warm_s": warm,
+                  "warm_cpu_s": cpu, "build_s": build, "loop_s": res.wall_s,
+                  "seat_a_rms": res.summary()["seat_a_rms"]}))
+"""
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="only the 3-D NSS base case")
+    args = ap.parse_args()
+    cases = CASES[:1] if args.quick else CASES
+    rows = []
+    for model, seat, dur in cases:
+        t0 = time.perf_counter()
+        r = subprocess.run([sys.executable, "-c", _CHILD, model, seat, str(dur)], capture_output=True,
+                           text=True, timeout=900)
+        if r.returncode != 0:
+            print(r.stderr, file=sys.stderr)
+            return 1
+        row = json.loads(r.stdout.strip().splitlines()[-1])
+        row["process_s"] = time.perf_counter() - t0
+        rows.append(row)
+    hdr = (f"{'model':5} {'seat':8} {'sim s':>6} {'cold s':>7} {'RTF cold':>8} {'warm s':>7} {'RTF warm':>8} "
+           f"{'cpu s':>6} {'RTF cpu':>8} {'build s':>7}")
+    print(hdr)
+    print("-" * len(hdr))
+    for r in rows:
+        print(f"{r['model']:5} {r['seat']:8} {r['sim_s']:6.0f} {r['cold_s']:7.3f} "
+              f"{r['sim_s'] / r['cold_s']:8.0f} {r['warm_s']:7.3f} {r['sim_s'] / r['warm_s']:8.0f} "
+              f"{r['warm_cpu_s']:6.3f} "
+              f"{r['sim_s'] / r['warm_cpu_s']:8.0f} {r['build_s']:7.3f}")
+    print("RTF = simulated time incl. warm-up / wall (cpu: / process CPU time). cold = first run in a fresh "
+          "process (numba cache load, terrain, plant); warm = second run (plant rebuilt).")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
