@@ -672,7 +672,9 @@ def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
         if "holds_semi_active" in o:
             det += f"; semi-active SAC: {_f(o['holds_semi_active'])}"
         if "per_seat" in o:
-            det = ", ".join(f"{SEAT_LABEL.get(k, k)} {_f(v['holds'])}" for k, v in o["per_seat"].items())
+            det = ", ".join(f"{SEAT_LABEL.get(k, k)} {_f(v['holds'])}"
+                            + ("" if v["monotonic"] or not v["holds"] else " (not monotonic)")
+                            for k, v in o["per_seat"].items())
         if "range_a_rms" in o:
             det = ", ".join(f"{SEAT_LABEL.get(k, k)} {v:.3f}" for k, v in o["range_a_rms"].items()) + " m/s²"
         w(f"| {o['claim']} | {o['source']} | {_f(o['holds'])} | {det} |")
