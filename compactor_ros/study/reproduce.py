@@ -885,18 +885,25 @@ def _figures(out: Path, comp: dict[str, Any], cases: Sequence[Case], results: Se
     if sens:
         fig, ax = plt.subplots(figsize=(7, 0.3 * len(sens) + 1.5))
         keys = [r["key"] for r in sens][::-1]
-        for seat, col, off in (("passive", "C0", -0.2), ("sac+nss", "C3", 0.2)):
+        from matplotlib.patches import Patch
+
+        seats = sorted({run["seat"] for r in sens for run in r["runs"]}, key=paper.SEATS.index)
+        cols = {s: f"C{j}" for j, s in enumerate(seats)}
+        h = 0.8 / max(len(seats), 1)
+        for j, seat in enumerate(seats):
+            off = (j - (len(seats) - 1) / 2) * h
             for i, k in enumerate(keys):
                 row = next(r for r in sens if r["key"] == k)
-                ch = [run.get("a_rms_change_pct", math.nan) for run in row["runs"] if run["seat"] == seat]
-                for v in ch:
-                    ax.barh(i + off, v, 0.4, color=col, alpha=0.7)
-            ax.barh([], [], color=col, label=SEAT_LABEL[seat])
+                for run in row["runs"]:  # both range ends on one row: the bars show the spread
+                    if run["seat"] == seat:
+                        ax.barh(i + off, run.get("a_rms_change_pct", math.nan), h, color=cols[seat],
+                                alpha=0.6)
         ax.set_yticks(range(len(keys)), keys, fontsize=7)
         ax.axvline(0, color="k", lw=0.6)
-        ax.set_xlabel("change of a_rms at the range ends (%)")
-        ax.set_title("One-at-a-time sensitivity (3-D)")
-        ax.legend(fontsize=8)
+        ax.set_xlabel("change of a_rms (eq 23) at the range ends / other choice (%)")
+        ax.set_title(f"One-at-a-time sensitivity ({MODEL_LABEL.get(comp['settings']['seat_model'], '')})")
+        ax.legend(handles=[Patch(color=cols[s], alpha=0.6, label=SEAT_LABEL.get(s, s)) for s in seats],
+                  fontsize=8)
         save(fig, "sensitivity")
     return figs
 
