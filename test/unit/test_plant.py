@@ -259,3 +259,33 @@ def test_command_enters_with_minus_sign():
     assert m.u == u
     assert m.seat_acc == pytest.approx(-u / p.seat.mass, rel=0.01)
     assert m.e < 0
+
+
+def test_terrain_bump_reaches_drum_then_wheels_after_wheelbase_delay():
+    # a long, smooth bump on the right track at 1 km/h: the response is quasi-static, so the right drum end
+    # and the right wheel hub rise by about the bump height when they pass it, L / v0 apart (model.md §6)
+    from compactor_ros.model.terrain import make_tracks
+
+    cfg = _cfg(**QUIET, **{"run.model": "3d", "run.duration_s": 20.0, "run.warmup_s": 0.0,
+                           "operation.speed_kmh": 1.0})
+    v0 = 1.0 / 3.6
+    base = make_tracks(cfg, 0, 10.0, v0, 2.86)
+    x = base.x0 + base.dx * np.arange(base.q.shape[1])
+    xb, hb = 2.0, 0.01
+    q = np.zeros_like(base.q)
+    q[0] = hb * np.exp(-0.5 * ((x - xb) / 0.5) ** 2)
+    p = Plant(cfg, terrain=dataclasses.replace(base, q=q))
+    vm = p.vehicle
+    zt1 = np.zeros(vm.n)
+    zt1[vm.index("z_t1")] = 1.0
+    rows = np.array([vm.element("soil1").row, vm.element("tyre1").row + zt1, vm.element("soil2").row])
+    hist = np.empty((p.n_record, 3))
+    for k in range(p.n_record):
+        p.step(0.0)
+        hist[k] = rows @ p.y[:vm.n]
+    t = (np.arange(1, p.n_record + 1) * p.dt_ns) / 1e9
+    assert t[np.argmax(hist[:, 0])] == pytest.approx(xb / v0, abs=0.15)  # right drum end
+    assert t[np.argmax(hist[:, 1])] == pytest.approx((xb + vm.wheelbase) / v0, abs=0.15)  # right wheel hub
+    assert hist[:, 0].max() == pytest.approx(hb, rel=0.1)
+    assert hist[:, 1].max() == pytest.approx(hb, rel=0.1)
+    assert hist[:, 0].max() > 3 * np.abs(hist[:, 2]).max()  # the left drum end stays low (roll)
