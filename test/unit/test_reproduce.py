@@ -204,6 +204,18 @@ def test_calibration_bookkeeping():
     assert ch["seat.k_s"]["admissible"] is False  # a 'paper' value: not an admissible calibration
 
 
+def test_cli_reproduce_quick_json(capsys, tmp_path):
+    rc = cli_main(["reproduce", "--quick", "--duration", "4", "--seeds", "1", "--no-sensitivity",
+                   "--no-figures", "--workers", "2", "--json", "--no-progress", "--out", str(tmp_path)])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc["orderings"]) == {c.id for c in paper.ORDERINGS}  # every claim answered
+    assert doc["settings"]["duration_s"] == 4.0 and doc["settings"]["seeds"] == 1
+    assert doc["fig12"]["fig12a"]["curves"]["passive"]["x"] == [60.0, 85.0, 110.0]
+    assert (tmp_path / "REPORT.md").is_file() and not list(tmp_path.glob("*.png"))
+    assert doc["sensitivity"]["parameters"] == []
+
+
 def test_cli_reproduce_errors(capsys, tmp_path):
     assert cli_main(["reproduce", "--workers", "0", "--out", str(tmp_path)]) == 2
     assert "--workers" in capsys.readouterr().err
