@@ -9,8 +9,10 @@ with a one-line reason naming the parameter.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -23,7 +25,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from compactor_ros.bag.schema import TOPICS
-from compactor_ros.config import Config, load_config
+from compactor_ros.config import Config, default_config_path, load_config
 from compactor_ros.errors import ConfigError
 
 __all__ = ["TABLE", "RosParam", "Timing", "declare", "load_node_config", "timing",
@@ -195,7 +197,24 @@ def declare(node: Node, table: Sequence[RosParam] | str) -> dict[str, Any]:
 def load_node_config(values: dict[str, Any]) -> Config:
     """The product Config named by the ``config_path`` and ``overrides`` parameters (one loader)."""
     path = values.get("config_path") or None
-    return load_config(path, list(values.get("overrides") or []))
+    overrides = list(values.get("overrides") or [])
+    try:
+        default_config_path()
+    except ConfigError:
+        # a colcon install: the schema is in <prefix>/share/compactor_ros/config of an AMENT_PREFIX_PATH entry
+        schema = _ament_schema()
+        if schema is None:
+            raise
+        return load_config(path, overrides, schema_path=schema)
+    return load_config(path, overrides)
+
+
+def _ament_schema() -> Path | None:
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        p = Path(prefix) / "share" / "compactor_ros" / "config" / "compactor.yaml"
+        if prefix and p.is_file():
+            return p
+    return None
 
 
 @dataclass(frozen=True)
