@@ -543,9 +543,15 @@ def _code_version() -> str:
     import compactor_ros
 
     ver = getattr(compactor_ros, "__version__", "?")
+    here = Path(__file__).resolve().parent
     try:
         rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                             timeout=5, cwd=Path(__file__).resolve().parent).stdout.strip()
+                             timeout=5, cwd=here).stdout.strip()
+        if rev:
+            dirty = subprocess.run(["git", "status", "--porcelain", "--", str(here.parent),
+                                    str(here.parent.parent / "config")], capture_output=True, text=True,
+                                   timeout=5, cwd=here).stdout.strip()
+            rev += "+uncommitted changes" if dirty else ""
     except (OSError, subprocess.SubprocessError):
         rev = ""
     return f"{ver} ({rev})" if rev else ver
