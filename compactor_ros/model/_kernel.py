@@ -36,7 +36,8 @@ IP_RIG = 4  # 1: floor prescribed (seat rig)
 IP_CSNNZ = 5  # nonzeros of the seat-base row
 IP_NSOIL = 6  # soil states
 IP_DT_NS = 7  # exchange period [ns]
-IP_LEN = 8
+IP_FLOOR_K0 = 8  # first exchange of the sampled floor-motion window (seat rig)
+IP_LEN = 10
 # sp (float64): seat
 (SP_KS, SP_CS, SP_NSS, SP_ALPHA, SP_B1, SP_B2, SP_B, SP_UEQ, SP_P0MG, SP_CLR, SP_SK, SP_SC, SP_MS,
  SP_G) = range(14)
@@ -84,6 +85,7 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
     t0 = (k * ip[IP_DT_NS]) / 1e9
     tr0 = tracks[0]
     tr1 = tracks[1]
+    f_off = 2 * ns * ip[IP_FLOOR_K0]  # floor samples are held for a window of exchanges
     sw0 = math.sin(fp[FP_OMEGA] * t0)
     cw0 = math.cos(fp[FP_OMEGA] * t0)
     for m in range(ny):
@@ -198,8 +200,8 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
             zcs += cs_val[m] * W[src, c]
             vcs += cs_val[m] * W[src, n + c]
         if ip[IP_RIG] == 1:
-            zcs += floor[0, fi]
-            vcs += floor[1, fi]
+            zcs += floor[0, fi - f_off]
+            vcs += floor[1, fi - f_off]
         e = W[src, sd] - zcs
         ec = W[src, n + sd] - vcs
         fseat = seat_force(e, ec, sp[SP_KS], sp[SP_CS], sp[SP_NSS] != 0.0, sp[SP_ALPHA], sp[SP_B1],
@@ -239,7 +241,7 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
             for m in range(ip[IP_CSNNZ]):
                 afl += cs_val[m] * W[W_DY, n + cs_idx[m]]
             if ip[IP_RIG] == 1:
-                afl += floor[2, fi]
+                afl += floor[2, fi - f_off]
             meas[0] = t
             meas[1] = W[W_DY, n + sd]  # z̈_s, gravity excluded (deviation coordinates)
             meas[2] = afl  # z̈_cs

@@ -116,6 +116,9 @@ class Plant:
         Seat mechanics.
     """
 
+    #: Exchanges per sampled window of the rig's floor motion (10 s at 1 kHz).
+    FLOOR_WINDOW = 10_000
+
     def __init__(self, cfg: Any, vehicle: VehicleModel | None = None, terrain: Any = None,
                  seat: SeatParams | None = None) -> None:
         self.cfg = cfg
@@ -154,20 +157,20 @@ class Plant:
             self.tracks = terrain
             tr_q = np.ascontiguousarray(terrain.q, dtype=np.float64)
             x0, dxg = float(terrain.x0), float(terrain.dx)
-        # --- seat rig: floor motion sampled on the half-substep grid (RK4 stages)
+        # --- seat rig: floor motion sampled on the half-substep grid (RK4 stages), in windows of
+        # FLOOR_WINDOW exchanges so that long rig runs need bounded memory
+        self._floor_motion = None
         if self.rig:
             try:
                 from compactor_ros.model.rig import make_floor_motion
             except ImportError as exc:  # pragma: no cover - depends on the elements engineer's module
                 raise ConfigError(f"rig.kind: seat rig needs compactor_ros.model.rig ({exc})") from None
-            fm = make_floor_motion(cfg, t_end)
-            n_f = 2 * self.substeps * (self.n_total + 1) + 3
-            t_grid = np.arange(n_f) * (self.dt / (2 * self.substeps))
-            z, v, a = fm.sample(t_grid)
-            floor = np.ascontiguousarray(np.vstack([z, v, a]), dtype=np.float64)
+            self._floor_motion = make_floor_motion(cfg, t_end)
+            floor = np.zeros((3, 2 * self.substeps * self.FLOOR_WINDOW + 1))
         else:
             floor = np.zeros((3, 1))
         self.floor = floor
+        self._floor_k0 = -1
         # --- pack
         vm = vehicle
         n = vm.n
@@ -217,6 +220,7 @@ class Plant:
         ip[kn.IP_CSNNZ] = int(cs_nnz[0])
         ip[kn.IP_NSOIL] = len(de0)
         ip[kn.IP_DT_NS] = self.dt_ns
+        self._ip = ip
         self.ny = 2 * n + len(de0)
         tau = np.arange(2 * self.substeps + 1) * (fp[kn.FP_H] / 2)  # half-substep offsets in an exchange
         trig = np.ascontiguousarray(np.vstack([np.cos(omega * tau), np.sin(omega * tau)]))
@@ -260,7 +264,22 @@ class Plant:
             self.y[n:2 * n] = qd
         return self._measure(0.0)
 
+    def _floor_for(self, k: int, k_end: int) -> int:
+        """Make the floor window cover exchanges [k, ...] (rig mode); returns the last exchange it covers."""
+        if self._floor_motion is None:
+            return k_end
+        w = self.FLOOR_WINDOW
+        if not (self._floor_k0 >= 0 and self._floor_k0 <= k < self._floor_k0 + w):
+            ns2 = 2 * self.substeps
+            j = np.arange(k * ns2, (k + w) * ns2 + 1)  # global half-substep indices
+            z, v, a = self._floor_motion.sample(j * (self.dt / ns2))
+            self.floor[0], self.floor[1], self.floor[2] = z, v, a
+            self._floor_k0 = k
+            self._ip[kn.IP_FLOOR_K0] = k
+        return min(k_end, self._floor_k0 + w)
+
     def _measure(self, u: float) -> Measurement:
+        self._floor_for(self.k, self.k)
         kn.advance(self.k, u, 0, self.y, *self._args, self._work, self._aux, self._stats, self._meas)
         return Measurement.from_array(self._meas)
 
@@ -275,6 +294,7 @@ class Plant:
 
     def step(self, u: float) -> Measurement:
         """Integrate one exchange period with the command ``u`` [N] held; measurement at its end."""
+        self._floor_for(self.k, self.k + 1)
         bad = kn.advance(self.k, float(u), self.substeps, self.y, *self._args, self._work, self._aux,
                          self._stats, self._meas)
         self._check(bad, self.k)
@@ -283,6 +303,7 @@ class Plant:
 
     def step_into(self, u: float, out: np.ndarray) -> None:
         """Like :meth:`step` but writes the 8 measurement values into ``out`` (no allocation)."""
+        self._floor_for(self.k, self.k + 1)
         bad = kn.advance(self.k, float(u), self.substeps, self.y, *self._args, self._work, self._aux,
                          self._stats, out)
         self._check(bad, self.k)
@@ -301,11 +322,13 @@ class Plant:
         if self.k == 0 and self.n_warmup == 0 and self.n_record > 0:
             self._measure(0.0)
             out[:, 0] = self._meas
-        bad = kn.run_open(self.k, k_end, self.n_warmup, self.y, *self._args, self._work, self._aux,
-                          self._stats, self._meas, out)
-        if bad >= 0:
-            self._check(1, bad)
-        self.k = k_end
+        while self.k < k_end:
+            k_stop = self._floor_for(self.k, k_end)
+            bad = kn.run_open(self.k, k_stop, self.n_warmup, self.y, *self._args, self._work, self._aux,
+                              self._stats, self._meas, out)
+            if bad >= 0:
+                self._check(1, bad)
+            self.k = k_stop
         return out
 
     def stats(self) -> dict[str, float]:

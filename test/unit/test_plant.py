@@ -289,3 +289,26 @@ def test_terrain_bump_reaches_drum_then_wheels_after_wheelbase_delay():
     assert hist[:, 0].max() == pytest.approx(hb, rel=0.1)
     assert hist[:, 1].max() == pytest.approx(hb, rel=0.1)
     assert hist[:, 0].max() > 3 * np.abs(hist[:, 2]).max()  # the left drum end stays low (roll)
+
+
+def test_rig_floor_window_does_not_change_results():
+    class SmallWindow(Plant):
+        FLOOR_WINDOW = 777  # the floor motion is sampled in windows of exchanges (bounded memory)
+
+    cfg = _cfg(**{"rig.kind": "sweep", "run.duration_s": 3.0, "run.warmup_s": 0.5, "run.seat": "nss"})
+    a = Plant(cfg).run_open()
+    p = SmallWindow(cfg)
+    assert p.floor.shape[1] == 2 * p.substeps * 777 + 1
+    b = p.run_open()
+    assert np.array_equal(a, b)
+    p.reset()
+    for _ in range(1000):
+        p.step(0.0)
+    assert np.array_equal(p.y, _replay(cfg, 1000))
+
+
+def _replay(cfg, n):
+    p = Plant(cfg)
+    for _ in range(n):
+        p.step(0.0)
+    return p.y.copy()
