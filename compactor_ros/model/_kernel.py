@@ -1,7 +1,7 @@
 """Numba kernel of the plant: right-hand side and fixed-step classic RK4 (one exchange; whole run).
 
-Everything here is ``@njit(cache=True)`` on packed arrays built by :mod:`compactor_ros.model.plant`; the
-layout is documented there (``_pack``). The state is ``y = [q (n), q̇ (n), δ_e (n_soil)]``: mechanical DOF
+Everything here is ``@njit(cache=True)`` on packed arrays built by :class:`compactor_ros.model.plant.Plant`
+(layout: the index constants below). The state is ``y = [q (n), q̇ (n), δ_e (n_soil)]``: mechanical DOF
 deviations from static equilibrium, their rates, and the elastic-layer compression of each drum-soil element
 (total value, static value δ_e0). Forces are computed as totals (static preload + dynamic part) with explicit
 gravity, so every unilateral contact is tested on its total force (model.md §1).

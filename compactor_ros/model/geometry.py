@@ -297,12 +297,11 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
         mounts = [("stiff", l2, float(cm.k_stiff), float(cm.c_stiff), float(cm.ch_stiff)),
                   ("soft", -l3, float(cm.k_soft), float(cm.c_soft), float(cm.ch_soft))]
         if three:
-            for i, (ylab, y_abs) in enumerate([(1, -b2), (2, b3)]):
+            for ylab, y_abs in [(1, -b2), (2, b3)]:
                 for j, (_, x, k, c, ch) in enumerate(mounts):
                     num = ylab + 2 * j  # 1, 2 stiff (right, left); 3, 4 soft
                     row = cab_pt(x, y_abs - cab_y) - rear_pt(x_cab + x, y_abs)
                     els.append(Element(f"mount{num}", KIND_LIN, row, k, c, ch))
-                del i
             els.sort(key=lambda e: e.name)
         else:
             for lab, x, k, c, ch in mounts:
@@ -468,12 +467,11 @@ def linear_matrices(vm: VehicleModel, soil: str = "kL", wheels: str = "tread",
         else:
             K += el.k * rr
             C += el.c * rr
-    if vm.model != "rig" or True:
-        sr = np.zeros(n)
-        sr[vm.seat_dof] = 1.0
-        sr -= vm.seat_base_row
-        K += vm.seat_k_lin * np.outer(sr, sr)
-        C += vm.seat_c_lin * np.outer(sr, sr)
+    sr = np.zeros(n)  # seat suspension: e = z_s − z_cs (rig: z_cs is the prescribed floor, i.e. ground)
+    sr[vm.seat_dof] = 1.0
+    sr -= vm.seat_base_row
+    K += vm.seat_k_lin * np.outer(sr, sr)
+    C += vm.seat_c_lin * np.outer(sr, sr)
     M = vm.M.copy()
     dofs = list(vm.dofs)
     tread = [i for i, d in enumerate(dofs) if d.startswith("z_t")]
