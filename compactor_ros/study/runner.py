@@ -38,6 +38,10 @@ __all__ = [
 ]
 
 
+#: Seconds to wait for a Dask scheduler before giving up with a one-line error.
+DASK_CONNECT_TIMEOUT_S = 20.0
+
+
 class Progress:
     """A one-line progress bar on stderr (a line per 10 % when stderr is not a terminal).
 
@@ -187,8 +191,8 @@ def _run_dask(fn: Callable[[Any], Any], tasks: list[Any], target: Any, bar: Prog
     own = False
     if isinstance(target, str):
         try:
-            client = Client(target, timeout=30, set_as_default=False)
-        except (OSError, TimeoutError) as exc:
+            client = Client(target, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(f"--dask {target}: cannot connect to the scheduler ({exc})") from None
         own = True
     elif isinstance(target, Client):

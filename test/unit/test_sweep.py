@@ -51,6 +51,11 @@ def test_task_error_is_reraised_with_its_type():
             run_tasks(fails_on_three, list(range(6)), workers=workers)
 
 
+def test_bad_dask_address_is_a_one_line_error():
+    with pytest.raises(CompactorError, match="--dask foo://bar:1: cannot connect"):
+        run_tasks(square_plus_pid, [1.0], dask="foo://bar:1")
+
+
 def test_bad_worker_count():
     with pytest.raises(CompactorError, match="--workers"):
         run_tasks(square_plus_pid, [1.0], workers=0)
