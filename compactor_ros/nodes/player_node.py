@@ -55,8 +55,9 @@ MSG_TYPES: dict[str, type] = {
 CLOCK_TOPIC = "/clock"
 _CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
-#: Publisher depth floor: playback bursts at high --rate must not overrun a reliable writer's history.
-_MIN_DEPTH = 100
+#: Publisher depth floor, as the product's sensor QoS (bag/schema.py SENSOR_QOS): a reliable KEEP_LAST
+#: writer drops its oldest unacknowledged sample when a slow reader lets the history fill up.
+_MIN_DEPTH = 1000
 
 
 # ----------------------------------------------------------------------------- bag access (mcap only)

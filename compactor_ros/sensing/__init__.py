@@ -2,7 +2,8 @@
 
 - ``faults``: :class:`SensorMonitor`, :class:`FaultIntervals`, :func:`mask_intervals`.
 - ``estimator``: :class:`DeflectionEstimator` (e, ė from seat and floor IMUs).
-- ``noise``: a "real sensor" model (noise, bias, jitter, rate, saturation, dropouts).
+- ``noise``: a "real sensor" model (noise, bias, jitter, rate, saturation, dropouts) and the streaming
+  resamplers that put jittered streams back on a uniform grid (wall-clock metrics).
 
 Numbers come from the proposed ``sensing`` block of ``config/compactor.yaml`` through the ``from_config``
 constructors; the classes themselves take every threshold as an argument.
@@ -19,6 +20,7 @@ from compactor_ros.sensing.faults import (
     mask_intervals,
     valid_segments,
 )
+from compactor_ros.sensing.noise import PairedResampler, SensorModel, StreamResampler
 
 __all__ = [
     "DeflectionEstimator",
@@ -27,7 +29,10 @@ __all__ = [
     "FaultIntervals",
     "FaultKind",
     "MonitorLimits",
+    "PairedResampler",
+    "SensorModel",
     "SensorMonitor",
+    "StreamResampler",
     "mask_intervals",
     "valid_segments",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import ClassVar
@@ -105,10 +106,19 @@ def bag(tmp_path_factory) -> tuple[Path, dict]:
     return p, make_bag(p)
 
 
-@pytest.fixture()
+#: Every topic name of this module gets a per-run prefix through global remapping rules of the context,
+#: so that test processes of other runs that share the domain id (it derives from the PID) never cross.
+RUN_PREFIX = f"/play{os.getpid()}"
+_TOPICS = ("/seat/imu", "/seat/suspension", "/metrics", "/note", "/clock", "/cmd_vel",
+           "/parity/seat/imu", "/parity/cab_floor/imu")
+
+
+@pytest.fixture(scope="module")
 def ctx():
+    """One context (one DDS participant) for the module: fewer participants, faster discovery."""
     c = Context()
-    rclpy.init(context=c)
+    remap = [a for t in _TOPICS for a in ("-r", f"{t}:={RUN_PREFIX}{t}")]
+    rclpy.init(context=c, args=["test_player", "--ros-args", *remap])
     yield c
     rclpy.shutdown(context=c)
 
@@ -140,8 +150,9 @@ def play_into(ctx, options: PlayOptions, topics, expect: int, timeout: float = 1
     deadline = time.monotonic() + timeout
     # discovery first (bounded), so that nothing is published before the subscribers match
     # (both ends: a reader of an earlier test's context may still be known to the writer for a while)
-    pubs = list(player._pubs.values()) + ([player._clock_pub] if player._clock_pub else [])
     played = set(player.played_topics) | ({"/clock"} if player._clock_pub else set())
+    pubs = [p for t, p in player._pubs.items() if t in sink.subs]
+    pubs += [player._clock_pub] if player._clock_pub and "/clock" in sink.subs else []
     subs = [s for t, s in sink.subs.items() if t in played]
     while not (all(p.get_subscription_count() > 0 for p in pubs)
                and all(s.get_publisher_count() > 0 for s in subs)):
@@ -160,6 +171,8 @@ def play_into(ctx, options: PlayOptions, topics, expect: int, timeout: float = 1
     for _ in range(20):  # drain stragglers (bounded)
         ex.spin_once(timeout_sec=0.005)
     ex.shutdown()
+    sink.node.destroy_node()  # the context is shared by the module: leave no endpoints behind
+    player.destroy_node()
     return sink, player
 
 
@@ -238,6 +251,8 @@ def test_loop_plays_again(ctx, tmp_path):
         assert wait is not None  # a looping player never ends
         ex.spin_once(timeout_sec=min(wait, 0.005))
     ex.shutdown()
+    sink.node.destroy_node()
+    player.destroy_node()
     want = [m.data for _, m in truth["/note"]]
     assert [m.data for _, m in sink.got["/note"]][:6] == want * 3
     assert player.loops >= 2
@@ -325,7 +340,7 @@ def test_play_as_a_process(ctx, bag, entry):
     topics = ["/seat/imu", "/note"]
     # remap onto topics of this test only: a subscriber of an earlier test whose participant is not yet
     # forgotten by discovery must not satisfy the player's --wait
-    pre = f"/p{len(entry)}"
+    pre = f"{RUN_PREFIX}/p{len(entry)}"
     sink = Sink(ctx, [*topics, "/clock"], prefix=pre)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(sink.node)
@@ -345,6 +360,7 @@ def test_play_as_a_process(ctx, bag, entry):
             proc.kill()
             proc.wait(timeout=10)
         ex.shutdown()
+        sink.node.destroy_node()
     assert proc.returncode == 0, err
     for t in topics:
         assert [m for _, m in sink.got[t]] == [m for _, m in truth[t]], t
@@ -366,13 +382,14 @@ def test_playback_into_metrics_node_matches_analyze(ctx, tmp_path, capsys):
     from compactor_ros.sim import simulate
 
     metrics_node = pytest.importorskip("compactor_ros.nodes.metrics_node")
-    ov = ["run.model=1d", "run.duration_s=4", "run.warmup_s=1"]
+    ov = ["run.model=1d", "run.duration_s=3", "run.warmup_s=1"]
     cfg = load_config(overrides=ov)
     res = simulate(cfg)
     p = tmp_path / "sim_bag"
     with Writer(p, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        cs = w.add_connection("/seat/imu", "sensor_msgs/msg/Imu", typestore=TYPESTORE)
-        cf = w.add_connection("/cab_floor/imu", "sensor_msgs/msg/Imu", typestore=TYPESTORE)
+        # topics of this test only: endpoints of earlier tests may linger in discovery for a while
+        cs = w.add_connection("/parity/seat/imu", "sensor_msgs/msg/Imu", typestore=TYPESTORE)
+        cf = w.add_connection("/parity/cab_floor/imu", "sensor_msgs/msg/Imu", typestore=TYPESTORE)
         for k in range(res.t.size):
             ns = round(res.t[k] * 1e9)
             for c, a, frame in ((cs, res.seat_acc[k], "seat"), (cf, res.floor_acc[k], "cab_floor")):
@@ -384,11 +401,15 @@ def test_playback_into_metrics_node_matches_analyze(ctx, tmp_path, capsys):
                 m.angular_velocity_covariance[0] = -1.0
                 w.write(c, ns, serialize_message(m))
     capsys.readouterr()
-    assert cli_main(["analyze", str(p), "--json", *[a for o in ov for a in ("--set", o)]]) == 0
+    assert cli_main(["analyze", str(p), "--json", "--topic", "/parity/seat/imu",
+                     *[a for o in ov for a in ("--set", o)]]) == 0
     want = json.loads(capsys.readouterr().out)[0]
 
-    node = metrics_node.MetricsNode(context=ctx, parameter_overrides=[Parameter("overrides", value=ov)])
-    player = BagPlayer(PlayOptions(bag=str(p), rate=2.0), context=ctx)
+    node = metrics_node.MetricsNode(context=ctx, parameter_overrides=[
+        Parameter("overrides", value=ov), Parameter("topics.seat_imu", value="/parity/seat/imu"),
+        Parameter("topics.floor_imu", value="/parity/cab_floor/imu")])
+    # real time: 2 kHz of messages into one Python callback queue on a shared 2-core machine
+    player = BagPlayer(PlayOptions(bag=str(p), rate=1.0), context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     ex.add_node(player)
@@ -406,6 +427,7 @@ def test_playback_into_metrics_node_matches_analyze(ctx, tmp_path, capsys):
             break
     node.finish()
     ex.shutdown()
+    player.destroy_node()
     got = node.summary
     assert got is not None and got["samples"] == res.t.size
     for key in ("a_w", "vdv", "mtvv", "crest_factor", "a_rms"):
