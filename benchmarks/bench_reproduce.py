@@ -65,6 +65,30 @@ def dask_overhead(n: int = 400) -> dict:
     return {"tasks": n, "wall_s": w, "ms_per_task": 1e3 * w / n}
 
 
+def sweep_paths(cfg, n: int = 100) -> dict:
+    """The same n-point sweep of short 1-D runs on the local pool and on a 2-process Dask LocalCluster."""
+    from dask.distributed import LocalCluster
+
+    from compactor_ros.study.runner import run_configs
+
+    base = cfg.with_overrides({"run.model": "1d", "run.duration_s": 5.0, "run.warmup_s": 1.0})
+    g = build_grid(base, [f"seat.mass=60:{60 + n - 1}:1"])
+    cfgs = [g.config(p) for p in g.points]
+    t = time.perf_counter()
+    local = run_configs(cfgs, workers=2)
+    w_local = time.perf_counter() - t
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=40) as cl:
+        run_configs(cfgs[:2], dask=cl.scheduler_address)  # workers import + JIT-cache load
+        t = time.perf_counter()
+        remote = run_configs(cfgs, dask=cl.scheduler_address)
+        w_dask = time.perf_counter() - t
+    same = all(a["metrics"] == b["metrics"] for a, b in zip(local, remote, strict=True))
+    print(f"{n}-point sweep (1-D, 6 s runs): local pool {w_local:.2f} s, dask {w_dask:.2f} s "
+          f"({1e3 * (w_dask - w_local) / n:+.1f} ms per point), identical results: {same}", flush=True)
+    return {"points": n, "local_s": w_local, "dask_s": w_dask, "identical": same}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
@@ -83,6 +107,7 @@ def main() -> int:
     res["grid_968"] = {"points": len(g), "build_s": time.perf_counter() - t}
     print(f"grid of {len(g)} points parsed and validated in {res['grid_968']['build_s']:.2f} s", flush=True)
     res["dask"] = dask_overhead()
+    res["sweep_paths"] = sweep_paths(cfg)
 
     if not a.skip_full:
         plan = Plan.quick() if a.quick else Plan()
