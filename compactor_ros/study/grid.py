@@ -280,7 +280,7 @@ def build_grid(
     for k in keys:
         if keys.count(k) > 1:
             raise ConfigError(f"--param {k}: given more than once")
-    if "run.seat" in keys and seats is not None:
+    if "run.seat" in keys:
         raise ConfigError("--param run.seat: use --seats instead")
     if "run.seed" in keys:
         raise ConfigError("--param run.seed: use --seeds instead")

@@ -126,7 +126,7 @@ def test_grid_level_errors(cfg):
     with pytest.raises(ConfigError, match="use --seeds"):
         build_grid(cfg, ["run.seed=1,2"])
     with pytest.raises(ConfigError, match="use --seats"):
-        build_grid(cfg, ["run.seat=passive,nss"], seats="passive")
+        build_grid(cfg, ["run.seat=passive,nss"])
     with pytest.raises(ConfigError, match="more than the limit"):
         build_grid(cfg, ["seat.mass=30:200:1", "speed_kmh=1:6:0.5"], seats="passive,nss", max_points=1000)
 
