@@ -222,6 +222,7 @@ class Plant:
         ip[kn.IP_DT_NS] = self.dt_ns
         self._ip = ip
         self.ny = 2 * n + len(de0)
+        self._check_step(fp[kn.FP_H])
         tau = np.arange(2 * self.substeps + 1) * (fp[kn.FP_H] / 2)  # half-substep offsets in an exchange
         trig = np.ascontiguousarray(np.vstack([np.cos(omega * tau), np.sin(omega * tau)]))
         minv = np.linalg.inv(vm.M)
@@ -239,6 +240,29 @@ class Plant:
         self.y = np.zeros(self.ny)
         self.k = 0
         self.reset()
+
+    def _check_step(self, h: float) -> None:
+        """Reject a substep outside classic RK4's stability region for this model (ConfigError).
+
+        RK4 is stable for λh in roughly [−2.78, 0] (decay) and |ωh| < 2.83 (oscillation); keep a margin: the
+        stiffest undamped mode (linearised, soil at k_ps) needs ω_max h < 2.5 and the drum-soil layer's
+        relaxation (τ = c_es/(k_es + k_ps), model.md §3) needs h/τ < 2.5.
+        """
+        from compactor_ros.model.geometry import linear_matrices
+
+        vm = self.vehicle
+        _, M, K, _ = linear_matrices(vm, soil="kps", damping=False)
+        w_max = float(np.sqrt(max(np.max(np.linalg.eigvals(np.linalg.solve(M, K)).real), 0.0)))
+        tau = min([e.params["c_es"] / (e.params["k_es"] + e.params["k_ps"]) for e in vm.elements
+                   if e.kind == KIND_SOIL] or [math.inf])
+        key = "run.substeps"
+        if w_max * h > 2.5:
+            raise ConfigError(f"{key}: substep {h:.3g} s is too long for the stiffest mode "
+                              f"({w_max / (2 * math.pi):.1f} Hz); need run.dt_exchange/run.substeps <= "
+                              f"{2.5 / w_max:.3g} s")
+        if h / tau > 2.5:
+            raise ConfigError(f"{key}: substep {h:.3g} s is too long for the drum-soil layer (tau = "
+                              f"{tau * 1e3:.2f} ms); need run.dt_exchange/run.substeps <= {2.5 * tau:.3g} s")
 
     # ------------------------------------------------------------------------------------------------
     def t_of(self, k: int) -> float:

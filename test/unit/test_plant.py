@@ -312,3 +312,10 @@ def _replay(cfg, n):
     for _ in range(n):
         p.step(0.0)
     return p.y.copy()
+
+
+def test_unstable_substep_is_a_config_error():
+    from compactor_ros.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"run\.substeps"):
+        Plant(_cfg(**{"run.substeps": 1, "run.dt_exchange": 0.01}))
