@@ -433,3 +433,34 @@ def test_playback_into_metrics_node_matches_analyze(ctx, tmp_path, capsys):
     for key in ("a_w", "vdv", "mtvv", "crest_factor", "a_rms"):
         assert got[key] == pytest.approx(want[key], rel=0.005), key
     node.destroy_node()
+
+
+def test_ctrl_c_stops_a_looping_play(ctx, bag):
+    """SIGINT by PID on ``compactor play --loop``: it stops within a bounded time with exit code 130."""
+    import signal as sig
+    import subprocess
+    import sys
+
+    path, _ = bag
+    pre = f"{RUN_PREFIX}/sigint"
+    sink = Sink(ctx, ["/note"], prefix=pre)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(sink.node)
+    cmd = [sys.executable, "-m", "compactor_ros.cli.main", "play", str(path), "--loop", "--rate", "5",
+           "--topics", "/note", "--wait", "20", "--ros-args", "-r", f"/note:={pre}/note"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 30.0
+        while len(sink.got["/note"]) < 4 and proc.poll() is None and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+        assert len(sink.got["/note"]) >= 4, "the looping player did not play twice"
+        assert proc.poll() is None  # still looping
+        proc.send_signal(sig.SIGINT)
+        _, err = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        ex.shutdown()
+        sink.node.destroy_node()
+    assert proc.returncode == 130, err
