@@ -105,10 +105,11 @@ def _write_csv(path: str, res: Any) -> None:
 
 
 def _human(s: dict[str, Any]) -> str:
+    where = (f"seat rig ({s['rig']})" if s["model"] == "rig" else
+             f"model {s['model']}, {s['speed_kmh']:.2f} km/h, seed {s['seed']}")
     lines = [
-        f"compactor sim: model {s['model']}, seat {s['seat']}, {s['duration_s']:.1f} s recorded "
-        f"(+{s['warmup_s']:.1f} s warm-up) at {s['fs_hz']:.0f} Hz, {s['speed_kmh']:.2f} km/h, "
-        f"m_s {s['seat_mass_kg']:.1f} kg, seed {s['seed']}",
+        f"compactor sim: {where}, seat {s['seat']}, {s['duration_s']:.1f} s recorded "
+        f"(+{s['warmup_s']:.1f} s warm-up) at {s['fs_hz']:.0f} Hz, m_s {s['seat_mass_kg']:.1f} kg",
         f"  seat  a_rms  {s['seat_a_rms']:.4f} m/s^2   (plain r.m.s., eq. 23)",
         f"  floor a_rms  {s['floor_a_rms']:.4f} m/s^2",
     ]
