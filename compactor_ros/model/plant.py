@@ -327,10 +327,11 @@ class Plant:
 
     def step_into(self, u: float, out: np.ndarray) -> None:
         """Like :meth:`step` but writes the 8 measurement values into ``out`` (no allocation)."""
-        self._floor_for(self.k, self.k + 1)
-        bad = kn.advance(self.k, float(u), self.substeps, self.y, *self._args, self._work, self._aux,
-                         self._stats, out)
-        self._check(bad, self.k)
+        if self._floor_motion is not None:
+            self._floor_for(self.k, self.k + 1)
+        if kn.advance(self.k, float(u), self.substeps, self.y, *self._args, self._work, self._aux,
+                      self._stats, out):
+            self._check(1, self.k)
         self.k += 1
 
     def run_open(self, k_end: int | None = None, out: np.ndarray | None = None) -> np.ndarray:

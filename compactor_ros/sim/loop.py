@@ -87,6 +87,7 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
         ctrl.reset()
         meas = np.empty(kn.M_LEN)
         meas[:] = (m0.t, m0.seat_acc, m0.floor_acc, m0.e, m0.ec, m0.seat_vel, m0.force, m0.u)
+        rows = np.zeros((n_r, kn.M_LEN))  # row-major while stepping (cheap row writes)
         u_rec = np.zeros(n_r)
         every = max(1, n_tot // 100)
         update = ctrl.update
@@ -95,12 +96,13 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
             u = float(update(meas[0], meas[3], meas[4], meas[5]))
             r = k - n_w
             if r >= 0:
-                out[:, r] = meas
+                rows[r] = meas
                 u_rec[r] = u
             if k < n_tot - 1:
                 step_into(u, meas)
             if progress and k % every == 0:
                 progress(k / n_tot)
+        out[:] = rows.T
         stats = dict(ctrl.stats())
     wall = time.perf_counter() - t0
     if progress:
