@@ -276,3 +276,16 @@ def test_from_config_missing_key_and_present(tmp_path):
     )
     lim = MonitorLimits.from_config(load_config(schema_path=schema))
     assert lim == MonitorLimits(0.1, math.inf, 50, 20)
+
+
+def test_shipped_config_block_builds_every_sensing_object():
+    """Once config/compactor.yaml carries the sensing block, every from_config works on it."""
+    from compactor_ros.sensing import DeflectionEstimator, SensorModel
+
+    cfg = load_config()
+    if cfg.get("sensing.monitor.stale_after_s") is None:
+        pytest.skip("config/compactor.yaml has no sensing block yet (change request in the issue-7 report)")
+    lim = MonitorLimits.from_config(cfg)
+    assert lim.recover_after_n >= 1
+    assert DeflectionEstimator.from_config(cfg).corner_hz == cfg.sensing.estimator.corner_hz
+    assert SensorModel.from_config(cfg).rate_hz == cfg.sensing.sensor.rate_hz
