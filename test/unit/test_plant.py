@@ -319,3 +319,36 @@ def test_unstable_substep_is_a_config_error():
 
     with pytest.raises(ConfigError, match=r"run\.substeps"):
         Plant(_cfg(**{"run.substeps": 1, "run.dt_exchange": 0.01}))
+
+
+@pytest.mark.parametrize("model", ["1d", "3d"])
+def test_drum_35hz_amplitude_matches_linear_frequency_response(model):
+    # independent truth: (K − ω²M + iωC) X = F_e with the soil as the complex stiffness of k_ps in series with
+    # (k_es + iω c_es) (model.md §3); model.md §3 also quotes ≈ 0.95 mm for the base case
+    cfg = _cfg(**{"run.model": model, "run.duration_s": 2.0, "run.warmup_s": 3.0})
+    vm = static_solve(build_vehicle(cfg, model))
+    for el in vm.elements:
+        el.ch = 0.0  # the quadratic mount damping has no linear counterpart
+    p = Plant(cfg, vehicle=vm, terrain="flat")
+    iz = vm.index("z_d")
+    z = []
+    for k in range(p.n_total - 1):
+        p.step(0.0)
+        if k + 1 >= p.n_warmup:
+            z.append(p.y[iz])
+    t = np.arange(p.n_warmup, p.n_warmup + len(z)) * p.dt
+    w = 2 * np.pi * float(cfg.excitation.frequency_hz)
+    A = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t), t])
+    c = np.linalg.lstsq(A, np.array(z), rcond=None)[0]
+    amp = np.hypot(c[0], c[1])
+    _, M, K, C = linear_matrices(vm, soil="kL")
+    Kd = K.astype(complex)
+    for el in vm.elements:
+        if el.kind == KIND_SOIL:
+            pp = el.params
+            kv = pp["k_es"] + 1j * w * pp["c_es"]
+            Kd += (pp["k_ps"] * kv / (pp["k_ps"] + kv) - pp["k_ps"] * pp["k_es"] / (pp["k_ps"] + pp["k_es"])
+                   ) * np.outer(el.row, el.row)
+    X = np.linalg.solve(Kd - w**2 * M + 1j * w * C, vm.exc_row * float(cfg.excitation.me_e) * w**2)
+    assert amp == pytest.approx(abs(X[iz]), rel=0.015)
+    assert amp == pytest.approx(0.95e-3, rel=0.03)
