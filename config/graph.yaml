@@ -3,7 +3,8 @@
 # `compactor run` sets config_path to the resolved configuration of the run. Floats are written as floats.
 /**:
   ros__parameters:
-    use_sim_time: true          # node clocks follow /clock; data times still come from header.stamp
+    use_sim_time: true          # node clocks follow /clock (logging, timeouts); data times always come
+                                # from header.stamp (ros2.md §6), so nothing depends on /clock ordering
     executor: events            # rclpy.experimental.EventsExecutor (ros2.md §8: ~2x the default one)
     config_path: ""             # '' = packaged config/compactor.yaml
     topics:
@@ -12,6 +13,7 @@
 
 plant:
   ros__parameters:
+    use_sim_time: false         # the plant is the clock source: it must not subscribe its own /clock
     reply_timeout: 1.0          # s of wall time per lock-step reply (CARLA bridge: 1 s)
     fallback: zero              # zero force (passive behaviour) | hold (last command)
     start_timeout: 30.0         # s to wait for the other nodes and topic matches
@@ -46,6 +48,7 @@ metrics:
 
 recorder:
   ros__parameters:
+    use_sim_time: false         # log_time = the message's own stamp; /clock is recorded as a raw topic
     chunk_size: 1048576         # bytes; a full chunk is on disk at once (SIGKILL loses at most one)
     compression: none           # what rosbag2 writes
     ack_every: 50

@@ -101,6 +101,7 @@ class GraphRun:
     wall_s: float
     interrupted: bool = False
     logs: dict[str, Path] = field(default_factory=dict)
+    plant: dict[str, Any] | None = None  # the plant's summary: steps, wall_s, real_time_factor, misses
 
     @property
     def ok(self) -> bool:
@@ -113,6 +114,11 @@ def _child_env(run_dir: Path) -> dict[str, str]:
     env.setdefault("ROS_LOG_DIR", str(run_dir / "ros_log"))
     env.setdefault("PYTHONUNBUFFERED", "1")
     return env
+
+
+def _str_list(items: list[str]) -> str:
+    """A ``-p name:=VALUE`` string array; an empty one must be [''] (an empty list has no type)."""
+    return "[" + ",".join(items) + "]" if items else "['']"
 
 
 def _stop(procs: dict[str, subprocess.Popen[bytes]], names: list[str], grace: float = 15.0) -> None:
@@ -137,7 +143,7 @@ def _stop(procs: dict[str, subprocess.Popen[bytes]], names: list[str], grace: fl
 def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Path | None = None,
               executor: str | None = None, timeout: float | None = None, quiet: bool = False,
               keep_logs: bool = False, extra_args: dict[str, list[str]] | None = None,
-              analyze: bool = True) -> GraphRun:
+              analyze: bool = True, without: tuple[str, ...] = ()) -> GraphRun:
     """Run the four-node graph for ``cfg`` and record ``bag``.
 
     Parameters
@@ -160,6 +166,8 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
         Additional ``--ros-args`` items per node name (tests, benchmarks).
     analyze
         Also run ``compactor analyze`` on the bag.
+    without
+        Nodes not to start (benchmarks: e.g. ``("metrics",)``); the plant neither waits for nor paces on them.
     """
     bag = Path(bag)
     if bag.exists():
@@ -173,7 +181,7 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
     if params is not None and not params.is_file():
         raise ConfigError(f"--params-file: no such file: {params}")
     controlled = str(cfg.run.seat) in ("sac", "sac+nss")
-    names = [n for n in _NODES if controlled or n != "controller"]
+    names = [n for n in _NODES if (controlled or n != "controller") and n not in without]
     common = ["--ros-args"]
     if params is not None:
         common += ["--params-file", str(params)]
@@ -185,7 +193,8 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
         "recorder": ["-p", f"bag_path:={bag.resolve()}"],
         "metrics": ["-p", f"summary_path:={summary_file}"],
         "controller": [],
-        "plant": ["-p", f"wait_for:=[{','.join(waits)}]", "-p", "pace:=[metrics,recorder]"],
+        "plant": ["-p", f"wait_for:={_str_list(waits)}", "-p", f"summary_path:={run_dir / 'plant.json'}",
+                  "-p", f"pace:={_str_list([n for n in ('metrics', 'recorder') if n in names])}"],
     }
     for n, items in (extra_args or {}).items():
         per_node.setdefault(n, []).extend(items)
@@ -218,7 +227,8 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
             time.sleep(0.05)
         if plant.returncode == 0:
             end = time.monotonic() + 15.0
-            while not summary_file.exists() and time.monotonic() < end and procs["metrics"].poll() is None:
+            while ("metrics" in procs and not summary_file.exists() and time.monotonic() < end
+                   and procs["metrics"].poll() is None):
                 time.sleep(0.05)
     except KeyboardInterrupt:
         interrupted = True
@@ -232,11 +242,14 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
             fh.close()
     wall = time.monotonic() - t0
     codes = {n: p.returncode for n, p in procs.items()}
+    plant_summary = None
+    if (run_dir / "plant.json").exists():
+        plant_summary = json.loads((run_dir / "plant.json").read_text())
     summary = None
     if summary_file.exists():
         summary = json.loads(summary_file.read_text())
     analysis = None
-    if analyze and bag.exists() and not interrupted:
+    if analyze and (bag / "metadata.yaml").exists() and not interrupted:
         from compactor_ros.cli.analyze import analyze_bag
 
         analysis = analyze_bag(bag, cfg=cfg)
@@ -248,7 +261,7 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
             logs["run_dir"] = run_dir
         else:
             shutil.rmtree(run_dir, ignore_errors=True)
-    return GraphRun(bag, codes, summary, analysis, wall, interrupted, logs)
+    return GraphRun(bag, codes, summary, analysis, wall, interrupted, logs, plant_summary)
 
 
 def _rel(a: Any, b: Any) -> float | None:
@@ -273,6 +286,10 @@ def _report(run: GraphRun, cfg: Config) -> str:
     lines = [f"compactor run: model {cfg.run.model}, seat {cfg.run.seat}, {cfg.run.duration_s:g} s recorded "
              f"(+{cfg.run.warmup_s:g} s warm-up), seed {cfg.run.seed}; graph wall {run.wall_s:.1f} s",
              "  exit codes   " + ", ".join(f"{n} {c}" for n, c in run.exit_codes.items())]
+    if run.plant:
+        pl = run.plant
+        lines.append(f"  plant        {pl['steps']} steps, {pl['real_time_factor']:.2f}x real time, "
+                     f"{pl['misses']} missed replies")
     s = run.summary or {}
     if s:
         lines.append(f"  metrics node {s.get('samples')} samples, comfort {s.get('comfort')}, "
@@ -305,6 +322,7 @@ def main(args: argparse.Namespace) -> int:
         return 130
     if args.json:
         print(json.dumps({"bag": str(run.bag), "exit_codes": run.exit_codes, "wall_s": run.wall_s,
+                          "plant": run.plant,
                           "metrics_node": run.summary, "analyze": run.analysis,
                           "comparison": comparison(run)}, sort_keys=True, default=str))
     else:

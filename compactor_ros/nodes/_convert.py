@@ -171,3 +171,65 @@ def diagnostic_values(msg: DiagnosticArray, index: int = 0) -> tuple[str, str, d
     """(name, message, {key: value}) of one status of a DiagnosticArray."""
     st = msg.status[index]
     return st.name, st.message, {kv.key: kv.value for kv in st.values}
+
+
+# --- raw CDR fast paths (XCDR1; spec/ros2.md §9: compare decoded fields, never raw bytes) -------------
+# Deserialising an Imu into a Python object costs ~25 µs; the graph needs two numbers from it. These parse
+# the serialized bytes of raw subscriptions directly (alignment relative to the end of the 4-byte
+# encapsulation header); the encoders live in compactor_ros.bag.simbag (no rclpy there).
+_D = struct.Struct("<d")
+_U = struct.Struct("<I")
+
+
+def _endian_ok(data: bytes) -> None:
+    if not data[1] & 1:
+        raise ValueError("big-endian CDR is not supported by the fast path")
+
+
+def _skip_header(data: bytes) -> int:
+    """Offset just after std_msgs/Header (stamp + frame_id string)."""
+    (n,) = _U.unpack_from(data, 12)
+    return 16 + n
+
+
+def _align(off: int, n: int) -> int:
+    return off + ((-(off - 4)) % n)
+
+
+def imu_z_from_cdr(data: bytes) -> tuple[int, float]:
+    """(stamp [ns], linear_acceleration.z [m/s²]) of a serialized sensor_msgs/Imu."""
+    _endian_ok(data)
+    off = _align(_skip_header(data), 8)
+    # orientation 4, orientation_covariance 9, angular_velocity 3, its covariance 9, linear_acceleration x, y
+    (z,) = _D.unpack_from(data, off + 27 * 8)
+    return stamp_from_cdr(data), z
+
+
+def _f64_seq(data: bytes, off: int) -> tuple[tuple[float, ...], int]:
+    off = _align(off, 4)
+    (n,) = _U.unpack_from(data, off)
+    off += 4
+    if n == 0:
+        return (), off
+    off = _align(off, 8)
+    vals = struct.unpack_from(f"<{n}d", data, off)
+    return vals, off + 8 * n
+
+
+def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...],
+                                                tuple[float, ...]]:
+    """(stamp [ns], name, position, velocity, effort) of a serialized sensor_msgs/JointState."""
+    _endian_ok(data)
+    off = _align(_skip_header(data), 4)
+    (n,) = _U.unpack_from(data, off)
+    off += 4
+    names = []
+    for _ in range(n):
+        off = _align(off, 4)
+        (ln,) = _U.unpack_from(data, off)
+        names.append(data[off + 4:off + 3 + ln].decode())
+        off += 4 + ln
+    pos, off = _f64_seq(data, off)
+    vel, off = _f64_seq(data, off)
+    eff, off = _f64_seq(data, off)
+    return stamp_from_cdr(data), names, pos, vel, eff

@@ -72,6 +72,8 @@ _COMMON = (
              "config/compactor.yaml"),
     RosParam("overrides", [""], "config overrides 'key=value' (same as compactor --set)"),
     RosParam("executor", "events", "rclpy executor", choices=("events", "single")),
+    RosParam("fast_cdr", True, "step topics as raw CDR bytes (struct encode/parse) instead of rclpy "
+             "message objects; same decoded values, less CPU per step"),
     RosParam("topics.ack", "/run/ack", "std_msgs/msg/Header readiness/progress acks of paced nodes"),
     _topic("status", "plant run state"),
 )
@@ -97,6 +99,7 @@ _PLANT = (
              "s", (0.0, 3600.0)),
     RosParam("warn_throttle", 2.0, "minimum wall time between repeated timeout warnings", "s",
              (0.0, 600.0)),
+    RosParam("summary_path", "", "write the run summary JSON (steps, wall time, RTF, misses) here"),
     RosParam("imu_noise_variance", 0.0, "variance put on the IMU linear_acceleration_covariance "
              "diagonal (0 = unknown, REP-145); set it when a noise model is on", "m^2/s^4", (0.0, 1.0e6)),
 )

@@ -17,6 +17,7 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from compactor_ros.bag.simbag import cdr_joint_state
 from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes import _qos, spin_main
@@ -50,8 +51,10 @@ class ControllerNode(Node):
                                              v["topics.command"], _qos.topic_qos("command"))
         self.rules_pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
                                                v["topics.rules"], _qos.topic_qos("rules"))
+        self.fast = bool(v["fast_cdr"])
         self.create_subscription(cv.MSG_CLASSES["sensor_msgs/msg/JointState"], v["topics.suspension"],
-                                 self._on_suspension, _qos.topic_qos("suspension"))
+                                 self._on_suspension_raw if self.fast else self._on_suspension,
+                                 _qos.topic_qos("suspension"), raw=self.fast)
         self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"], v["topics.status"],
                                  self._on_status, _qos.topic_qos("status"))
         self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
@@ -69,13 +72,28 @@ class ControllerNode(Node):
             self._ready_timer.cancel()
 
     def _on_suspension(self, msg: Any) -> None:
-        t_ns = cv.stamp_ns(msg.header.stamp)
+        e, ec, seat_vel, _force = cv.suspension_values(msg)
+        self._answer(cv.stamp_ns(msg.header.stamp), e, ec, seat_vel)
+
+    def _on_suspension_raw(self, data: bytes) -> None:
+        t_ns, names, pos, vel, _eff = cv.joint_state_from_cdr(data)
+        if names[:2] == cv.SUSPENSION_JOINTS:  # the plant's order
+            self._answer(t_ns, pos[0], vel[0], vel[1])
+            return
+        i = names.index("seat_suspension") if "seat_suspension" in names else 0  # by name otherwise
+        j = names.index("seat_heave") if "seat_heave" in names else None
+        self._answer(t_ns, pos[i], vel[i], vel[j] if j is not None else float("nan"))
+
+    def _answer(self, t_ns: int, e: float, ec: float, seat_vel: float) -> None:
         if t_ns <= self._t_last:
             return  # repeated or out-of-order sample: already answered
         self._t_last = t_ns
-        e, ec, seat_vel, _force = cv.suspension_values(msg)
+        # t from the stamp of the sample answered, never now() (ros2.md §6)
         u = self.ctrl.update(t_ns / 1e9, e, ec, seat_vel)
-        self.cmd_pub.publish(cv.command_msg(t_ns, u))
+        if self.fast:
+            self.cmd_pub.publish(cdr_joint_state(t_ns, cv.ACTUATOR_JOINTS, (), (), (u,)))
+        else:
+            self.cmd_pub.publish(cv.command_msg(t_ns, u))
         self._n += 1
         if self._n % self._decim == 0:
             self._publish_rules(t_ns, u)

@@ -71,8 +71,11 @@ class MetricsNode(Node):
         self.summary: dict[str, Any] | None = None
         self.seat_topic = v["topics.seat_imu"]
         imu = cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
-        self.create_subscription(imu, v["topics.seat_imu"], self._on_seat, _qos.topic_qos("seat_imu"))
-        self.create_subscription(imu, v["topics.floor_imu"], self._on_floor, _qos.topic_qos("floor_imu"))
+        fast = bool(v["fast_cdr"])
+        self.create_subscription(imu, v["topics.seat_imu"], self._on_seat_raw if fast else self._on_seat,
+                                 _qos.topic_qos("seat_imu"), raw=fast)
+        self.create_subscription(imu, v["topics.floor_imu"], self._on_floor_raw if fast else self._on_floor,
+                                 _qos.topic_qos("floor_imu"), raw=fast)
         self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"], v["topics.status"],
                                  self._on_status, _qos.topic_qos("status"))
         self.pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
@@ -83,19 +86,29 @@ class MetricsNode(Node):
 
     # --- inputs ------------------------------------------------------------------------------------
     def _on_seat(self, msg: Any) -> None:
-        t = cv.stamp_ns(msg.header.stamp)
+        self._seat_sample(cv.stamp_ns(msg.header.stamp), cv.imu_acc_z(msg))
+
+    def _on_seat_raw(self, data: bytes) -> None:
+        self._seat_sample(*cv.imu_z_from_cdr(data))
+
+    def _on_floor(self, msg: Any) -> None:
+        self._floor_sample(cv.stamp_ns(msg.header.stamp), cv.imu_acc_z(msg))
+
+    def _on_floor_raw(self, data: bytes) -> None:
+        self._floor_sample(*cv.imu_z_from_cdr(data))
+
+    def _seat_sample(self, t: int, z: float) -> None:
         if t > self._last_seat:
             self._last_seat = t
         if t >= self._next:
-            self._seat[t] = cv.imu_acc_z(msg) - self.g  # REP-145: gravity included
+            self._seat[t] = z - self.g  # REP-145: gravity included
         self._advance()
 
-    def _on_floor(self, msg: Any) -> None:
-        t = cv.stamp_ns(msg.header.stamp)
+    def _floor_sample(self, t: int, z: float) -> None:
         if t > self._last_floor:
             self._last_floor = t
         if t >= self._next:
-            self._floor[t] = cv.imu_acc_z(msg) - self.g
+            self._floor[t] = z - self.g
         self._advance()
 
     def _on_status(self, msg: Any) -> None:

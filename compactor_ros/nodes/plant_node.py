@@ -14,12 +14,14 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from compactor_ros.bag.simbag import cdr_clock, cdr_imu, cdr_joint_state
 from compactor_ros.errors import CompactorError
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes import _qos, make_executor
@@ -72,11 +74,14 @@ class PlantNode(Node):
         var = float(v["imu_noise_variance"])
         self._seat_msg = cv.ImuPublisherMsg("seat", var)
         self._floor_msg = cv.ImuPublisherMsg("cab_floor", var)
+        self._acc_cov = (var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var) if var > 0 else None
+        self.fast = bool(v["fast_cdr"])
         self._cmd_sub = None
         if self.lockstep:
             self._cmd_sub = self.create_subscription(cv.MSG_CLASSES["sensor_msgs/msg/JointState"],
-                                                     t["topics.command"], self._on_command,
-                                                     _qos.topic_qos("command"))
+                                                     t["topics.command"],
+                                                     self._on_command_raw if self.fast else self._on_command,
+                                                     _qos.topic_qos("command"), raw=self.fast)
         self.acks: dict[str, int] = {}
         self.create_subscription(cv.MSG_CLASSES["std_msgs/msg/Header"], t["topics.ack"], self._on_ack,
                                  _qos.ACK_READER_QOS)
@@ -96,6 +101,11 @@ class PlantNode(Node):
         if t == self._want:
             self._cmd = cv.command_u(msg)
         # stale replies (t < wanted: answered after a timeout) are dropped
+
+    def _on_command_raw(self, data: bytes) -> None:
+        t, _names, _pos, _vel, effort = cv.joint_state_from_cdr(data)
+        if t == self._want:
+            self._cmd = float(effort[0])
 
     def _on_ack(self, msg: Any) -> None:
         name, t = cv.ack_ns(msg)
@@ -178,6 +188,15 @@ class PlantNode(Node):
         return self._cmd
 
     def _publish(self, t_ns: int, m: Any) -> None:
+        if self.fast:
+            g, pub = self.g, self.pub
+            pub["clock"].publish(cdr_clock(t_ns))
+            pub["floor_imu"].publish(cdr_imu(t_ns, "cab_floor", m.floor_acc + g, self._acc_cov))
+            pub["seat_imu"].publish(cdr_imu(t_ns, "seat", m.seat_acc + g, self._acc_cov))
+            pub["suspension"].publish(cdr_joint_state(
+                t_ns, cv.SUSPENSION_JOINTS, (m.e, getattr(m, "z_s", float("nan"))), (m.ec, m.seat_vel),
+                (m.force, 0.0)))
+            return
         self.pub["clock"].publish(cv.clock_msg(t_ns))
         self.pub["floor_imu"].publish(self._floor_msg.fill(t_ns, m.floor_acc + self.g))
         self.pub["seat_imu"].publish(self._seat_msg.fill(t_ns, m.seat_acc + self.g))
@@ -244,6 +263,8 @@ class PlantNode(Node):
         summary = {"steps": tm.n_total, "sim_s": sim, "wall_s": wall, "real_time_factor": sim / wall,
                    "misses": self.misses, "dropped_pace": self.dropped_pace}
         log.info("finished: " + json.dumps(summary))
+        if self.params["summary_path"]:
+            Path(self.params["summary_path"]).write_text(json.dumps(summary) + "\n")
         return 0
 
 

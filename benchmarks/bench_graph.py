@@ -1,0 +1,81 @@
+"""Real-time factor of the full node graph at 1 kHz lock-step (SAC+NSS, 3-D), and what limits it.
+
+Variants (each a full ``compactor run`` graph of separate processes; RTF = sim time / wall time of the
+plant's loop, startup excluded):
+  default            EventsExecutor, raw-CDR step topics, use_sim_time on every node (config/graph.yaml)
+  no_sim_time        as default, use_sim_time false on controller/metrics (no /clock callbacks there)
+  messages           as default, rclpy message objects instead of raw CDR (fast_cdr false)
+  single_executor    SingleThreadedExecutor everywhere
+  plant_controller   only plant + controller (no metrics, no recorder): the lock-step loop alone
+
+    .venv/bin/python benchmarks/bench_graph.py [--sim 60] [--variants default,messages] [--model 3d]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+NODES = ("plant", "controller", "metrics", "recorder")
+VARIANTS = {
+    "default": ({}, ()),
+    "no_sim_time": ({"controller": ["-p", "use_sim_time:=false"], "metrics": ["-p", "use_sim_time:=false"],
+                     "recorder": ["-p", "use_sim_time:=false"]}, ()),
+    "messages": ({n: ["-p", "fast_cdr:=false"] for n in ("plant", "controller", "metrics")}, ()),
+    "single_executor": ({n: ["-p", "executor:=single"] for n in NODES}, ()),
+    "plant_controller": ({}, ("metrics", "recorder")),
+}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sim", type=float, default=60.0, help="simulated seconds per variant (warm-up 0)")
+    ap.add_argument("--model", default="3d")
+    ap.add_argument("--seat", default="sac+nss")
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    args = ap.parse_args()
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+    os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="bench-graph-roslog-"))
+
+    from compactor_ros.cli.run import run_graph
+    from compactor_ros.config import load_config
+
+    cfg = load_config(None, [f"run.model={args.model}", f"run.seat={args.seat}",
+                             f"run.duration_s={args.sim}", "run.warmup_s=0.0"])
+    out = []
+    tmp = Path(tempfile.mkdtemp(prefix="bench-graph-"))
+    print(f"bench_graph: {args.model} / {args.seat}, {args.sim:g} s sim at 1 kHz, load avg "
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
+    for name in args.variants.split(","):
+        extra, without = VARIANTS[name]
+        t0 = time.monotonic()
+        run = run_graph(cfg, tmp / name, quiet=True, extra_args=extra, without=without, analyze=False,
+                        timeout=60.0 + 20.0 * args.sim, keep_logs=True)
+        pl = run.plant or {}
+        rec = {"variant": name, "rtf": pl.get("real_time_factor"), "steps": pl.get("steps"),
+               "loop_wall_s": pl.get("wall_s"), "graph_wall_s": time.monotonic() - t0,
+               "misses": pl.get("misses"), "exit_codes": run.exit_codes,
+               "load_avg_1min": os.getloadavg()[0]}
+        out.append(rec)
+        rtf = rec["rtf"]
+        print(f"  {name:<18} RTF {rtf:6.2f}x  ({rec['steps']} steps in {rec['loop_wall_s']:.1f} s, "
+              f"{1e6 * rec['loop_wall_s'] / rec['steps']:.0f} us/step; misses {rec['misses']}; "
+              f"load {rec['load_avg_1min']:.2f}; exit {run.exit_codes})" if rtf else
+              f"  {name:<18} failed: {run.exit_codes} logs {run.logs.get('run_dir')}", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
