@@ -1,7 +1,8 @@
 """Real seat sensors (issue 7): stream supervision, deflection estimation, sensor models. Pure numerics.
 
 - ``faults``: :class:`SensorMonitor`, :class:`FaultIntervals`, :func:`mask_intervals`.
-- ``estimator``: :class:`DeflectionEstimator` (e, ė from seat and floor IMUs).
+- ``estimator``: :class:`DeflectionEstimator` (e, ė from seat and floor IMUs), :class:`SeatInputs`
+  (monitors + estimator: what the controller node needs, or None = passive).
 - ``noise``: a "real sensor" model (noise, bias, jitter, rate, saturation, dropouts) and the streaming
   resamplers that put jittered streams back on a uniform grid (wall-clock metrics).
 
@@ -9,7 +10,7 @@ Numbers come from the proposed ``sensing`` block of ``config/compactor.yaml`` th
 constructors; the classes themselves take every threshold as an argument.
 """
 
-from compactor_ros.sensing.estimator import DeflectionEstimator
+from compactor_ros.sensing.estimator import DeflectionEstimator, SeatInputs
 from compactor_ros.sensing.faults import (
     FaultEpisode,
     FaultEvent,
@@ -30,6 +31,7 @@ __all__ = [
     "FaultKind",
     "MonitorLimits",
     "PairedResampler",
+    "SeatInputs",
     "SensorModel",
     "SensorMonitor",
     "StreamResampler",

@@ -44,7 +44,7 @@ import numpy as np
 
 from compactor_ros.errors import ConfigError
 
-__all__ = ["DeflectionEstimator", "design_response"]
+__all__ = ["DeflectionEstimator", "SeatInputs", "design_response"]
 
 _N_SERIES = 10  # power-series terms; ‖A dt‖ ≤ 0.2 → truncation < 0.2¹⁰/10! ≈ 3e-14
 
@@ -218,3 +218,119 @@ class DeflectionEstimator:
         for k in range(t.size):
             e[k], ec[k] = self.update_rel(t[k], a[k])
         return e, ec
+
+
+class SeatInputs:
+    """The controller's view of real sensors: supervised (e, ė), or None = command zero (passive).
+
+    Composes one :class:`~compactor_ros.sensing.faults.SensorMonitor` per input stream with, when no
+    deflection sensor exists, a :class:`DeflectionEstimator` on seat − floor acceleration. A node calls
+    :meth:`suspension` (deflection-sensor mode) or :meth:`floor_imu` / :meth:`seat_imu` (estimate mode)
+    from its callbacks and :meth:`tick` from a timer, logs the returned events (one per episode start
+    and end), and publishes ``u = 0`` whenever the returned inputs are None. After a recovery
+    ``take_reset()`` is True once: the node then resets the controller, so the PID integral and dt do
+    not bridge the fault.
+
+    Parameters
+    ----------
+    limits
+        Fault limits for every stream.
+    estimator
+        None: deflection-sensor mode (/seat/suspension). Else estimate mode from the two IMUs, whose
+        ``linear_acceleration.z`` (gravity included) is fed as is: both carry g, the difference drops it.
+    names
+        Stream names for messages and diagnostics: (suspension, seat IMU, floor IMU).
+    """
+
+    def __init__(self, limits: Any, estimator: DeflectionEstimator | None = None,
+                 names: tuple[str, str, str] = ("/seat/suspension", "/seat/imu", "/cab_floor/imu")) -> None:
+        from compactor_ros.sensing.faults import SensorMonitor
+
+        self.estimator = estimator
+        if estimator is None:
+            self.monitors = {"suspension": SensorMonitor(names[0], limits)}
+        else:
+            self.monitors = {"seat": SensorMonitor(names[1], limits),
+                             "floor": SensorMonitor(names[2], limits)}
+        self._floor: float | None = None
+        self._floor_t: float | None = None
+        self._floor_dt: float | None = None
+        self._reset_pending = False
+
+    def _floor_fresh(self, t: float) -> bool:
+        """The held floor sample may pair with a seat sample at ``t``: at most 1.5 floor periods old.
+
+        Pairing a seat sample with an old floor value (a silent floor IMU, before it is declared
+        stale) would put the floor's own motion into a_rel; such seat samples are skipped and the
+        estimator bridges them (or restarts after ``max_gap_s``).
+        """
+        if self._floor is None or self._floor_t is None or self._floor_dt is None:
+            return False
+        return abs(t - self._floor_t) <= 1.5 * self._floor_dt
+
+    def _events(self, evs: list[Any]) -> list[Any]:
+        out = [e for e in evs if e is not None]
+        if any(not e.is_fault for e in out) and not self.safe():
+            self._reset_pending = True
+        return out
+
+    def safe(self) -> bool:
+        """True while any monitored stream is in a fault episode."""
+        return any(m.safe() for m in self.monitors.values())
+
+    def take_reset(self) -> bool:
+        """True once after the last fault episode ended (reset the controller then)."""
+        r, self._reset_pending = self._reset_pending, False
+        return r
+
+    def suspension(self, t: float, e: float, ec: float, receive_s: float | None = None
+                   ) -> tuple[tuple[float, float] | None, list[Any]]:
+        """Deflection-sensor sample (stamp [s], e [m], ė [m/s]) → ((e, ė) or None, events)."""
+        ok, ev = self.monitors["suspension"].feed(t, (e, ec), receive_s)
+        events = self._events([ev])
+        return ((e, ec) if ok and not self.safe() else None), events
+
+    def floor_imu(self, t: float, a: float, receive_s: float | None = None) -> list[Any]:
+        """Floor accelerometer sample (stamp [s], a [m/s²]); it is paired with the next seat sample."""
+        mon = self.monitors["floor"]
+        _ok, ev = mon.feed(t, a, receive_s)
+        # a good sample is used even while the episode is still recovering
+        if mon.last_kind is None:
+            if self._floor_t is not None and t > self._floor_t:
+                self._floor_dt = t - self._floor_t
+            self._floor, self._floor_t = float(a), float(t)
+        else:
+            self._floor = None
+        return self._events([ev])
+
+    def seat_imu(self, t: float, a: float, receive_s: float | None = None
+                 ) -> tuple[tuple[float, float] | None, list[Any]]:
+        """Seat accelerometer sample → ((e_hat, ė_hat) or None, events); None until the estimator settles.
+
+        The latest good floor sample is paired with it (zero-order hold of the floor stream) if it is at
+        most 1.5 floor periods away from ``t``.
+        """
+        assert self.estimator is not None, "seat_imu() is for estimate mode"
+        mon = self.monitors["seat"]
+        _ok, ev = mon.feed(t, a, receive_s)
+        events = self._events([ev])
+        if mon.last_kind is not None or not self._floor_fresh(t):
+            return None, events
+        # good samples keep the estimator running through an episode's recovery count
+        e, ec = self.estimator.update(t, a, self._floor)
+        if self.safe() or not self.estimator.settled(t):
+            return None, events
+        return (e, ec), events
+
+    def tick(self, now_s: float) -> list[Any]:
+        """Stale checks of every stream [receive clock, s]; returns the events to log."""
+        return self._events([m.tick(now_s) for m in self.monitors.values()])
+
+    def summary(self) -> dict[str, Any]:
+        """Per-stream diagnostics (state, counts, episodes) plus the overall safe flag."""
+        out: dict[str, Any] = {"safe": self.safe()}
+        for key, m in self.monitors.items():
+            out[key] = m.summary()
+        if self.estimator is not None:
+            out["estimator_corner_hz"] = self.estimator.corner_hz
+        return out

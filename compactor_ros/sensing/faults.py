@@ -309,6 +309,8 @@ class SensorMonitor:
         self._repeat = 0
         self._good_run = 0
         self._stale_flag = False
+        #: classification of the last fed sample (None = the sample itself was good)
+        self.last_kind: FaultKind | None = None
 
     # ------------------------------------------------------------------ state
     @property
@@ -389,6 +391,7 @@ class SensorMonitor:
         self.n_samples += 1
         vt = self._as_tuple(values)
         kind = self._classify(float(stamp_s), vt)
+        self.last_kind = kind
         event: FaultEvent | None = None
         self._stale_flag = False
         self._last_rx = rx

@@ -222,22 +222,22 @@ def _rig_loop(seat: str, use_estimate: bool, T: float = 30.0, seed: int = 0):
 
     This is the controller node's wall-clock path without ROS: stamps jittered by 40 µs, bias and
     noise on both IMUs (REP-145, +g), a 0.2 s NaN burst on the seat IMU at t = 10 s; the command is
-    zero while a monitor is in FAULT or the estimator has not settled, held between sensor samples.
+    zero while a monitor is in FAULT or the estimator has not settled (``SeatInputs`` returns None),
+    held between sensor samples; the controller is reset after the recovery.
     """
     from compactor_ros.model.plant import Plant
-    from compactor_ros.sensing.faults import MonitorLimits, SensorMonitor
+    from compactor_ros.sensing.estimator import SeatInputs
+    from compactor_ros.sensing.faults import MonitorLimits
     from compactor_ros.sim.loop import make_seat_controller
 
     cfg = load_config(overrides=["run.model=1d", f"run.seat={seat}", f"run.duration_s={T}", "run.warmup_s=0"])
     plant, ctrl, g = Plant(cfg), make_seat_controller(cfg), cfg.gravity
     rng = np.random.default_rng(seed)
     sigma = 1.5e-3 * math.sqrt(250.0)  # 1.5e-3 m/s²/√Hz at 500 Hz
-    est = DeflectionEstimator(FC)
     lim = MonitorLimits(stale_after_s=0.05, saturation=16 * g, stuck_n=50, recover_after_n=25)
-    mons = [SensorMonitor("/seat/imu", lim), SensorMonitor("/cab_floor/imu", lim)]
+    inputs = SeatInputs(lim, DeflectionEstimator(FC))
     m, u = plant.reset(), 0.0
-    acc, defl, us, safe, t_log = [], [], [], [], []
-    e_hat = ec_hat = 0.0
+    acc, defl, us, safe, t_log, events = [], [], [], [], [], []
     for k in range(plant.n_record):
         if k % 2 == 0:
             ts = m.t + rng.normal(0.0, 40e-6)
@@ -245,31 +245,30 @@ def _rig_loop(seat: str, use_estimate: bool, T: float = 30.0, seed: int = 0):
             yf = m.floor_acc + g - 0.03 + rng.normal(0.0, sigma)
             if 10.0 <= m.t < 10.2:
                 ys = math.nan
-            ok = [mon.feed(ts, y, m.t)[0] for mon, y in zip(mons, (ys, yf), strict=True)]
-            for mon in mons:
-                mon.tick(m.t)
-            if all(ok):
-                e_hat, ec_hat = est.update(ts, ys, yf)
+            events += inputs.floor_imu(ts, yf, m.t)
+            got, ev = inputs.seat_imu(ts, ys, m.t)
+            events += ev + inputs.tick(m.t)
+            if inputs.take_reset() and ctrl is not None:
+                ctrl.reset()
             if ctrl is not None:
                 if not use_estimate:
                     u = ctrl.update(m.t, m.e, m.ec, m.seat_vel)
-                elif any(mon.safe() for mon in mons) or not est.settled(ts):
-                    u = 0.0
                 else:
-                    u = ctrl.update(ts, e_hat, ec_hat, m.seat_vel)
-            safe.append(any(mon.safe() for mon in mons))
+                    u = 0.0 if got is None else ctrl.update(ts, got[0], got[1], m.seat_vel)
+            safe.append(inputs.safe())
             t_log.append(m.t)
         acc.append(m.seat_acc)
         defl.append(m.e)
         us.append(u)
         m = plant.step(u)
-    return np.array(acc), np.array(defl), np.array(us), np.array(safe), np.array(t_log), mons
+    mons = [inputs.monitors["seat"], inputs.monitors["floor"]]
+    return np.array(acc), np.array(defl), np.array(us), np.array(safe), np.array(t_log), mons, events
 
 
 def test_closed_loop_on_real_sensor_stream_stays_bounded():
     """Issue 7: a noisy, biased, jittered 500 Hz stream with a dropout drives the controller via e_hat."""
-    a_p, e_p, _, _, _, _ = _rig_loop("passive", False)
-    a_s, e_s, u_s, safe, t_log, mons = _rig_loop("sac", True)
+    a_p, e_p, *_ = _rig_loop("passive", False)
+    a_s, e_s, u_s, safe, t_log, mons, events = _rig_loop("sac", True)
     late = slice(len(a_s) // 2, None)
     rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
     # bounded: no blow-up, deflection within the passive seat's envelope plus 20 %
@@ -277,6 +276,7 @@ def test_closed_loop_on_real_sensor_stream_stays_bounded():
     assert np.max(np.abs(e_s)) < 1.2 * np.max(np.abs(e_p))
     # the dropout: one episode on the seat IMU, none on the floor, safe (u = 0) during it, left after
     assert [len(m.episodes) for m in mons] == [1, 0]
+    assert [e.what for e in events] == ["fault", "recovered"]  # logged once per episode
     ep = mons[0].episodes[0]
     assert 9.99 < ep.start_s < 10.01 and 10.2 < ep.end_s < 10.3
     in_fault = (t_log >= 10.0) & (t_log < 10.2)
@@ -284,3 +284,66 @@ def test_closed_loop_on_real_sensor_stream_stays_bounded():
     t_full = np.arange(len(u_s)) * 1e-3
     assert np.all(u_s[(t_full > 10.001) & (t_full < 10.2)] == 0.0)
     assert np.any(u_s[t_full > 16.0] != 0.0)  # active again once the estimator has settled (15.9 s)
+
+
+def test_seat_inputs_sensor_mode_fault_episode():
+    from compactor_ros.sensing.estimator import SeatInputs
+    from compactor_ros.sensing.faults import MonitorLimits
+
+    inputs = SeatInputs(MonitorLimits(stale_after_s=0.05, saturation=1.0, stuck_n=0, recover_after_n=5))
+    got, events = [], []
+    for k in range(200):
+        t = k * 1e-3
+        e = 0.01 * math.sin(7 * t) if not 80 <= k < 90 else math.nan
+        val, ev = inputs.suspension(t, e, 0.07 * math.cos(7 * t))
+        got.append(val)
+        events += ev
+        if k == 93:
+            assert not inputs.take_reset()  # still recovering
+    assert [e.what for e in events] == ["fault", "recovered"]
+    assert all(v is not None for v in got[:80]) and all(v is None for v in got[80:94])
+    assert all(v is not None for v in got[94:])
+    assert got[100] == pytest.approx((0.01 * math.sin(0.7), 0.07 * math.cos(0.7)))
+    assert inputs.take_reset() and not inputs.take_reset()  # once
+    assert inputs.summary()["suspension"]["episodes"] == 1
+
+
+def test_seat_inputs_estimate_mode_stale_floor():
+    """A 0.2 s floor-IMU outage: one stale episode, passive until the restarted estimator settles again.
+
+    (Bridging the gap is no option: a double integrator that misses 0.2 s of a 1.5 Hz motion carries a
+    velocity error that decays only with 2/ω_c; the estimator restarts after ``max_gap_s`` instead.)
+    """
+    from compactor_ros.sensing.estimator import SeatInputs
+    from compactor_ros.sensing.faults import FaultKind, MonitorLimits
+
+    g, f, E = 9.81, 1.5, 0.005
+    w = 2 * np.pi * f
+    est = DeflectionEstimator(FC)
+    inputs = SeatInputs(MonitorLimits(stale_after_s=0.05, saturation=160.0, stuck_n=0, recover_after_n=10),
+                        est)
+    t_gap = est.settle_s + 3.0
+    t = np.arange(0, t_gap + 0.2 + est.settle_s + 6.0, 0.002)
+    fade = np.clip(t / 2, 0, 1)
+    e_true = E * fade * np.sin(w * t)
+    a_rel = np.gradient(np.gradient(e_true, t), t)
+    a_floor = 0.5 * np.sin(2 * np.pi * 35 * t)
+    gap = (t > t_gap) & (t < t_gap + 0.2)  # the floor IMU goes silent
+    out, events = [], []
+    for k in range(t.size):
+        if not gap[k]:
+            events += inputs.floor_imu(t[k], a_floor[k] + g)
+        val, ev = inputs.seat_imu(t[k], a_floor[k] + a_rel[k] + g)
+        events += ev + inputs.tick(t[k])
+        out.append(val)
+    assert [e.what for e in events] == ["fault", "recovered"]
+    assert events[0].episode.kind is FaultKind.STALE and events[0].stream == "/cab_floor/imu"
+    assert inputs.take_reset()
+    on = np.array([v is not None for v in out])
+    assert not on[t < est.settle_s].any()
+    assert on[(t > est.settle_s + 0.01) & (t < t_gap)].all()
+    assert not on[(t > t_gap + 0.0031) & (t < t_gap + 0.2 + est.settle_s - 0.01)].any()  # 1.5 periods held
+    late = t > t_gap + 0.2 + est.settle_s + 0.01
+    assert on[late].all()
+    err = max(abs(out[k][0] - e_true[k]) for k in np.flatnonzero(late))
+    assert err < 2.2 * FC / f * E + 2e-4  # the phase-lead budget of the clean sine, again
