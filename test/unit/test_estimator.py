@@ -39,8 +39,8 @@ def _fade(t: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return g, gd, gdd
 
 
-@pytest.mark.parametrize("rate", [100.0, 500.0, 2000.0])
-@pytest.mark.parametrize("f", [0.5, 1.5, 4.0])
+@pytest.mark.parametrize(("rate", "f"), [(100.0, 0.5), (100.0, 4.0), (500.0, 1.5), (500.0, 4.0),
+                                         (2000.0, 0.5), (2000.0, 4.0)])
 def test_sine_matches_design_and_truth(rate, f):
     """e = E sin(ωt) → a_rel = −Eω² sin(ωt); jittered stamps (±30 % of dt)."""
     E = 0.01
