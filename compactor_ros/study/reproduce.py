@@ -640,6 +640,38 @@ def _clean(x: Any) -> Any:
     return x
 
 
+def _headlines(c: dict[str, Any]) -> list[str]:
+    """A few one-line paper-vs-ours comparisons for the top of the report."""
+    out = []
+    pairs = c["table6"]["pairs"]
+    if "1d>3d" in pairs:
+        e = pairs["1d>3d"]
+        out.append(f"1-D over 3-D, passive seat: a_ws excess {e['paper_aws_pct']:.1f} % → "
+                   f"{_ms(e['aws_pct'], 1)} %; max PSD excess {e['paper_psd_pct']:.1f} % → "
+                   f"{_ms(e['psd_pct'], 1)} % (Fig 8c, §4.2).")
+    t8 = c["table8"]
+    for key in ("sac/ideal", "nss/ideal", "sac+nss/ideal", "sac+nss/semi-active"):
+        red = t8.get(key, {}).get("reduction_vs_sps")
+        if red:
+            out.append(f"{SEAT_LABEL[t8[key]['seat']]} ({t8[key]['actuator']}) vs SPS, a_ws reduction "
+                       f"{_f(red['paper_aws_pct'], 1)} % → {_ms(red['aws_pct'], 1)} %; PSD < 4 Hz reduction "
+                       f"{_f(red['paper_psd_pct'], 1)} % → {_ms(red['psd_pct'], 1)} % (Fig 11b, Table 8).")
+    if "passive/ideal" in t8:
+        o = t8["passive/ideal"]["ours"]
+        t6 = paper.TABLE6["3d"]
+        out.append(f"3-D SPS max PSD < 4 Hz: {paper.TABLE8_PSD_BELOW_4HZ['passive'].value} (Table 8) / "
+                   f"{t6['psd_peak'].value} (Table 6) m² s⁻³ → {_ms(o['psd_peak_below_4hz'])} at "
+                   f"{_ms(o['psd_peak_below_4hz_hz'], 2)} Hz (paper {t6['psd_peak_hz'].value} Hz).")
+    e = c.get("experiment")
+    if e:
+        out.append(f"NSS seat a_ws: measured {e['measured']}, paper's simulation {e['paper_simulated']} → "
+                   f"ours {_ms(e['ours_a_rms'], 4)} m/s² ({e['ours_vs_measured_pct']:.1f} % from the "
+                   f"measurement; the paper's: {e['paper_difference_pct']:.1f} %).")
+    n_ok = sum(1 for o in c["orderings"].values() if o["holds"])
+    out.append(f"Orderings and trends the paper claims that hold here: {n_ok} of {len(c['orderings'])}.")
+    return out
+
+
 def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
     st = c["settings"]
     L: list[str] = []
@@ -668,6 +700,9 @@ def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
             w(f"| `{ch['key']}` | {ch['default']} | {ch['value']} | {ch['tag']} | {_f(ch['admissible'])} |")
         w("")
 
+    w("\n## Headline numbers (paper → ours, a_ws = plain r.m.s., eq 23)\n")
+    for line in _headlines(c):
+        w(f"- {line}")
     w("\n## Orderings the paper claims\n\n| claim | source | holds here | detail |\n|---|---|---|---|")
     for o in c["orderings"].values():
         det = o.get("seeds_holding") or o.get("points_holding") or ""
