@@ -1,6 +1,7 @@
 """Real seat sensors (issue 7): stream supervision, deflection estimation, sensor models. Pure numerics.
 
-- ``faults``: :class:`SensorMonitor`, :class:`FaultIntervals`, :func:`mask_intervals`.
+- ``faults``: :class:`SensorMonitor`, :class:`FaultIntervals`, :func:`mask_intervals`,
+  :class:`MetricsInputs` (paired, validity-flagged IMU samples for the metrics node).
 - ``estimator``: :class:`DeflectionEstimator` (e, ė from seat and floor IMUs), :class:`SeatInputs`
   (monitors + estimator: what the controller node needs, or None = passive).
 - ``noise``: a "real sensor" model (noise, bias, jitter, rate, saturation, dropouts) and the streaming
@@ -16,6 +17,7 @@ from compactor_ros.sensing.faults import (
     FaultEvent,
     FaultIntervals,
     FaultKind,
+    MetricsInputs,
     MonitorLimits,
     SensorMonitor,
     mask_intervals,
@@ -29,6 +31,7 @@ __all__ = [
     "FaultEvent",
     "FaultIntervals",
     "FaultKind",
+    "MetricsInputs",
     "MonitorLimits",
     "PairedResampler",
     "SeatInputs",

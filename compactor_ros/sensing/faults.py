@@ -29,6 +29,7 @@ __all__ = [
     "FaultEvent",
     "FaultIntervals",
     "FaultKind",
+    "MetricsInputs",
     "MonitorLimits",
     "SensorMonitor",
     "mask_intervals",
@@ -476,3 +477,109 @@ class SensorMonitor:
                           f"{self.name}: recovered at t={end_s:.6f} s after {ep.kind.value} "
                           f"(from t={start} s, {ep.count} bad sample(s), kinds "
                           f"{','.join(sorted(k.value for k in ep.kinds))})")
+
+
+#: One paired output sample of :class:`MetricsInputs`: (t [s], a_seat, a_floor [m/s²], valid).
+Sample = tuple[float, float, float, bool]
+
+
+class MetricsInputs:
+    """The metrics node's view of two real IMU streams: paired, gravity-free samples with a validity flag.
+
+    ``rate_hz`` None (lock-step/sim mode): stamps lie on the exchange grid and samples are paired by
+    equal stamp. ``rate_hz`` given (wall-clock mode): both streams are resampled by their stamps onto one
+    uniform grid (:class:`~compactor_ros.sensing.noise.PairedResampler`). Every output sample is
+    ``(t [s], a_seat [m/s²], a_floor [m/s²], valid)``; ``valid`` is False inside a fault interval of either
+    stream (or where a gap left NaN), and the evaluator must leave such samples out of every metric
+    (see ``ComfortAccumulator.add(..., valid=...)`` in the issue-7 report). Fault events (one per
+    episode start and end) are collected in :attr:`events` for the node to log as warnings.
+
+    Parameters
+    ----------
+    limits
+        Fault limits for both streams.
+    gravity
+        g [m/s²], subtracted from ``linear_acceleration.z`` (REP-145).
+    rate_hz
+        Grid rate for wall-clock mode [Hz]; None for lock-step pairing by stamp.
+    names
+        Stream names (seat, floor).
+    """
+
+    def __init__(self, limits: MonitorLimits, gravity: float, rate_hz: float | None = None,
+                 names: tuple[str, str] = ("/seat/imu", "/cab_floor/imu")) -> None:
+        from compactor_ros.sensing.noise import PairedResampler
+
+        self.g = float(gravity)
+        self.monitors = (SensorMonitor(names[0], limits), SensorMonitor(names[1], limits))
+        self._pairer = PairedResampler(rate_hz, limits.stale_after_s) if rate_hz is not None else None
+        self._by_stamp: tuple[dict[float, tuple[float, bool]], dict[float, tuple[float, bool]]] = ({}, {})
+        self.events: list[FaultEvent] = []
+        self.n_valid = 0
+        self.n_invalid = 0
+        self.n_unpaired = 0  # lock-step: samples whose partner never came
+
+    def _push(self, i: int, t: float, z: float, receive_s: float | None) -> list[Sample]:
+        ok, ev = self.monitors[i].feed(t, z, receive_s)
+        if ev is not None:
+            self.events.append(ev)
+        a = z - self.g
+        if self._pairer is None:
+            own, other = self._by_stamp[i], self._by_stamp[1 - i]
+            if t in other:
+                a_o, ok_o = other.pop(t)
+                pair = (a, a_o) if i == 0 else (a_o, a)
+                out = [(t, pair[0], pair[1], ok and ok_o)]
+                # a stamp that the other stream never delivered cannot be paired any more
+                for d in (own, other):
+                    for old in [s for s in d if s < t]:
+                        del d[old]
+                        self.n_unpaired += 1
+            else:
+                own[t] = (a, ok)
+                out = []
+        else:
+            out = []
+            for tk, x0, x1 in self._pairer.push(i, t, a if math.isfinite(a) else math.nan):
+                bad = (not (math.isfinite(x0) and math.isfinite(x1))
+                       or any(m.intervals.mask([tk])[0] for m in self.monitors))
+                out.append((tk, x0, x1, not bad))
+        for *_, valid in out:
+            if valid:
+                self.n_valid += 1
+            else:
+                self.n_invalid += 1
+        return out
+
+    def seat(self, t: float, z: float, receive_s: float | None = None) -> list[Sample]:
+        """A seat IMU sample (stamp [s], ``linear_acceleration.z`` [m/s²]) → completed output samples."""
+        return self._push(0, t, z, receive_s)
+
+    def floor(self, t: float, z: float, receive_s: float | None = None) -> list[Sample]:
+        """A floor IMU sample → completed output samples."""
+        return self._push(1, t, z, receive_s)
+
+    def tick(self, now_s: float) -> list[FaultEvent]:
+        """Stale checks [receive clock, s]; the events are also appended to :attr:`events`."""
+        evs = [e for e in (m.tick(now_s) for m in self.monitors) if e is not None]
+        self.events.extend(evs)
+        return evs
+
+    def pop_events(self) -> list[FaultEvent]:
+        """The events since the last call (log each once)."""
+        evs, self.events = self.events, []
+        return evs
+
+    def intervals(self, until_s: float = math.inf) -> list[tuple[float, float]]:
+        """Fault intervals of either stream, merged [s]."""
+        return _merge([iv for m in self.monitors for iv in m.intervals.intervals(until_s)])
+
+    def summary(self) -> dict[str, Any]:
+        """For the final metrics summary: excluded samples and intervals, episodes per stream."""
+        return {
+            "valid_samples": self.n_valid,
+            "excluded_samples": self.n_invalid,
+            "unpaired_samples": self.n_unpaired,
+            "excluded_intervals": [[a, b] for a, b in self.intervals()],
+            "fault_episodes": {m.name: [ep.to_dict() for ep in m.episodes] for m in self.monitors},
+        }

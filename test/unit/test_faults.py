@@ -289,3 +289,67 @@ def test_shipped_config_block_builds_every_sensing_object():
     assert lim.recover_after_n >= 1
     assert DeflectionEstimator.from_config(cfg).corner_hz == cfg.sensing.estimator.corner_hz
     assert SensorModel.from_config(cfg).rate_hz == cfg.sensing.sensor.rate_hz
+
+
+def test_metrics_inputs_lock_step_pairs_by_stamp_and_flags_the_episode():
+    from compactor_ros.sensing.faults import MetricsInputs
+
+    g = 9.81
+    mi = MetricsInputs(LIM, gravity=g)
+    out = []
+    for k in range(600):
+        t = k * 1e-3
+        zs = g + math.sin(k * 0.01) if not 200 <= k < 205 else math.nan
+        zf = g + 0.5 * math.cos(k * 0.02)
+        if k == 300:  # the floor sample of this stamp is lost: the seat one is never paired
+            out += mi.seat(t, zs)
+            continue
+        out += mi.floor(t, zf) if k % 2 else mi.seat(t, zs)
+        out += mi.seat(t, zs) if k % 2 else mi.floor(t, zf)
+    ts = np.array([o[0] for o in out])
+    valid = np.array([o[3] for o in out])
+    assert ts.size == 599 and np.all(np.diff(ts) > 0)
+    # gravity removed, right stream in the right slot
+    k = 100
+    assert out[k][1] == pytest.approx(math.sin(k * 0.01))
+    assert out[k][2] == pytest.approx(0.5 * math.cos(k * 0.02))
+    bad = ~valid
+    assert bad[200:205 + LIM.recover_after_n - 1].all() and bad.sum() == 5 + LIM.recover_after_n - 1
+    assert [e.what for e in mi.pop_events()] == ["fault", "recovered"] and mi.pop_events() == []
+    s = mi.summary()
+    assert s["excluded_samples"] == bad.sum() and s["valid_samples"] == valid.sum()
+    assert s["unpaired_samples"] == 1 and len(s["excluded_intervals"]) == 1
+
+
+def test_metrics_inputs_wall_clock_resamples_and_excludes_a_stale_gap():
+    from compactor_ros.sensing.faults import MetricsInputs
+
+    g = 9.81
+    rng = np.random.default_rng(21)
+    mi = MetricsInputs(LIM, gravity=g, rate_hz=500.0)
+    n = 3000
+    ts = np.arange(n) / 500.0 + rng.normal(0, 40e-6, n)
+    tf = np.arange(n) / 500.0 + 3e-4 + rng.normal(0, 40e-6, n)
+    silent = (tf > 2.0) & (tf < 2.3)  # the floor IMU stops for 0.3 s
+    events = sorted([(t, 0) for t in ts] + [(t, 1) for t, s in zip(tf, silent, strict=True) if not s])
+    out = []
+    next_tick = 0.0
+    for t, i in events:
+        while next_tick <= t:
+            mi.tick(next_tick)
+            next_tick += 0.01
+        z = g + (np.sin(3 * t) if i == 0 else 0.2 * np.cos(5 * t))
+        out += mi.seat(t, z) if i == 0 else mi.floor(t, z)
+    tk = np.array([o[0] for o in out])
+    valid = np.array([o[3] for o in out])
+    assert np.allclose(np.diff(tk), 1 / 500.0)
+    assert tk.size > n - 200  # the grid covers the run (NaN, not holes, in the gap)
+    ok = valid & (np.abs(tk - 2.15) > 1.0)
+    seat = np.array([o[1] for o in out])
+    np.testing.assert_allclose(seat[ok], np.sin(3 * tk[ok]), atol=2e-4)
+    # excluded: from the last floor sample before the gap until the recovery after it
+    ((a, b),) = mi.intervals()
+    assert 1.99 < a < 2.01 and 2.3 < b < 2.3 + (LIM.recover_after_n + 2) / 500.0
+    assert not valid[(tk > a + 0.003) & (tk < b - 0.003)].any()
+    assert valid[(tk < a - 0.01) | (tk > b + 0.01)].all()
+    assert [e.what for e in mi.pop_events()] == ["fault", "recovered"]
