@@ -2,7 +2,8 @@
 
 Measures, for the 3-D model with the NSS seat (60 s recorded + 10 s warm-up, the paper's base case) and a few
 other cases:
-* ``cold``: first run in a fresh process (numba cache loaded or compiled, terrain built, plant assembled);
+* ``cold``: first run in a fresh process (numba cache loaded, terrain built, plant assembled); the
+  ``fresh`` row runs with an empty ``NUMBA_CACHE_DIR``, so its cold time includes compiling the kernel;
 * ``warm``: the same run again in the same process (integration only, plus plant construction);
 * CPU time of the warm run (``time.process_time``), which is what the machine's other load cannot inflate.
 
@@ -14,17 +15,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
+import tempfile
 import time
 
 CASES = [
+    ("3d", "nss", 60.0, "fresh"),  # empty numba cache: includes compiling the kernel
     ("3d", "nss", 60.0),
     ("3d", "passive", 60.0),
     ("3d", "sac+nss", 60.0),
     ("2d", "nss", 60.0),
     ("1d", "nss", 60.0),
 ]
+CASES = [c if len(c) == 4 else (*c, "cached") for c in CASES]
 
 _CHILD = r"""
 import json, sys, time
@@ -54,24 +59,29 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only the 3-D NSS base case")
     args = ap.parse_args()
-    cases = CASES[:1] if args.quick else CASES
+    cases = CASES[:2] if args.quick else CASES
     rows = []
-    for model, seat, dur in cases:
+    for model, seat, dur, cache in cases:
         t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-c", _CHILD, model, seat, str(dur)], capture_output=True,
-                           text=True, timeout=900)
+        env = dict(os.environ)
+        with tempfile.TemporaryDirectory(prefix="bench-numba-") as tmp:
+            if cache == "fresh":
+                env["NUMBA_CACHE_DIR"] = tmp
+            r = subprocess.run([sys.executable, "-c", _CHILD, model, seat, str(dur)], capture_output=True,
+                               text=True, timeout=900, env=env)
         if r.returncode != 0:
             print(r.stderr, file=sys.stderr)
             return 1
         row = json.loads(r.stdout.strip().splitlines()[-1])
         row["process_s"] = time.perf_counter() - t0
+        row["cache"] = cache
         rows.append(row)
-    hdr = (f"{'model':5} {'seat':8} {'sim s':>6} {'cold s':>7} {'RTF cold':>8} {'warm s':>7} {'RTF warm':>8} "
-           f"{'cpu s':>6} {'RTF cpu':>8} {'build s':>7}")
+    hdr = (f"{'model':5} {'seat':8} {'cache':6} {'sim s':>6} {'cold s':>7} {'RTF cold':>8} {'warm s':>7} "
+           f"{'RTF warm':>8} {'cpu s':>6} {'RTF cpu':>8} {'build s':>7}")
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
-        print(f"{r['model']:5} {r['seat']:8} {r['sim_s']:6.0f} {r['cold_s']:7.3f} "
+        print(f"{r['model']:5} {r['seat']:8} {r['cache']:6} {r['sim_s']:6.0f} {r['cold_s']:7.3f} "
               f"{r['sim_s'] / r['cold_s']:8.0f} {r['warm_s']:7.3f} {r['sim_s'] / r['warm_s']:8.0f} "
               f"{r['warm_cpu_s']:6.3f} "
               f"{r['sim_s'] / r['warm_cpu_s']:8.0f} {r['build_s']:7.3f}")
