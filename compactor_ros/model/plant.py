@@ -71,6 +71,7 @@ class Measurement:
 
     @classmethod
     def from_array(cls, a: np.ndarray) -> Measurement:
+        """From the kernel's 8-value measurement array (t, seat_acc, floor_acc, e, ec, seat_vel, force, u)."""
         return cls(float(a[0]), float(a[1]), float(a[2]), float(a[3]), float(a[4]), float(a[5]),
                    float(a[6]), float(a[7]))
 
