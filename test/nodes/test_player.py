@@ -464,3 +464,22 @@ def test_ctrl_c_stops_a_looping_play(ctx, bag):
         ex.shutdown()
         sink.node.destroy_node()
     assert proc.returncode == 130, err
+
+
+def test_qos_from_rosbag2_metadata():
+    """rosbag2 offered_qos_profiles: v9 strings, v8 integers, absent or broken → reliable/volatile."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+    from compactor_ros.bag.schema import LATCHED_QOS, SENSOR_QOS, qos_metadata_yaml
+    from compactor_ros.nodes.player_node import qos_from_metadata
+
+    q = qos_from_metadata(qos_metadata_yaml(dict(SENSOR_QOS, reliability="best_effort")))
+    assert q.reliability == ReliabilityPolicy.BEST_EFFORT and q.depth == 1000
+    q = qos_from_metadata(qos_metadata_yaml(LATCHED_QOS))
+    assert q.durability == DurabilityPolicy.TRANSIENT_LOCAL and q.reliability == ReliabilityPolicy.RELIABLE
+    q = qos_from_metadata("- history: 1\n  depth: 5\n  reliability: 2\n  durability: 1\n")  # v8
+    assert (q.history, q.reliability, q.durability) == (
+        HistoryPolicy.KEEP_LAST, ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.TRANSIENT_LOCAL)
+    for text in ("", "{not yaml", "- 3"):
+        q = qos_from_metadata(text)
+        assert q.reliability == ReliabilityPolicy.RELIABLE and q.durability == DurabilityPolicy.VOLATILE
