@@ -184,6 +184,13 @@ def declare(node: Node, table: Sequence[RosParam] | str) -> dict[str, Any]:
             raise ConfigError(f"{node.get_name()}: {reason}")
         out[p.name] = _clean(value)
 
+    # a misspelt key in a params file or -p must not be silently ignored (rclpy drops undeclared ones)
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    unknown = sorted(k for k in overrides if not node.has_parameter(k))
+    if unknown:
+        raise ConfigError(f"{node.get_name()}: unknown parameter(s) {', '.join(unknown)} "
+                          f"(see `{node.get_name()} --help`)")
+
     def on_set(changes: Iterable[Parameter]) -> SetParametersResult:
         for c in changes:
             p = by_name.get(c.name)

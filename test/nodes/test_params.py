@@ -1,0 +1,70 @@
+"""The ROS parameter table: config/graph.yaml uses only declared names with valid values; misspelt or
+out-of-range parameters are refused with a one-line error naming them; --help lists the table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from rclpy.parameter import Parameter
+
+from compactor_ros.errors import ConfigError
+from compactor_ros.nodes._params import TABLE, timing, usage, validate
+from compactor_ros.nodes.recorder_node import RecorderNode
+
+GRAPH = Path(__file__).resolve().parents[2] / "config" / "graph.yaml"
+
+
+def _flat(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def test_graph_yaml_names_and_values_are_in_the_table() -> None:
+    doc = yaml.safe_load(GRAPH.read_text())
+    auto = {"use_sim_time"}
+    for node, section in doc.items():
+        values = _flat(section["ros__parameters"])
+        targets = list(TABLE) if node == "/**" else [node]
+        for name, value in values.items():
+            if name in auto:
+                continue
+            hits = [p for n in targets for p in TABLE[n] if p.name == name]
+            assert hits, f"{node}: {name} is not a declared parameter"
+            for p in hits:
+                assert validate(p, value) is None, (node, name, value)
+
+
+def test_validate_ranges_types_choices() -> None:
+    p = {q.name: q for q in TABLE["plant"]}
+    assert validate(p["reply_timeout"], 0.5) is None
+    assert "outside" in validate(p["reply_timeout"], 0.0)
+    assert "expected float" in validate(p["reply_timeout"], "fast")
+    assert "not one of" in validate(p["fallback"], "brake")
+    assert validate(p["max_lead_steps"], 400) is None and "outside" in validate(p["max_lead_steps"], 5000)
+    assert "--ros-args" in usage("plant") and "reply_timeout" in usage("plant")
+
+
+def test_misspelt_parameter_is_refused(ctx, tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"unknown parameter.*chunk_sise"):
+        RecorderNode(context=ctx.context, parameter_overrides=[
+            Parameter("bag_path", value=str(tmp_path / "b")), Parameter("chunk_sise", value=4096)])
+
+
+def test_params_file_is_loaded(ctx, tmp_path: Path) -> None:
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump({"recorder": {"ros__parameters": {
+        "bag_path": str(tmp_path / "bag"), "chunk_size": 65536, "overrides": ["run.duration_s=2.0"]}}}))
+    node = RecorderNode(context=ctx.context, cli_args=["--ros-args", "--params-file", str(f)])
+    try:
+        assert node.get_parameter("chunk_size").value == 65536
+        assert timing(node.cfg).n_record == 2000
+    finally:
+        node.finish()
+        node.destroy_node()
