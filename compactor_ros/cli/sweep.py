@@ -28,7 +28,7 @@ from compactor_ros.errors import ConfigError
 from compactor_ros.study.grid import Grid, build_grid
 from compactor_ros.study.runner import Progress, default_workers, run_configs
 
-__all__ = ["add_parser", "aggregate", "point_rows", "run_sweep"]
+__all__ = ["add_parser", "aggregate", "point_rows", "run_sweep", "seed_spread"]
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -109,6 +109,17 @@ def aggregate(grid: Grid, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             a[f"{k}_min"] = float(v.min()) if v.size else None
             a[f"{k}_max"] = float(v.max()) if v.size else None
         out.append(a)
+    return out
+
+
+def seed_spread(agg: list[dict[str, Any]]) -> dict[str, float]:
+    """Coefficient of variation over seeds [%] of a_w and a_rms: median and maximum over the grid points."""
+    out: dict[str, float] = {}
+    for k in ("a_w", "a_rms"):
+        cv = [100 * a[f"{k}_std"] / a[f"{k}_mean"] for a in agg
+              if a.get(f"{k}_mean") and a.get(f"{k}_std") is not None]
+        out[f"{k}_cv_pct_median"] = float(np.median(cv)) if cv else math.nan
+        out[f"{k}_cv_pct_max"] = float(np.max(cv)) if cv else math.nan
     return out
 
 
@@ -216,18 +227,23 @@ def main(args: argparse.Namespace) -> int:
     if args.plot:
         written += _plots(grid, agg, Path(args.plot))
     sim_s = len(grid) * (float(base.get("run.duration_s")) + float(base.get("run.warmup_s")))
+    spread = seed_spread(agg) if len(grid.seeds) > 1 else None
     if args.json:
         doc = {"grid": {"seats": list(grid.seats), "axes": [{"key": a.key, "label": a.label, "unit": a.unit,
                                                               "values": list(a.values)} for a in grid.axes],
                         "seeds": list(grid.seeds), "points": len(grid)},
                "base_digest": base.digest(), "points": rows, "aggregates": agg, "wall_s": wall,
-               "files": written, "cache": "none (every point simulated)"}
+               "files": written, "cache": "none (every point simulated)", "seed_spread": spread}
         print(json.dumps(_nan_to_none(doc), indent=1, allow_nan=False))
     elif args.csv != "-":
         print(_table(grid, agg), end="")
         print(f"# {len(grid)} points ({sim_s:.0f} s simulated) in {wall:.1f} s wall with "
               f"{'dask ' + args.dask if args.dask else f'{workers} worker(s)'}"
               + (f"; wrote {', '.join(written)}" if written else ""))
+        if spread:
+            print(f"# terrain-seed spread over {len(grid.seeds)} seeds (s.d./mean): a_w median "
+                  f"{spread['a_w_cv_pct_median']:.1f} %, max {spread['a_w_cv_pct_max']:.1f} %; a_rms median "
+                  f"{spread['a_rms_cv_pct_median']:.1f} %, max {spread['a_rms_cv_pct_max']:.1f} %")
     return 0
 
 

@@ -35,6 +35,7 @@ __all__ = [
     "run_configs",
     "run_sim_task",
     "run_tasks",
+    "warm_jit",
 ]
 
 
@@ -345,8 +346,36 @@ def run_configs(
             unique[d] = len(tasks)
             tasks.append(SimTask.from_config(cfg, fm))
         where.append(unique[d])
+    if dask is None and workers > 1 and len(tasks) > 1:
+        warm_jit(configs)
     results = run_tasks(run_sim_task, tasks, workers=workers, dask=dask, progress=progress, label=label)
     return [results[j] for j in where]
+
+
+#: Config keys that select different compiled code paths of the simulation.
+_CODE_PATH_KEYS = ("run.model", "run.seat", "controller.law", "controller.actuator", "rig.kind")
+
+
+def warm_jit(configs: Sequence[Config]) -> int:
+    """Run a 1 s simulation per distinct code path in this process before worker processes fork.
+
+    Forked workers inherit the parent's compiled numba kernels, so a cold JIT cache is compiled once
+    here instead of once per worker. Results are unaffected (separate plant objects); errors are left
+    for the real runs to report. Returns the number of warm-up runs.
+    """
+    from compactor_ros.sim import simulate
+
+    seen: set[tuple[Any, ...]] = set()
+    for cfg in configs:
+        key = tuple(cfg.get(k) for k in _CODE_PATH_KEYS)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            simulate(cfg.with_overrides({"run.duration_s": 1.0, "run.warmup_s": 0.0}))
+        except CompactorError:
+            pass
+    return len(seen)
 
 
 def default_workers() -> int:

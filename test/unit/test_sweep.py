@@ -165,8 +165,11 @@ def test_cli_sweep_json_csv_and_plot(tmp_path, capsys):
         assert agg["n_seeds"] == 2
         assert agg["a_w_mean"] == pytest.approx(np.mean(v), rel=1e-12)
         assert agg["a_w_std"] == pytest.approx(np.std(v, ddof=1), rel=1e-12)
-    # two seeds are two different terrain realisations
+    # two seeds are two different terrain realisations; their spread is reported
     assert pts[0]["a_w"] != pts[1]["a_w"]
+    cvs = [100 * np.std([p["a_w"] for p in pts if p["seat.mass"] == m], ddof=1)
+           / np.mean([p["a_w"] for p in pts if p["seat.mass"] == m]) for m in (70.0, 100.0)]
+    assert doc["seed_spread"]["a_w_cv_pct_max"] == pytest.approx(max(cvs), rel=1e-9)
     lines = csv_path.read_text().splitlines()
     assert len(lines) == 5 and "a_rms" in lines[0].split(",")
     pngs = list((tmp_path / "plots").glob("*.png"))
