@@ -6,6 +6,7 @@ plant's loop, startup excluded):
   no_sim_time        as default, use_sim_time false on controller/metrics (no /clock callbacks there)
   messages           as default, rclpy message objects instead of raw CDR (fast_cdr false)
   single_executor    SingleThreadedExecutor everywhere
+  clock_every_10     /clock every 10th exchange instead of every one (one DDS sample less per step)
   plant_controller   only plant + controller (no metrics, no recorder): the lock-step loop alone
 
     .venv/bin/python benchmarks/bench_graph.py [--sim 60] [--variants default,messages] [--model 3d]
@@ -31,6 +32,7 @@ VARIANTS = {
                      "recorder": ["-p", "use_sim_time:=false"]}, ()),
     "messages": ({n: ["-p", "fast_cdr:=false"] for n in ("plant", "controller", "metrics")}, ()),
     "single_executor": ({n: ["-p", "executor:=single"] for n in NODES}, ()),
+    "clock_every_10": ({"plant": ["-p", "clock_every:=10"]}, ()),
     "plant_controller": ({}, ("metrics", "recorder")),
 }
 

@@ -187,17 +187,19 @@ class PlantNode(Node):
             executor.spin_once(timeout_sec=min(0.1, max(deadline - now, 0.0)))
         return self._cmd
 
-    def _publish(self, t_ns: int, m: Any) -> None:
+    def _publish(self, t_ns: int, m: Any, clock: bool = True) -> None:
         if self.fast:
             g, pub = self.g, self.pub
-            pub["clock"].publish(cdr_clock(t_ns))
+            if clock:
+                pub["clock"].publish(cdr_clock(t_ns))
             pub["floor_imu"].publish(cdr_imu(t_ns, "cab_floor", m.floor_acc + g, self._acc_cov))
             pub["seat_imu"].publish(cdr_imu(t_ns, "seat", m.seat_acc + g, self._acc_cov))
             pub["suspension"].publish(cdr_joint_state(
                 t_ns, cv.SUSPENSION_JOINTS, (m.e, getattr(m, "z_s", float("nan"))), (m.ec, m.seat_vel),
                 (m.force, 0.0)))
             return
-        self.pub["clock"].publish(cv.clock_msg(t_ns))
+        if clock:
+            self.pub["clock"].publish(cv.clock_msg(t_ns))
         self.pub["floor_imu"].publish(self._floor_msg.fill(t_ns, m.floor_acc + self.g))
         self.pub["seat_imu"].publish(self._seat_msg.fill(t_ns, m.seat_acc + self.g))
         self.pub["suspension"].publish(cv.suspension_msg(t_ns, m.e, m.ec, m.seat_vel, m.force,
@@ -228,6 +230,7 @@ class PlantNode(Node):
         next_log = t0 + period if period > 0 else float("inf")
         u = 0.0
         ctx = self.context
+        clock_every = int(self.params["clock_every"])
         log.info(f"running {self.cfg.run.model} / {self.cfg.run.seat}: {tm.n_total} steps of "
                  f"{tm.dt_ns / 1e6:g} ms ({tm.n_warmup} warm-up), "
                  f"{'lock-step with the controller' if self.lockstep else 'free-running'}")
@@ -236,7 +239,8 @@ class PlantNode(Node):
             self._pace(executor, t_ns)
             if self.lockstep:
                 self._want, self._cmd = t_ns, None
-            self._publish(t_ns, m)
+            # /clock first, then the stamped sensors (ros2.md §7 step 1)
+            self._publish(t_ns, m, k % clock_every == 0 or k == tm.n_total - 1)
             if self.lockstep:
                 u = self._wait_command(executor, t_ns, u)
             elif (k & 127) == 0 and not ctx.ok():
