@@ -29,6 +29,7 @@ import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -279,9 +280,14 @@ class BagPlayer(Node):
             raise BagError(f"{self.bag.path}: cannot play message type of {', '.join(unknown)}; "
                            f"supported: {', '.join(MSG_TYPES)} (select topics with --topics)")
         self.played_topics = sorted(wanted)
-        self._pubs = {t: self.create_publisher(MSG_TYPES[self.bag.topics[t].msgtype], t,
-                                               qos_from_metadata(self.bag.topics[t].qos_yaml))
-                      for t in self.played_topics}
+        self._pubs = {}
+        for t in self.played_topics:
+            try:
+                self._pubs[t] = self.create_publisher(MSG_TYPES[self.bag.topics[t].msgtype], t,
+                                                      qos_from_metadata(self.bag.topics[t].qos_yaml))
+            except RCLError as exc:  # e.g. this process already uses the topic with another type
+                raise BagError(f"cannot publish {t} as {self.bag.topics[t].msgtype}: "
+                               f"{str(exc).split(',')[0]}") from None
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, _CLOCK_QOS) if options.clock else None
         self.published = 0
         self.loops = 0
@@ -332,6 +338,25 @@ class BagPlayer(Node):
                 executor.spin_once(timeout_sec=0.01)
             else:
                 time.sleep(0.01)
+
+    def type_conflicts(self) -> list[str]:
+        """Played topics that the graph already knows with another type (e.g. a wrong remapping).
+
+        Best effort: only endpoints discovered so far are seen. Each entry names the topic, the bag's
+        type and the graph's types.
+        """
+        known = dict(self.get_topic_names_and_types())
+        out = []
+        pubs = dict(self._pubs)
+        if self._clock_pub is not None:
+            pubs[CLOCK_TOPIC] = self._clock_pub
+        for topic, pub in pubs.items():
+            name = pub.topic_name  # after remapping
+            want = "rosgraph_msgs/msg/Clock" if topic == CLOCK_TOPIC else self.bag.topics[topic].msgtype
+            others = [t for t in known.get(name, []) if t != want]
+            if others:
+                out.append(f"{name} ({want} in the bag, {', '.join(others)} in the graph)")
+        return out
 
     def _publish_clock(self, t_ns: int) -> None:
         if self._clock_pub is None:
@@ -396,6 +421,9 @@ def play(options: PlayOptions, *, context: Any = None, deadline_s: float | None 
     try:
         if options.wait_s > 0:
             node.wait_for_subscribers(options.wait_s, executor)
+        clash = node.type_conflicts()
+        if clash:
+            raise BagError(f"topic type mismatch: {'; '.join(clash)}")
         t_end = None if deadline_s is None else clock() + deadline_s
         node.get_logger().info(f"playing {node.bag.path}: {len(node.played_topics)} topic(s) at rate "
                                f"{options.rate:g}{' with /clock' if options.clock else ''}")

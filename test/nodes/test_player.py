@@ -483,3 +483,35 @@ def test_qos_from_rosbag2_metadata():
     for text in ("", "{not yaml", "- 3"):
         q = qos_from_metadata(text)
         assert q.reliability == ReliabilityPolicy.RELIABLE and q.durability == DurabilityPolicy.VOLATILE
+
+
+def test_type_mismatch_on_a_topic_is_reported(ctx, bag):
+    """A subscriber of another type on a played topic (e.g. a wrong remapping) is named in the error."""
+    path, _ = bag
+    # in another participant (another process in practice): DDS lets the types coexist, unmatched
+    c2 = Context()
+    rclpy.init(context=c2, args=["wrong", "--ros-args", "-r", f"/note:={RUN_PREFIX}/note"])
+    try:
+        other = rclpy.create_node("wrong_type", context=c2)
+        other.create_subscription(Imu, "/note", lambda _m: None, 10)  # the bag's /note is std_msgs/String
+        player = BagPlayer(PlayOptions(bag=str(path), topics=("/note", "/seat/imu")), context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(player)
+        deadline = time.monotonic() + 10.0
+        clash: list[str] = []
+        while not clash and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.01)
+            clash = player.type_conflicts()
+        ex.shutdown()
+        player.destroy_node()
+        other.destroy_node()
+    finally:
+        rclpy.shutdown(context=c2)
+    assert len(clash) == 1
+    assert "/note" in clash[0] and "std_msgs/msg/String" in clash[0] and "sensor_msgs/msg/Imu" in clash[0]
+    # in the same participant rcl refuses the publisher outright: a one-line BagError naming the topic
+    same = rclpy.create_node("wrong_type_here", context=ctx)
+    same.create_subscription(Imu, "/note", lambda _m: None, 10)
+    with pytest.raises(BagError, match="cannot publish /note as std_msgs/msg/String"):
+        BagPlayer(PlayOptions(bag=str(path), topics=("/note",)), context=ctx)
+    same.destroy_node()
