@@ -348,8 +348,20 @@ def run_configs(
         where.append(unique[d])
     if dask is None and workers > 1 and len(tasks) > 1:
         warm_jit(configs)
-    results = run_tasks(run_sim_task, tasks, workers=workers, dask=dask, progress=progress, label=label)
+    # longest first (controlled seats cost about twice a passive run): a shorter tail on the last worker
+    order = sorted(range(len(tasks)), key=lambda i: -_cost(tasks[i].values))
+    done = run_tasks(run_sim_task, [tasks[i] for i in order], workers=workers, dask=dask,
+                     progress=progress, label=label)
+    results: list[Any] = [None] * len(tasks)
+    for i, r in zip(order, done, strict=True):
+        results[i] = r
     return [results[j] for j in where]
+
+
+def _cost(values: dict[str, Any]) -> float:
+    """Relative cost of one run [s of simulated time, controller runs weighted ×2] (scheduling only)."""
+    sim = float(values.get("run.duration_s", 0.0)) + float(values.get("run.warmup_s", 0.0))
+    return sim * (2.0 if "sac" in str(values.get("run.seat", "")) else 1.0)
 
 
 #: Config keys that select different compiled code paths of the simulation.
