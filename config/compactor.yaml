@@ -160,3 +160,22 @@ comfort:
   vdv_zone_upper: {value: 17.0, unit: m/s^1.75, tag: standard, check: positive, why: "ISO 2631-1 Fig B.1 VDV zone"}
   eu_action: {value: 0.5, unit: m/s^2, tag: standard, check: positive, why: "EU 2002/44/EC A(8) exposure action value"}
   eu_limit: {value: 1.15, unit: m/s^2, tag: standard, check: positive, why: "EU 2002/44/EC A(8) exposure limit value"}
+
+sensing:
+  monitor:
+    stale_after_s: {value: 0.05, unit: s, tag: design, limits: [0.002, 10.0], why: "no message for this long = stale stream (issue 7)"}
+    saturation: {value: 156.9, unit: m/s^2, tag: design, limits: [0.0, 2000.0], why: "IMU full-scale incl. g (+-16 g MEMS); 0 = no check"}
+    stuck_n: {value: 50, tag: design, limits: [0, 1000000], why: "same value N times in a row = stuck; 0 = off"}
+    recover_after_n: {value: 25, tag: design, limits: [1, 1000000], why: "good samples that end a fault episode"}
+  estimator:
+    corner_hz: {value: 0.1, unit: Hz, tag: design, limits: [0.01, 1.0], why: "high-pass corner of e, e' estimated from accelerations; error ~ 2 f_c/f (sensing/estimator.py)"}
+    max_gap_s: {value: 0.1, unit: s, tag: design, limits: [0.001, 10.0], why: "a longer stamp gap restarts the estimator"}
+    init_s: {value: 0.0, unit: s, tag: design, limits: [0.0, 60.0], why: "relative-bias capture at start, seat at rest; 0 = off"}
+  sensor:
+    rate_hz: {value: 500.0, unit: Hz, tag: estimate, limits: [10.0, 10000.0], why: "simulated real IMU rate"}
+    jitter_s: {value: 4.0e-5, unit: s, tag: estimate, limits: [0.0, 0.01], why: "stamp jitter standard deviation"}
+    noise_density: {value: 1.5e-3, unit: m/s^2/sqrt(Hz), tag: estimate, limits: [0.0, 1.0], why: "150 ug/sqrt(Hz) MEMS accelerometer"}
+    bias: {value: 0.0, unit: m/s^2, tag: estimate, limits: [-5.0, 5.0], why: "constant offset"}
+    saturation: {value: 0.0, unit: m/s^2, tag: estimate, limits: [0.0, 2000.0], why: "clip level; 0 = none"}
+    dropout_rate: {value: 0.0, unit: 1/s, tag: estimate, limits: [0.0, 100.0], why: "NaN bursts per second"}
+    dropout_len: {value: 1, tag: estimate, limits: [1, 100000], why: "mean burst length [samples]"}
