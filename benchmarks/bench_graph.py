@@ -7,6 +7,7 @@ plant's loop, startup excluded):
   messages           as default, rclpy message objects instead of raw CDR (fast_cdr false)
   single_executor    SingleThreadedExecutor everywhere
   clock_every_10     /clock every 10th exchange instead of every one (one DDS sample less per step)
+  lean               clock_every_10 + no_sim_time together
   plant_controller   only plant + controller (no metrics, no recorder): the lock-step loop alone
 
     .venv/bin/python benchmarks/bench_graph.py [--sim 60] [--variants default,messages] [--model 3d]
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import tempfile
 import time
@@ -33,6 +35,8 @@ VARIANTS = {
     "messages": ({n: ["-p", "fast_cdr:=false"] for n in ("plant", "controller", "metrics")}, ()),
     "single_executor": ({n: ["-p", "executor:=single"] for n in NODES}, ()),
     "clock_every_10": ({"plant": ["-p", "clock_every:=10"]}, ()),
+    "lean": ({"plant": ["-p", "clock_every:=10"], "controller": ["-p", "use_sim_time:=false"],
+              "metrics": ["-p", "use_sim_time:=false"]}, ()),
     "plant_controller": ({}, ("metrics", "recorder")),
 }
 
@@ -64,15 +68,23 @@ def main() -> int:
         run = run_graph(cfg, tmp / name, quiet=True, extra_args=extra, without=without, analyze=False,
                         timeout=60.0 + 20.0 * args.sim, keep_logs=True)
         pl = run.plant or {}
+        cpu = {"plant": pl.get("cpu_us_per_step")}
+        for n in ("controller", "metrics", "recorder"):
+            log = run.logs.get(n)
+            if log is not None and Path(log).is_file():
+                m = re.search(r"cpu: [0-9.]+ s over \d+ steps \(([0-9.]+) us/step\)", Path(log).read_text())
+                cpu[n] = float(m.group(1)) if m else None
         rec = {"variant": name, "rtf": pl.get("real_time_factor"), "steps": pl.get("steps"),
                "loop_wall_s": pl.get("wall_s"), "graph_wall_s": time.monotonic() - t0,
                "misses": pl.get("misses"), "exit_codes": run.exit_codes,
-               "load_avg_1min": os.getloadavg()[0]}
+               "load_avg_1min": os.getloadavg()[0], "cpu_us_per_step": cpu}
         out.append(rec)
         rtf = rec["rtf"]
         print(f"  {name:<18} RTF {rtf:6.2f}x  ({rec['steps']} steps in {rec['loop_wall_s']:.1f} s, "
               f"{1e6 * rec['loop_wall_s'] / rec['steps']:.0f} us/step; misses {rec['misses']}; "
-              f"load {rec['load_avg_1min']:.2f}; exit {run.exit_codes})" if rtf else
+              f"load {rec['load_avg_1min']:.2f}; exit {run.exit_codes})\n"
+              f"  {'':<18} CPU us/step: " + ", ".join(f"{k} {v:.0f}" for k, v in cpu.items() if v)
+              if rtf else
               f"  {name:<18} failed: {run.exit_codes} logs {run.logs.get('run_dir')}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))

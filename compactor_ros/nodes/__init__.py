@@ -11,7 +11,28 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["make_executor", "spin_main"]
+__all__ = ["CpuMeter", "make_executor", "spin_main"]
+
+
+class CpuMeter:
+    """Process CPU time between the plant's 'running' and 'finished' states (benchmarks: what limits)."""
+
+    def __init__(self) -> None:
+        self.t0: float | None = None
+
+    def start(self) -> None:
+        import time
+
+        if self.t0 is None:
+            self.t0 = time.process_time()
+
+    def report(self, steps: int) -> str:
+        import time
+
+        if self.t0 is None or steps <= 0:
+            return "cpu: n/a"
+        cpu = time.process_time() - self.t0
+        return f"cpu: {cpu:.3f} s over {steps} steps ({1e6 * cpu / steps:.1f} us/step)"
 
 
 def make_executor(kind: str, context: Any = None) -> Any:

@@ -109,6 +109,8 @@ _PLANT = (
 _CONTROLLER = (
     _topic("suspension", "subscribed"), _topic("command", "published"), _topic("rules", "published"),
     RosParam("rules_decimation", 100, "publish the fired rules every N steps", "", (1, 1_000_000)),
+    RosParam("command_subscribers", 1, "matched subscribers of the command topic before readiness is acked "
+             "(the plant, plus the recorder when it records commands)", "", (0, 100)),
 )
 
 _METRICS = (

@@ -19,8 +19,8 @@ from rclpy.node import Node
 
 from compactor_ros.bag.simbag import cdr_joint_state
 from compactor_ros.errors import ConfigError
+from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
-from compactor_ros.nodes import _qos, spin_main
 from compactor_ros.nodes._params import declare, load_node_config, timing
 
 __all__ = ["ControllerNode", "main"]
@@ -43,7 +43,10 @@ class ControllerNode(Node):
             raise ConfigError(f"controller: run.seat '{self.cfg.run.seat}' has no controller "
                               "(only sac and sac+nss)")
         self.ctrl = controller
+        # prime lazy compilation (numba, caches) so the first lock-step reply is not late, then start over
+        self.ctrl.update(0.0, 0.0, 0.0, 0.0)
         self.ctrl.reset()
+        self._need_subs = int(v["command_subscribers"])
         self._decim = int(v["rules_decimation"])
         self._n = 0
         self._t_last = -1
@@ -64,9 +67,10 @@ class ControllerNode(Node):
         self._ready_timer = self.create_timer(0.02, self._check_ready,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.finished = False
+        self.cpu = CpuMeter()
 
     def _check_ready(self) -> None:
-        if self.cmd_pub.get_subscription_count() >= 1:
+        if self.cmd_pub.get_subscription_count() >= self._need_subs:
             self._ready = True
             self._ack_pub.publish(cv.ack_msg(self.get_name(), cv.ACK_NONE_NS))
             self._ready_timer.cancel()
@@ -109,10 +113,13 @@ class ControllerNode(Node):
 
     def _on_status(self, msg: Any) -> None:
         _name, state, _values = cv.diagnostic_values(msg)
+        if state == "running":
+            self.cpu.start()
         if state == "finished" and not self.finished:
             self.finished = True
             stats = self.ctrl.stats() if hasattr(self.ctrl, "stats") else {}
             self.get_logger().info("controller stats: " + json.dumps(stats, default=str))
+            self.get_logger().info(self.cpu.report(self.timing.n_total))
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -20,8 +20,8 @@ from typing import Any
 
 from rclpy.node import Node
 
+from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
-from compactor_ros.nodes import _qos, spin_main
 from compactor_ros.nodes._params import declare, load_node_config, timing
 
 __all__ = ["RUNNING_KEYS", "MetricsNode", "main"]
@@ -69,6 +69,7 @@ class MetricsNode(Node):
         self._acked = cv.ACK_NONE_NS
         self._finished_status = False
         self.summary: dict[str, Any] | None = None
+        self.cpu = CpuMeter()
         self.seat_topic = v["topics.seat_imu"]
         imu = cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
         fast = bool(v["fast_cdr"])
@@ -113,6 +114,8 @@ class MetricsNode(Node):
 
     def _on_status(self, msg: Any) -> None:
         _name, state, _values = cv.diagnostic_values(msg)
+        if state == "running":
+            self.cpu.start()
         if state == "finished":
             self._finished_status = True
             self._advance()
@@ -173,6 +176,7 @@ class MetricsNode(Node):
             message="final" if complete else "final (incomplete run)", hardware_id=self.seat_topic))
         text = json.dumps(summary, default=_json_default, sort_keys=True)
         self.get_logger().info("comfort summary: " + text)
+        self.get_logger().info(self.cpu.report(tm.n_total))
         if self.summary_path:
             p = Path(self.summary_path)
             p.parent.mkdir(parents=True, exist_ok=True)

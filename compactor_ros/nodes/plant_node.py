@@ -226,6 +226,7 @@ class PlantNode(Node):
         m = plant.reset()
         self._status(0, "running", 0, 0.0)
         t0 = time.monotonic()
+        cpu0 = time.process_time()
         period = float(self.params["progress_period"])
         next_log = t0 + period if period > 0 else float("inf")
         u = 0.0
@@ -254,6 +255,7 @@ class PlantNode(Node):
                 log.info(f"t = {sim:.1f} / {tm.n_total * tm.dt_ns / 1e9:.1f} s sim, "
                          f"RTF {sim / (now - t0):.2f}x, misses {self.misses}")
         wall = time.monotonic() - t0
+        cpu = time.process_time() - cpu0
         self._status(tm.final_ns, "finished", tm.n_total, wall)
         # let paced consumers finish (bounded); they ack the final stamp once everything is in
         deadline = time.monotonic() + float(self.params["ack_timeout"])
@@ -265,7 +267,8 @@ class PlantNode(Node):
             executor.spin_once(timeout_sec=0.02)
         sim = tm.n_total * tm.dt_ns / 1e9
         summary = {"steps": tm.n_total, "sim_s": sim, "wall_s": wall, "real_time_factor": sim / wall,
-                   "misses": self.misses, "dropped_pace": self.dropped_pace}
+                   "misses": self.misses, "dropped_pace": self.dropped_pace, "cpu_s": cpu,
+                   "cpu_us_per_step": 1e6 * cpu / tm.n_total}
         log.info("finished: " + json.dumps(summary))
         if self.params["summary_path"]:
             Path(self.params["summary_path"]).write_text(json.dumps(summary) + "\n")

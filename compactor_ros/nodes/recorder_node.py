@@ -20,7 +20,7 @@ from rclpy.node import Node
 from compactor_ros.bag.schema import topic
 from compactor_ros.bag.writer import BagWriter
 from compactor_ros.errors import ConfigError
-from compactor_ros.nodes import _qos, spin_main
+from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes._convert import ACK_NONE_NS, MSG_CLASSES, ack_msg, stamp_from_cdr
 from compactor_ros.nodes._params import declare, load_node_config, timing
 
@@ -53,6 +53,7 @@ class RecorderNode(Node):
         self._ack_every_ns = int(v["ack_every"]) * self.timing.dt_ns
         self._acked = ACK_NONE_NS
         self._finished = False
+        self.cpu = CpuMeter()
         self._subs = []
         self._names: dict[str, str] = {}
         for k in keys:
@@ -83,8 +84,11 @@ class RecorderNode(Node):
             # warm-up never recorded; step topics exactly over the recorded interval (docs/architecture.md)
             if t >= timing_.first_ns and (t <= timing_.last_ns or not tracked):
                 bag.write(self._names[key], data, t)
-            if key == "status" and t >= timing_.final_ns:
-                self._finished = True
+            if key == "status":
+                self.cpu.start()  # the plant's 'running' (or, late, its 'finished') status
+                if t >= timing_.final_ns and not self._finished:
+                    self._finished = True
+                    self.get_logger().info(self.cpu.report(timing_.n_total))
             if tracked and t > self._last[key]:
                 self._last[key] = t
             self._maybe_ack()
