@@ -128,7 +128,7 @@ class RecorderNode(Node):
         self.bag.close(custom)
         counts = ", ".join(f"{k} {n}" for k, n in self.bag.counts.items())
         # after shutdown: a plain rclpy logger (the node's would try to publish to /rosout)
-        rclpy.logging.get_logger(self.get_name()).info(
+        rclpy.logging.get_logger(f"compactor_ros.{self.get_name()}").info(
             f"bag {self.bag.path} closed: {self.bag.message_count} messages ({counts})")
 
 
