@@ -129,3 +129,24 @@ def test_ctrl_c_stops_everything_and_finalises_the_bag(tmp_path: Path) -> None:
     assert len(stamps) > 100 and np.all(np.diff(stamps) == 1_000_000)
     # the chunk in progress at SIGINT is in the bag: every step the plant published up to the stop
     assert abs(len(msgs["/seat/command"]) - len(stamps)) <= 1
+
+
+def test_cli_run_json_report_and_refuses_existing_bag(tmp_path: Path, capsys) -> None:
+    """`compactor run --json`: every exit code 0, the bag path, metrics node vs analyze within 0.5 %."""
+    import json
+
+    from compactor_ros.cli.main import main
+
+    bag = tmp_path / "cli_bag"
+    args = ["run", "--model", "1d", "--seat", "passive", "--duration", "2", "--warmup", "0.5",
+            "--bag", str(bag), "--json"]
+    assert main(args) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["bag"] == str(bag) and set(rep["exit_codes"].values()) == {0}
+    assert rep["plant"]["steps"] == 2500 and rep["plant"]["misses"] == 0
+    assert rep["metrics_node"]["samples"] == rep["analyze"]["samples"] == 2000
+    for key, row in rep["comparison"].items():
+        if row["diff_pct"] is not None:
+            assert row["diff_pct"] < 0.5, (key, row)
+    assert main(args) == 2  # the bag exists now: refused, one line, no traceback
+    assert "refusing to overwrite" in capsys.readouterr().err
