@@ -173,6 +173,15 @@ class PlantNode(Node):
 
     def _wait_command(self, executor: Any, t_ns: int, last_u: float) -> float:
         deadline = None
+        if self.misses and self._cmd_sub is not None and self._cmd_sub.get_publisher_count() == 0:
+            # the controller is gone (unmatched): fall back at once instead of a timeout per step
+            executor.spin_once(timeout_sec=0.0)
+            if self._cmd is None:
+                self.misses += 1
+                u = last_u if self.params["fallback"] == "hold" else 0.0
+                self._warn(f"no controller on {self._cmd_sub.topic_name}; applying {self.params['fallback']} "
+                           f"(u = {u:g} N) from t = {t_ns / 1e9:.3f} s, {self.misses} missed so far")
+                return u
         while self._cmd is None:
             now = time.monotonic()
             if deadline is None:

@@ -180,3 +180,16 @@ def test_remapping_and_noise_variance(ctx) -> None:
     cov = list(got[0].linear_acceleration_covariance)
     assert cov[0] == cov[4] == cov[8] == pytest.approx(0.04) and cov[1] == 0.0
     del rclpy
+
+
+def test_controller_gone_falls_back_without_waiting(ctx) -> None:
+    """After a miss with no command publisher matched, the plant does not wait a timeout per step."""
+    import time
+
+    fake = FakePlant(0, 1000)
+    plant = ctx.add(PlantNode(plant=fake, context=ctx.context, parameter_overrides=_params(
+        "sac", reply_timeout=0.2, fallback="zero", start_timeout=0.0)))
+    t0 = time.monotonic()
+    assert plant.run(ctx.executor) == 0
+    assert plant.misses == 1000 and fake.applied == [0.0] * 999
+    assert time.monotonic() - t0 < 5.0  # one timeout, not 1000 x 0.2 s
