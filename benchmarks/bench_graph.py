@@ -11,6 +11,15 @@ plant's loop, startup excluded):
   plant_controller   only plant + controller (no metrics, no recorder): the lock-step loop alone
 
     .venv/bin/python benchmarks/bench_graph.py [--sim 60] [--variants default,messages] [--model 3d]
+
+Measured 2026-12-12 on the shared 2-core machine (RTF; CPU us/step per process):
+  60 s sim, load avg 5-7 (other jobs): default 1.06x, no_sim_time 1.30x, messages 0.98x,
+      single_executor 0.49x, clock_every_10 1.53x, plant_controller 2.78x
+  30 s sim, load avg ~1:               default 1.60x (plant 312, controller 240, metrics 164, recorder 232),
+      lean 1.98x (276, 176, 116, 198), plant_controller 3.73x (144, 129)
+What limits it: CPU per delivered DDS sample in rclpy (~30-45 us on the reader side, ~15-20 us per reader on
+the writer side), ~10 deliveries per step, summed over four processes on two cores (~0.95 ms CPU per step by
+default). The numerics are cheap (plant step 27 us, Fuzzy-PID 5 us, ISO accumulator 4 us, MCAP write 4 us).
 """
 
 from __future__ import annotations
