@@ -100,8 +100,8 @@ _PLANT = (
     RosParam("warn_throttle", 2.0, "minimum wall time between repeated timeout warnings", "s",
              (0.0, 600.0)),
     RosParam("summary_path", "", "write the run summary JSON (steps, wall time, RTF, misses) here"),
-    RosParam("clock_every", 1, "publish /clock every N steps (and at the last one); 1 = every exchange",
-             "", (1, 1000)),
+    RosParam("clock_every", 1, "publish /clock every N steps (and at the last one); 1 = every exchange; "
+             "kept well below max_lead_steps (the recorder's progress includes /clock)", "", (1, 100)),
     RosParam("imu_noise_variance", 0.0, "variance put on the IMU linear_acceleration_covariance "
              "diagonal (0 = unknown, REP-145); set it when a noise model is on", "m^2/s^4", (0.0, 1.0e6)),
 )
