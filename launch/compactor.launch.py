@@ -39,7 +39,7 @@ def _setup(context, *_args, **_kwargs):
                  f"run.warmup_s={arg['warmup']}", f"run.seed={arg['seed']}"]
     common = {"config_path": arg["config_path"], "overrides": overrides}
     bag = arg["bag"] or os.path.join(
-        "bags", f"{arg['model']}_{arg['seat'].replace('+', '-')}_{time.strftime('%Y%m%d-%H%M%S')}")
+        "bags", f"{arg['model']}_{arg['seat']}_{time.strftime('%Y%m%d-%H%M%S')}")
     controlled = arg["seat"] in ("sac", "sac+nss")
     waits = ["metrics", "recorder"] + (["controller"] if controlled else [])
     nodes = [

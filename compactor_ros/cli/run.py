@@ -86,8 +86,7 @@ def _executable(name: str) -> list[str]:
 
 
 def _default_bag(cfg: Config) -> Path:
-    seat = str(cfg.run.seat).replace("+", "-")
-    return Path("bags") / f"{cfg.run.model}_{seat}_{time.strftime('%Y%m%d-%H%M%S')}"
+    return Path("bags") / f"{cfg.run.model}_{cfg.run.seat}_{time.strftime('%Y%m%d-%H%M%S')}"
 
 
 @dataclass
