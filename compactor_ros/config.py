@@ -138,6 +138,9 @@ class Section(Mapping[str, Any]):
     def __repr__(self) -> str:
         return f"Section({self._prefix.rstrip('.') or '<root>'})"
 
+    def __reduce__(self) -> tuple:
+        return (Section, (self._data, self._prefix))
+
 
 class Config(Section):
     """A fully validated parameter set. Immutable; derive variants with :meth:`with_overrides`."""
@@ -198,6 +201,10 @@ class Config(Section):
 
     def __repr__(self) -> str:
         return f"Config({self._source}, {self.digest()[:12]})"
+
+    def __reduce__(self) -> tuple:
+        # picklable for process pools and Dask workers: values, schema and source, re-validated on load
+        return (Config, (self.flat(), self._params, self._source))
 
 
 def default_config_path() -> Path:

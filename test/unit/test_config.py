@@ -71,3 +71,13 @@ def test_round_trip_and_digest(tmp_path):
     again = load_config(f)
     assert again.digest() == cfg.digest()
     assert again.digest() != load_config().digest()
+
+
+def test_config_pickles_for_worker_processes():
+    import pickle
+
+    cfg = load_config(overrides=["seat.mass=72"])
+    again = pickle.loads(pickle.dumps(cfg))
+    assert again.digest() == cfg.digest()
+    assert again.seat.mass == 72.0
+    assert pickle.loads(pickle.dumps(cfg.seat)).nss.alpha == cfg.seat.nss.alpha
