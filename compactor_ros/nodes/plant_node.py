@@ -201,18 +201,19 @@ class PlantNode(Node):
             g, pub = self.g, self.pub
             if clock:
                 pub["clock"].publish(cdr_clock(t_ns))
-            pub["floor_imu"].publish(cdr_imu(t_ns, "cab_floor", m.floor_acc + g, self._acc_cov))
-            pub["seat_imu"].publish(cdr_imu(t_ns, "seat", m.seat_acc + g, self._acc_cov))
+            # the controller's input first: its reply overlaps the IMU publishes (2 cores)
             pub["suspension"].publish(cdr_joint_state(
                 t_ns, cv.SUSPENSION_JOINTS, (m.e, getattr(m, "z_s", float("nan"))), (m.ec, m.seat_vel),
                 (m.force, 0.0)))
+            pub["floor_imu"].publish(cdr_imu(t_ns, "cab_floor", m.floor_acc + g, self._acc_cov))
+            pub["seat_imu"].publish(cdr_imu(t_ns, "seat", m.seat_acc + g, self._acc_cov))
             return
         if clock:
             self.pub["clock"].publish(cv.clock_msg(t_ns))
-        self.pub["floor_imu"].publish(self._floor_msg.fill(t_ns, m.floor_acc + self.g))
-        self.pub["seat_imu"].publish(self._seat_msg.fill(t_ns, m.seat_acc + self.g))
         self.pub["suspension"].publish(cv.suspension_msg(t_ns, m.e, m.ec, m.seat_vel, m.force,
                                                          getattr(m, "z_s", float("nan"))))
+        self.pub["floor_imu"].publish(self._floor_msg.fill(t_ns, m.floor_acc + self.g))
+        self.pub["seat_imu"].publish(self._seat_msg.fill(t_ns, m.seat_acc + self.g))
 
     def _status(self, t_ns: int, state: str, k: int, wall: float) -> None:
         tm = self.timing
