@@ -12,6 +12,11 @@ Conventions (decided here, reported in every result):
   discarded unless the caller skips a warm-up.
 - MTVV uses the running r.m.s. method of ``comfort.running_method`` (default linear, eq. 2) with
   τ = ``comfort.running_tau_s``; both MTVVs are reported.
+- Excluded samples (``valid`` false, e.g. a sensor-fault interval, issue 7): the weighting filter is fed the
+  last valid input instead (0 before the first), so NaN never enters it and it does not restart; the
+  samples are left out of every metric (a_w, VDV, crest peak, mean, r.m.s.), T counts valid samples only,
+  the running r.m.s. window (MTVV) restarts after each excluded stretch, and no Welch segment straddles
+  one. The result reports ``excluded_samples``, ``excluded_s`` and a warning.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import numpy as np
 from scipy import fft as sfft
 from scipy import signal
 
-from compactor_ros.comfort.psd import PsdResult, StreamingWelch, peak, peak_below, welch_psd
+from compactor_ros.comfort.psd import PsdResult, StreamingWelch, peak, peak_below, welch_runs
 from compactor_ros.comfort.weightings import Weighting, weighting
 from compactor_ros.errors import ConfigError
 
@@ -205,6 +210,9 @@ class ComfortResult:
     eu_values: dict[str, float]
     filter_start: str = "rest"
     evaluation: str = "offline FFT, exact analog weighting"
+    excluded_samples: int = 0
+    excluded_s: float = 0.0
+    warning: str | None = None
     floor_a_w: float | None = None
     floor_vdv: float | None = None
     a_wx: float | None = None
@@ -270,6 +278,9 @@ class ComfortResult:
             "weighting": self.weighting,
             "filter_start": self.filter_start,
             "evaluation": self.evaluation,
+            "excluded_samples": int(self.excluded_samples),
+            "excluded_s": self.excluded_s,
+            "warning": self.warning,
             "a_mean": self.a_mean,
             "a_rms": self.a_rms,
             "a_rms_note": "plain r.m.s. of the samples as given (paper eq 23), gravity excluded, mean kept",
@@ -396,6 +407,54 @@ def _check_signal(x: Any, name: str, n: int | None = None) -> np.ndarray:
     return a
 
 
+def _exclusion(n_excluded: int, fs: float, n_valid: int) -> dict[str, Any]:
+    """Result fields and the warning for ``n_excluded`` left-out samples."""
+    if n_excluded <= 0:
+        return {}
+    msg = (f"{n_excluded} samples ({n_excluded / fs:g} s) excluded from the metrics (invalid/faulty "
+           f"interval); T = {n_valid / fs:g} s counts valid samples only")
+    log.warning(msg)
+    return {"excluded_samples": int(n_excluded), "excluded_s": n_excluded / fs, "warning": msg}
+
+
+def _valid_mask(valid: Any, n: int) -> np.ndarray | None:
+    if valid is None:
+        return None
+    m = np.asarray(valid)
+    if m.ndim == 0:
+        return None if bool(m) else np.zeros(n, bool)
+    if m.ndim != 1 or m.size != n:
+        raise ConfigError(f"valid mask: {m.size} values of shape {m.shape}, but the seat signal has {n}")
+    return m.astype(bool)
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of the runs of True in ``mask``."""
+    d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
+def _hold(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``x`` with each invalid sample replaced by the last valid one (0 before the first)."""
+    idx = np.where(mask, np.arange(x.size), -1)
+    np.maximum.accumulate(idx, out=idx)
+    return np.where(idx >= 0, x[np.maximum(idx, 0)], 0.0)
+
+
+def _masked_signal(x: Any, name: str, n: int | None, mask: np.ndarray | None) -> np.ndarray:
+    """Checked signal; with a mask only the valid samples must be finite, the rest is held."""
+    if mask is None:
+        return _check_signal(x, name, n)
+    a = np.asarray(x, dtype=float)
+    if a.ndim != 1:
+        raise ConfigError(f"{name}: expected a 1-D array, got shape {a.shape}")
+    if n is not None and a.size != n:
+        raise ConfigError(f"{name}: {a.size} samples, but the seat signal has {n}")
+    if not np.all(np.isfinite(a[mask])):
+        raise ConfigError(f"{name}: contains NaN or infinite values in valid samples")
+    return _hold(a, mask)
+
+
 def _offline_sums(x: np.ndarray, aw: np.ndarray, lin: np.ndarray, ex: np.ndarray) -> _Sums:
     aw2 = aw * aw
     s = _Sums(
@@ -422,6 +481,7 @@ def evaluate(
     cfg: Any = None,
     exposure_hours: float | None = None,
     settle_s: float = 0.0,
+    valid: Sequence[bool] | np.ndarray | None = None,
 ) -> ComfortResult:
     """Evaluate a vertical seat acceleration record by ISO 2631-1 (offline, exact analog weighting).
 
@@ -443,6 +503,10 @@ def evaluate(
         0 (default): the filter starts from rest at the first sample and every sample counts. > 0: the
         weighting filter runs over the first ``settle_s`` [s] but those samples are left out of every
         metric and the PSD (evaluation "from steady state", iso2631.md §4).
+    valid
+        Boolean mask, one per sample (None: all valid). Invalid samples (may be NaN) are excluded: the
+        filter is fed the last valid input, the metrics and the PSD use valid samples only, T = valid
+        samples/fs, the running r.m.s. restarts after each excluded stretch (module docstring).
 
     Returns
     -------
@@ -453,24 +517,36 @@ def evaluate(
     c = cfg.comfort
     if not fs > 0 or not math.isfinite(fs):
         raise ConfigError(f"sample rate must be a positive number [Hz], got {fs!r}")
-    a = _check_signal(acc, "seat acceleration")
-    if abs(float(np.mean(a))) > 0.5 * float(cfg.gravity):
-        log.warning("seat acceleration has a mean of %.3f m/s^2: is gravity still included?",
-                    float(np.mean(a)))
+    n_all = int(np.asarray(acc).size) if np.asarray(acc).ndim == 1 else None
+    mask = _valid_mask(valid, n_all) if n_all is not None else None
+    a = _masked_signal(acc, "seat acceleration", None, mask)
     n0 = round(settle_s * fs) if settle_s > 0 else 0
     if not 0 <= n0 <= a.size - 2:
         raise ConfigError(f"settle time {settle_s!r} s leaves fewer than 2 of {a.size} samples")
+    sel = np.ones(a.size, bool) if mask is None else mask.copy()
+    sel[:n0] = False
+    if int(sel.sum()) < 2:
+        raise ConfigError(f"need at least 2 valid samples to evaluate, got {int(sel.sum())}")
+    if abs(float(np.mean(a[sel]))) > 0.5 * float(cfg.gravity):
+        log.warning("seat acceleration has a mean of %.3f m/s^2: is gravity still included?",
+                    float(np.mean(a[sel])))
     w = weighting(c.weighting)
-    aw_all = weight_signal(a, fs, w)
-    lin = running_rms(aw_all, fs, float(c.running_tau_s), "linear")[n0:]
-    ex = running_rms(aw_all, fs, float(c.running_tau_s), "exponential")[n0:]
-    a, aw = a[n0:], aw_all[n0:]
-    sums = _offline_sums(a, aw, lin, ex)
-    psd = welch_psd(a, fs, segment_s=float(c.psd_segment_s), overlap=float(c.psd_overlap))
+    aw_all = weight_signal(a, fs, w)   # held input over excluded stretches: the filter never restarts
+    tau = float(c.running_tau_s)
+    lin = np.zeros(a.size)
+    ex = np.zeros(a.size)
+    for r0, r1 in _runs(np.ones(a.size, bool) if mask is None else mask):
+        # running r.m.s. (eqs. 2, 3) restarts after each excluded stretch
+        lin[r0:r1] = running_rms(aw_all[r0:r1], fs, tau, "linear")
+        ex[r0:r1] = running_rms(aw_all[r0:r1], fs, tau, "exponential")
+    lin, ex = lin[sel], ex[sel]
+    aw = aw_all[sel]
+    sums = _offline_sums(a[sel], aw, lin, ex)
+    psd = welch_runs(a, fs, _runs(sel), segment_s=float(c.psd_segment_s), overlap=float(c.psd_overlap))
     floor_sums = None
     if floor is not None:
-        fl = _check_signal(floor, "floor acceleration", aw_all.size)
-        fw = weight_signal(fl, fs, w)[n0:]
+        fl = _masked_signal(floor, "floor acceleration", aw_all.size, mask)
+        fw = weight_signal(fl, fs, w)[sel]
         floor_sums = _Sums(fw.size, 0.0, 0.0, float(np.sum(fw**2)), float(np.sum(fw**4)), 0.0, 0.0, 0.0)
     extra: dict[str, Any] = {}
     if n0:
@@ -478,8 +554,10 @@ def evaluate(
     wd = weighting(HORIZONTAL_WEIGHTING)
     for name, ch in (("a_wx", x), ("a_wy", y)):
         if ch is not None:
-            h = weight_signal(_check_signal(ch, f"{name[-1]} acceleration", aw_all.size), fs, wd)[n0:]
+            h = weight_signal(_masked_signal(ch, f"{name[-1]} acceleration", aw_all.size, mask), fs, wd)[sel]
             extra[name] = float(np.sqrt(np.mean(h * h)))
+    if mask is not None:
+        extra.update(_exclusion(int(a.size - mask.sum()), fs, int(sel.sum())))
     res = _finish(cfg, fs, w, sums, psd, exposure_hours, floor_sums, **extra)
     res.weighted = aw
     res.running = lin if res.mtvv_method == "linear" else ex
@@ -506,12 +584,24 @@ class _Channel:
         self.mtvv2_lin = 0.0
         self.mtvv2_exp = 0.0
 
-    def add(self, u: float) -> float:
+    def filter(self, u: float) -> float:
+        """Advance the weighting filter only (an excluded sample fed with the held input)."""
         for bq in self.biquads:             # transposed direct form II, inlined
             y = bq.b0 * u + bq.z1
             bq.z1 = bq.b1 * u - bq.a1 * y + bq.z2
             bq.z2 = bq.b2 * u - bq.a2 * y
             u = y
+        return u
+
+    def restart_window(self) -> None:
+        """Restart the running r.m.s. (linear ring and exponential mean) after an excluded stretch."""
+        self.ring = [0.0] * self.ntau
+        self.pos = 0
+        self.win = 0.0
+        self.expo = 0.0
+
+    def add(self, u: float) -> float:
+        u = self.filter(u)
         sq = u * u
         self.n += 1
         self.sum2 += sq
@@ -574,34 +664,69 @@ class ComfortAccumulator:
         self._pending: list[float] = []
         self._sum_a = 0.0
         self._sum_a2 = 0.0
+        self._last_a = 0.0          # last valid inputs: fed to the filter over an excluded stretch
+        self._last_f = 0.0
+        self._in_gap = False
+        self._excluded = 0
 
     @property
     def samples(self) -> int:
         """Samples added so far."""
         return self._seat.n
 
-    def add(self, a: float, floor: float | None = None) -> float:
-        """Add one seat sample ``a`` [m/s², gravity excluded] (and a floor sample); returns a_w(t) [m/s²]."""
+    @property
+    def excluded_samples(self) -> int:
+        """Samples added with ``valid=False`` so far."""
+        return self._excluded
+
+    def add(self, a: float, floor: float | None = None, valid: bool = True) -> float:
+        """Add one seat sample ``a`` [m/s², gravity excluded] (and a floor sample); returns a_w(t) [m/s²].
+
+        ``valid=False`` excludes the sample (it may be NaN): the filter is fed the last valid input, no
+        metric sees it, and the running r.m.s. and the Welch segmentation restart at the next valid sample.
+        """
+        if not valid:
+            self._excluded += 1
+            if not self._in_gap:
+                self._in_gap = True
+                self._flush()
+                self._welch.gap()
+            if self._floor is not None:
+                self._floor.filter(self._last_f)
+            return self._seat.filter(self._last_a)
         a = float(a)
         if not math.isfinite(a):
             raise ConfigError(f"seat acceleration sample is not finite: {a!r}")
+        if self._floor is not None:
+            if floor is None:
+                raise ConfigError("ComfortAccumulator(with_floor=True).add() needs a floor sample")
+            f = float(floor)
+            if not math.isfinite(f):
+                raise ConfigError(f"floor acceleration sample is not finite: {f!r}")
+        if self._in_gap:
+            self._in_gap = False
+            self._seat.restart_window()
+            if self._floor is not None:
+                self._floor.restart_window()
+        self._last_a = a
         self._sum_a += a
         self._sum_a2 += a * a
         self._pending.append(a)
         if len(self._pending) >= self._FLUSH:
             self._flush()
         if self._floor is not None:
-            if floor is None:
-                raise ConfigError("ComfortAccumulator(with_floor=True).add() needs a floor sample")
-            self._floor.add(float(floor))
+            self._last_f = f
+            self._floor.add(f)
         return self._seat.add(a)
 
     def add_block(self, a: Sequence[float] | np.ndarray,
-                  floor: Sequence[float] | np.ndarray | None = None) -> None:
+                  floor: Sequence[float] | np.ndarray | None = None,
+                  valid: Sequence[bool] | np.ndarray | None = None) -> None:
         """Add many samples; same result as calling :meth:`add` for each."""
         fl = None if floor is None else np.asarray(floor, float)
+        ok = None if valid is None else np.asarray(valid, bool)
         for i, v in enumerate(np.asarray(a, float)):
-            self.add(v, None if fl is None else fl[i])
+            self.add(v, None if fl is None else fl[i], True if ok is None else bool(ok[i]))
 
     def _flush(self) -> None:
         if self._pending:
@@ -652,4 +777,5 @@ class ComfortAccumulator:
             f = self._floor
             fl = _Sums(f.n, 0.0, 0.0, f.sum2, f.sum4, f.max_abs, 0.0, 0.0)
         return _finish(self.cfg, self.fs, self.weighting, s, self._welch.result(), exposure_hours, fl,
-                       evaluation="streaming biquad cascade (bilinear, prewarped)")
+                       evaluation="streaming biquad cascade (bilinear, prewarped)",
+                       **_exclusion(self._excluded, self.fs, ch.n))

@@ -11,7 +11,7 @@ from scipy import signal
 
 from compactor_ros.errors import ConfigError
 
-__all__ = ["PsdResult", "StreamingWelch", "peak", "peak_below", "welch_psd"]
+__all__ = ["PsdResult", "StreamingWelch", "peak", "peak_below", "welch_psd", "welch_runs"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +90,57 @@ def welch_psd(x: np.ndarray, fs: float, *, segment_s: float = 10.0, overlap: flo
     return PsdResult(f, G, float(fs), nperseg, noverlap, int(averages))
 
 
+def _periodogram(seg: np.ndarray, fs: float) -> np.ndarray:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        _, p = signal.periodogram(seg, fs, window="hann", detrend="constant", scaling="density")
+    return p
+
+
+def welch_runs(x: np.ndarray, fs: float, runs: list[tuple[int, int]], *, segment_s: float = 10.0,
+               overlap: float = 0.5) -> PsdResult:
+    """Welch PSD over several valid stretches ``x[start:stop]`` of one record (gaps excluded).
+
+    Segments never straddle a gap: each run is segmented on its own (Hann, constant detrend, density) and
+    the periodograms of all runs are averaged with equal weight, as :func:`welch_psd` averages its
+    segments. No run long enough for one segment: one segment of the longest run (first of equals).
+
+    Parameters
+    ----------
+    x
+        Signal [m/s²], uniformly sampled.
+    fs
+        Sample rate [Hz].
+    runs
+        (start, stop) index pairs of the valid stretches, in order, non-overlapping.
+    segment_s, overlap
+        As in :func:`welch_psd`.
+    """
+    x = np.asarray(x, dtype=float)
+    runs = [(int(a), int(b)) for a, b in runs if b > a]
+    if sum(b - a for a, b in runs) < 2:
+        raise ConfigError("PSD needs at least 2 valid samples")
+    if len(runs) == 1:
+        a, b = runs[0]
+        return welch_psd(x[a:b], fs, segment_s=segment_s, overlap=overlap)
+    nperseg, noverlap = segment_lengths(fs, segment_s, overlap)
+    step = nperseg - noverlap
+    total: np.ndarray | None = None
+    count = 0
+    for a, b in runs:
+        for s0 in range(a, b - nperseg + 1, step):
+            p = _periodogram(x[s0 : s0 + nperseg], fs)
+            total = p if total is None else total + p
+            count += 1
+    if total is None:
+        a, b = max(runs, key=lambda r: r[1] - r[0])
+        if b - a < 2:
+            raise ConfigError(f"PSD needs a valid stretch of at least 2 samples, the longest has {b - a}")
+        return welch_psd(x[a:b], fs, segment_s=segment_s, overlap=overlap)
+    f = np.fft.rfftfreq(nperseg, 1.0 / fs)
+    return PsdResult(f, total / count, float(fs), nperseg, noverlap, count)
+
+
 def peak(f: np.ndarray, G: np.ndarray) -> tuple[float, float]:
     """(f_peak [Hz], G_max [m² s⁻³]) over the whole band, DC bin excluded."""
     if len(G) < 2:
@@ -131,6 +182,13 @@ class StreamingWelch:
         self._n = 0             # samples seen
         self._sum: np.ndarray | None = None
         self._count = 0
+        self._longest: np.ndarray | None = None  # longest completed run shorter than a segment
+
+    def gap(self) -> None:
+        """An excluded stretch: the next sample starts a new run, no segment straddles the gap."""
+        if self._count == 0 and self._fill and (self._longest is None or self._fill > self._longest.size):
+            self._longest = self._buf[: self._fill].copy()
+        self._fill = 0
 
     def add_block(self, x: np.ndarray) -> None:
         """Append samples [m/s²]."""
@@ -148,9 +206,7 @@ class StreamingWelch:
         self._n += x.size
 
     def _segment(self, seg: np.ndarray) -> None:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            _, p = signal.periodogram(seg, self.fs, window="hann", detrend="constant", scaling="density")
+        p = _periodogram(seg, self.fs)
         self._sum = p if self._sum is None else self._sum + p
         self._count += 1
 
@@ -159,7 +215,12 @@ class StreamingWelch:
         if self._count == 0:
             if self._n < 2:
                 raise ConfigError(f"PSD needs at least 2 samples, got {self._n}")
-            return welch_psd(self._buf[: self._fill], self.fs, segment_s=self.segment_s, overlap=self.overlap)
+            seg = self._buf[: self._fill]
+            if self._longest is not None and self._longest.size >= seg.size:
+                seg = self._longest
+            if seg.size < 2:
+                raise ConfigError(f"PSD needs a valid stretch of at least 2 samples, got {seg.size}")
+            return welch_psd(seg, self.fs, segment_s=self.segment_s, overlap=self.overlap)
         f = np.fft.rfftfreq(self.nperseg, 1.0 / self.fs)
         assert self._sum is not None
         return PsdResult(f, self._sum / self._count, self.fs, self.nperseg, self.noverlap, self._count)
