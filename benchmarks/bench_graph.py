@@ -2,7 +2,9 @@
 
 Variants (each a full ``compactor run`` graph of separate processes; RTF = sim time / wall time of the
 plant's loop, startup excluded):
-  default            EventsExecutor, raw-CDR step topics, use_sim_time on every node (config/graph.yaml)
+  default            EventsExecutor, raw-CDR step topics, use_sim_time on controller/metrics
+                     (config/graph.yaml), metrics and recorder started with nice +5
+  no_nice            as default, all four nodes at the same priority
   no_sim_time        as default, use_sim_time false on controller/metrics (no /clock callbacks there)
   messages           as default, rclpy message objects instead of raw CDR (fast_cdr false)
   single_executor    SingleThreadedExecutor everywhere
@@ -39,6 +41,7 @@ sys.path.insert(0, str(ROOT))
 NODES = ("plant", "controller", "metrics", "recorder")
 VARIANTS = {
     "default": ({}, ()),
+    "no_nice": ({}, ()),  # consumer_nice=0 (see main)
     "no_sim_time": ({"controller": ["-p", "use_sim_time:=false"], "metrics": ["-p", "use_sim_time:=false"],
                      "recorder": ["-p", "use_sim_time:=false"]}, ()),
     "messages": ({n: ["-p", "fast_cdr:=false"] for n in ("plant", "controller", "metrics")}, ()),
@@ -71,11 +74,12 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="bench-graph-"))
     print(f"bench_graph: {args.model} / {args.seat}, {args.sim:g} s sim at 1 kHz, load avg "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
-    for name in args.variants.split(","):
+    for i, name in enumerate(args.variants.split(",")):
         extra, without = VARIANTS[name]
         t0 = time.monotonic()
-        run = run_graph(cfg, tmp / name, quiet=True, extra_args=extra, without=without, analyze=False,
-                        timeout=60.0 + 20.0 * args.sim, keep_logs=True)
+        run = run_graph(cfg, tmp / f"{i}_{name}", quiet=True, extra_args=extra, without=without,
+                        analyze=False, timeout=60.0 + 20.0 * args.sim, keep_logs=True,
+                        consumer_nice=0 if name == "no_nice" else 5)
         pl = run.plant or {}
         cpu = {"plant": pl.get("cpu_us_per_step")}
         for n in ("controller", "metrics", "recorder"):

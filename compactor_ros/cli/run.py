@@ -142,7 +142,7 @@ def _stop(procs: dict[str, subprocess.Popen[bytes]], names: list[str], grace: fl
 def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Path | None = None,
               executor: str | None = None, timeout: float | None = None, quiet: bool = False,
               keep_logs: bool = False, extra_args: dict[str, list[str]] | None = None,
-              analyze: bool = True, without: tuple[str, ...] = ()) -> GraphRun:
+              analyze: bool = True, without: tuple[str, ...] = (), consumer_nice: int = 5) -> GraphRun:
     """Run the four-node graph for ``cfg`` and record ``bag``.
 
     Parameters
@@ -167,6 +167,9 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
         Also run ``compactor analyze`` on the bag.
     without
         Nodes not to start (benchmarks: e.g. ``("metrics",)``); the plant neither waits for nor paces on them.
+    consumer_nice
+        Scheduling niceness added to metrics and recorder: on few cores the lock-step pair (plant,
+        controller) gets the CPU first and the paced consumers catch up in the gaps (0 = off).
     """
     bag = Path(bag)
     if bag.exists():
@@ -212,8 +215,10 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
             files.append(fh)
             # the plant's progress lines (sim time, RTF) go straight to the user's stderr
             err = None if (n == "plant" and not quiet) else fh
+            nice = consumer_nice if n in ("metrics", "recorder") else 0
             procs[n] = subprocess.Popen(_executable(n) + common + per_node[n], env=env,
-                                        stdout=fh, stderr=err, stdin=subprocess.DEVNULL)
+                                        stdout=fh, stderr=err, stdin=subprocess.DEVNULL,
+                                        preexec_fn=(lambda k=nice: os.nice(k)) if nice else None)
         plant = procs["plant"]
         deadline = t0 + limit
         while plant.poll() is None:
