@@ -17,7 +17,7 @@ venv: $(STAMP)
 
 ## make run: the main job (paper's 3-D base case, SAC+NSS seat; bag under bags/, comfort report)
 run: $(STAMP)
-	$(VENV)/bin/compactor sim --model 3d --seat sac+nss
+	$(VENV)/bin/compactor run --model 3d --seat sac+nss
 
 ## make test: the whole test suite (unit, node and multi-process graph tests)
 test: $(STAMP)
