@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from compactor_ros.config import load_config
@@ -36,6 +37,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-sensitivity", action="store_true", help="skip the one-at-a-time sensitivity runs")
     p.add_argument("--no-figures", action="store_true", help="write no PNG figures")
     p.add_argument("--config", metavar="FILE", help="user YAML over config/compactor.yaml")
+    p.add_argument("--calibrated", metavar="FILE",
+                   help="also run the whole plan with this user config (e.g. config/calibrated.yaml, with "
+                        "the same --set overrides) and report both parameter sets side by side; its own "
+                        "full report goes to DIR/calibrated/")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
                    help="override one parameter (repeatable; the report lists every change)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
@@ -54,8 +59,13 @@ def main(args: argparse.Namespace) -> int:
     workers = args.workers if args.workers is not None else default_workers()
     if workers < 1:
         raise ConfigError(f"--workers: must be a positive integer, got {workers}")
+    other = None
+    if args.calibrated:
+        cal = load_config(args.calibrated, args.sets)
+        other = reproduce(cal, plan, out=Path(args.out) / "calibrated", workers=workers, dask=args.dask,
+                          progress=not args.no_progress, figures=not args.no_figures)
     comp = reproduce(cfg, plan, out=args.out, workers=workers, dask=args.dask,
-                     progress=not args.no_progress, figures=not args.no_figures)
+                     progress=not args.no_progress, figures=not args.no_figures, compare_with=other)
     if args.json:
         print(json.dumps(_clean(comp), indent=1, allow_nan=False))
     else:
@@ -64,5 +74,9 @@ def main(args: argparse.Namespace) -> int:
               f"{comp['wall_s']:.1f} s); paper orderings holding here: {held}/{len(comp['orderings'])}")
         for o in comp["orderings"].values():
             print(f"  {'holds' if o['holds'] else 'FAILS'}: {o['claim']} ({o['source']})")
+        if other is not None:
+            sbs = comp["side_by_side"]
+            print(f"calibrated set ({args.calibrated}): {other['paths']['report']}; orderings holding "
+                  f"{sbs['held']['calibrated']}/{sbs['n_orderings']} (base {sbs['held']['base']})")
     sys.stdout.flush()
     return 0

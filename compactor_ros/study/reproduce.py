@@ -46,6 +46,7 @@ __all__ = [
     "build_cases",
     "estimate_parameters",
     "reproduce",
+    "side_by_side",
     "write_report",
 ]
 
@@ -523,20 +524,35 @@ def _seed_spread(t6: dict[str, Any], t8: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+#: model.md §7/§10: the passive seat's k_s, c_s are Table 7 values whose use for the SPS is an estimate; §10
+#: lists k_s (to 15 kN/m) as the third calibration knob and §7 offers c_s = 600–800 N s/m as its fallback.
+SEAT_FALLBACK: dict[str, tuple[float, float]] = {"seat.k_s": (3000.0, 15000.0), "seat.c_s": (600.0, 800.0)}
+
+
 def _calibration(cfg: Config) -> dict[str, Any]:
-    """Every value that differs from the schema defaults, and whether it is an admissible calibration."""
+    """Every value that differs from the schema defaults, and whether it is an admissible calibration.
+
+    Admissible (model.md §10): an ``estimate`` inside its config range, or the seat's k_s / c_s inside the
+    model.md §7 fallback (:data:`SEAT_FALLBACK`; note that they also apply to the NSS and SAC seats).
+    """
     changes = []
     for key, p in cfg.params.items():
         v = cfg.get(key)
         if v == p.default or p.tag == "run":
             continue
-        inside = p.range is None or not isinstance(v, (int, float)) or p.range[0] <= v <= p.range[1]
+        num = isinstance(v, (int, float)) and not isinstance(v, bool)
+        inside = p.range is None or not num or p.range[0] <= v <= p.range[1]
+        basis = "estimate inside its range" if p.tag == "estimate" and inside else None
+        if basis is None and key in SEAT_FALLBACK and num and inside:
+            lo, hi = SEAT_FALLBACK[key]
+            if lo <= v <= hi:
+                basis = "model.md §7 seat fallback (applies to every seat)"
         changes.append({"key": key, "default": p.default, "value": v, "tag": p.tag,
-                        "admissible": p.tag == "estimate" and inside})
+                        "admissible": basis is not None, "basis": basis or "not admissible"})
     return {"performed": bool(changes), "changes": changes,
             "note": "No calibration: every value is the config default" if not changes else
-            "Values differ from the defaults (admissible calibration = an 'estimate' inside its range, "
-            "model.md §10)"}
+            "Values differ from the defaults (admissible calibration = an 'estimate' inside its range, or "
+            "the §7 seat fallback, model.md §7/§10)"}
 
 
 def _code_version() -> str:
@@ -574,7 +590,7 @@ def _settings(base: Config, plan: Plan) -> dict[str, Any]:
         "percent_convention": "(larger - smaller) / larger, the paper's claimed larger value as denominator",
         "a_ws": "a_rms = plain r.m.s. of the seat acceleration (paper eq 23, primary); "
                 "a_w = ISO 2631-1 Wk-weighted r.m.s. (both over the recorded interval)",
-        "config_digest": base.digest(), "code_version": _code_version(),
+        "config_digest": base.digest(), "code_version": _code_version(), "config_source": base.source,
     }
 
 
@@ -672,6 +688,108 @@ def _headlines(c: dict[str, Any]) -> list[str]:
     return out
 
 
+def _mean(d: dict[str, Any] | None, *path: str) -> float | None:
+    for k in path:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    if isinstance(d, dict):
+        return d.get("mean")
+    return d
+
+
+def side_by_side(a: dict[str, Any], b: dict[str, Any], labels: tuple[str, str] = ("base", "calibrated")
+                 ) -> dict[str, Any]:
+    """Key numbers of two reproductions (two parameter sets) beside the paper's.
+
+    Parameters
+    ----------
+    a, b
+        Two :func:`analyse` results (e.g. the default and the calibrated configuration).
+    labels
+        Column names of ``a`` and ``b``.
+
+    Returns
+    -------
+    dict
+        ``labels``, ``sources`` (config files), ``rows`` (item, unit, paper, one value per label; means over
+        seeds, every number taken from the two results), ``orderings`` (claim → holds per label),
+        ``held`` (label → count) and ``changes`` (``b``'s calibration changes).
+    """
+    rows: list[dict[str, Any]] = []
+
+    def row(item: str, unit: str, ref: float | None, *path: str) -> None:
+        va, vb = _mean(a, *path), _mean(b, *path)
+        if va is None and vb is None:
+            return
+        rows.append({"item": item, "unit": unit, "paper": ref, labels[0]: va, labels[1]: vb})
+
+    for m in ("1d", "2d", "3d"):
+        if m not in a.get("table6", {}).get("models", {}):
+            continue
+        ml = MODEL_LABEL[m]
+        ref6 = paper.TABLE6.get(m, {})
+        row(f"{ml} SPS: PSD peak frequency", "Hz", ref6["psd_peak_hz"].value if ref6 else None,
+            "table6", "models", m, "ours", "psd_peak_hz")
+        row(f"{ml} SPS: max PSD", "m² s⁻³", ref6["psd_peak"].value if ref6 else None,
+            "table6", "models", m, "ours", "psd_peak")
+        row(f"{ml} SPS: a_rms (eq 23)", "m/s²", paper.implied_aws()["models"].get(m),
+            "table6", "models", m, "ours", "a_rms")
+        row(f"{ml} SPS: a_w (Wk)", "m/s²", None, "table6", "models", m, "ours", "a_w")
+    for pk, e in a.get("table6", {}).get("pairs", {}).items():
+        x, y = pk.split(">")
+        row(f"{MODEL_LABEL[x]} over {MODEL_LABEL[y]}: a_ws excess", "%", e["paper_aws_pct"],
+            "table6", "pairs", pk, "aws_pct")
+        row(f"{MODEL_LABEL[x]} over {MODEL_LABEL[y]}: max-PSD excess", "%", e["paper_psd_pct"],
+            "table6", "pairs", pk, "psd_pct")
+    for key, r8 in a.get("table8", {}).items():
+        seat, act = r8["seat"], r8["actuator"]
+        name = f"3-D {SEAT_LABEL.get(seat, seat)}{' (semi-active)' if act != 'ideal' else ''}"
+        ideal = act == "ideal"
+        row(f"{name}: max PSD < 4 Hz", "m² s⁻³",
+            paper.TABLE8_PSD_BELOW_4HZ[seat].value if ideal and seat in paper.TABLE8_PSD_BELOW_4HZ else None,
+            "table8", key, "ours", "psd_peak_below_4hz")
+        row(f"{name}: a_rms (eq 23)", "m/s²", paper.implied_aws()["seats"].get(seat) if ideal else None,
+            "table8", key, "ours", "a_rms")
+        row(f"{name}: a_w (Wk)", "m/s²", None, "table8", key, "ours", "a_w")
+        if seat != "passive":
+            red = r8.get("reduction_vs_sps") or {}
+            row(f"{name}: a_ws reduction vs SPS", "%", red.get("paper_aws_pct"),
+                "table8", key, "reduction_vs_sps", "aws_pct")
+            row(f"{name}: PSD < 4 Hz reduction vs SPS", "%", red.get("paper_psd_pct"),
+                "table8", key, "reduction_vs_sps", "psd_pct")
+    if a.get("experiment"):
+        row("NSS seat a_rms vs the measurement (0.2385)", "m/s²", a["experiment"]["measured"],
+            "experiment", "ours_a_rms")
+    orderings = {cid: {"claim": o["claim"], labels[0]: o["holds"],
+                       labels[1]: b.get("orderings", {}).get(cid, {}).get("holds")}
+                 for cid, o in a.get("orderings", {}).items()}
+    held = {lab: sum(1 for o in orderings.values() if o[lab] is True) for lab in labels}
+    return {"labels": list(labels), "rows": rows, "orderings": orderings, "held": held,
+            "n_orderings": len(orderings), "changes": b.get("calibration", {}).get("changes", []),
+            "sources": {labels[0]: a.get("settings", {}).get("config_source"),
+                        labels[1]: b.get("settings", {}).get("config_source")}}
+
+
+def _markdown_side_by_side(s: dict[str, Any], w: Any) -> None:
+    la, lb = s["labels"]
+    w(f"\n## Parameter sets side by side: {la} and {lb}\n")
+    w(f"Both columns come from complete runs of the same plan: `{la}` = {s['sources'].get(la)}, `{lb}` = "
+      f"{s['sources'].get(lb)} (its own full report: `{lb}/REPORT.md`). The {lb} set changes:\n")
+    for ch in s["changes"]:
+        w(f"- `{ch['key']}` {ch['default']} → {ch['value']} ({ch['tag']}; admissible: "
+          f"{_f(ch['admissible'])}, {ch.get('basis', '')})")
+    w(f"\n| item | unit | paper | {la} | {lb} |\n|---|---|---|---|---|")
+    for r in s["rows"]:
+        w(f"| {r['item']} | {r['unit']} | {_f(r['paper'])} | {_f(r[la])} | {_f(r[lb])} |")
+    w(f"\n| paper's claim | holds: {la} | holds: {lb} |\n|---|---|---|")
+    for o in s["orderings"].values():
+        w(f"| {o['claim']} | {_f(o[la])} | {_f(o[lb])} |")
+    w(f"\nOrderings holding: {la} {s['held'][la]}/{s['n_orderings']}, {lb} {s['held'][lb]}/"
+      f"{s['n_orderings']}. Means over the terrain seeds; the paper's a_ws are the implied values "
+      "(model.md §11).\n")
+
+
 def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
     st = c["settings"]
     L: list[str] = []
@@ -697,12 +815,15 @@ def _markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
     if c["calibration"]["changes"]:
         w("\n| changed key | default | value | tag | admissible calibration |\n|---|---|---|---|---|")
         for ch in c["calibration"]["changes"]:
-            w(f"| `{ch['key']}` | {ch['default']} | {ch['value']} | {ch['tag']} | {_f(ch['admissible'])} |")
+            w(f"| `{ch['key']}` | {ch['default']} | {ch['value']} | {ch['tag']} | {_f(ch['admissible'])} "
+              f"({ch.get('basis', '')}) |")
         w("")
 
     w("\n## Headline numbers (paper → ours, a_ws = plain r.m.s., eq 23)\n")
     for line in _headlines(c):
         w(f"- {line}")
+    if c.get("side_by_side"):
+        _markdown_side_by_side(c["side_by_side"], w)
     w("\n## Orderings the paper claims\n\n| claim | source | holds here | detail |\n|---|---|---|---|")
     for o in c["orderings"].values():
         det = o.get("seeds_holding") or o.get("points_holding") or ""
@@ -986,6 +1107,8 @@ def reproduce(
     dask: str | Any | None = None,
     progress: bool = False,
     figures: bool = True,
+    compare_with: dict[str, Any] | None = None,
+    labels: tuple[str, str] = ("base", "calibrated"),
 ) -> dict[str, Any]:
     """Run the whole reproduction and write the report.
 
@@ -1001,6 +1124,9 @@ def reproduce(
         As for :func:`compactor_ros.study.runner.run_tasks`.
     figures
         Write PNG figures.
+    compare_with
+        A finished reproduction of another parameter set (e.g. ``config/calibrated.yaml``): the report gets
+        a side-by-side section (:func:`side_by_side`) with ``labels`` (this run, the other).
 
     Returns
     -------
@@ -1023,6 +1149,8 @@ def reproduce(
         "sim_seconds": float(sum(float(c.cfg.get("run.duration_s")) + float(c.cfg.get("run.warmup_s"))
                                  for c in uniq.values())),
     })
+    if compare_with is not None:
+        comp["side_by_side"] = side_by_side(comp, compare_with, labels)
     if out is not None:
         comp["paths"] = write_report(out, comp, cases, results, figures=figures)
     return comp

@@ -19,6 +19,7 @@ from compactor_ros.study import paper
 from compactor_ros.study.reproduce import Plan, build_cases, reproduce
 
 ROOT = Path(__file__).resolve().parents[2]
+CALIBRATED = ROOT / "config" / "calibrated.yaml"
 
 # --- the paper's numbers --------------------------------------------------------------------------
 
@@ -201,12 +202,20 @@ def test_calibration_bookkeeping():
     ch = {c["key"]: c for c in cal["changes"]}
     assert set(ch) == {"soil.wheel.n", "seat.k_s"}  # run settings are not calibration
     assert ch["soil.wheel.n"]["admissible"] is True
-    assert ch["seat.k_s"]["admissible"] is False  # a 'paper' value: not an admissible calibration
+    # model.md §7/§10: the passive seat's k_s (to 15 kN/m) with c_s 600-800 N s/m is the offered fallback
+    assert ch["seat.k_s"]["admissible"] is True and "§7" in ch["seat.k_s"]["basis"]
+    cal = _calibration(load_config(overrides={"seat.c_s": 300.0, "vehicle.mass.cab": 900.0}))
+    ch = {c["key"]: c for c in cal["changes"]}
+    assert ch["seat.c_s"]["admissible"] is False  # inside the config range but outside §7's 600-800
+    assert ch["vehicle.mass.cab"]["admissible"] is False  # a 'paper' value
+    cal = _calibration(load_config(overrides={"seat.c_s": 700.0}))
+    assert cal["changes"][0]["admissible"] is True
 
 
 def test_cli_reproduce_quick_json(capsys, tmp_path):
     rc = cli_main(["reproduce", "--quick", "--duration", "4", "--seeds", "1", "--no-sensitivity",
-                   "--no-figures", "--workers", "2", "--json", "--no-progress", "--out", str(tmp_path)])
+                   "--no-figures", "--workers", "2", "--json", "--no-progress", "--out", str(tmp_path),
+                   "--calibrated", str(CALIBRATED)])
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc["orderings"]) == {c.id for c in paper.ORDERINGS}  # every claim answered
@@ -214,6 +223,22 @@ def test_cli_reproduce_quick_json(capsys, tmp_path):
     assert doc["fig12"]["fig12a"]["curves"]["passive"]["x"] == [60.0, 85.0, 110.0]
     assert (tmp_path / "REPORT.md").is_file() and not list(tmp_path.glob("*.png"))
     assert doc["sensitivity"]["parameters"] == []
+    # the calibrated set: its own full report, and a side-by-side section whose numbers are both runs'
+    cal = json.loads((tmp_path / "calibrated" / "reproduction.json").read_text())
+    assert cal["settings"]["config_source"].startswith(str(CALIBRATED))
+    assert cal["settings"]["config_digest"] != doc["settings"]["config_digest"]
+    sbs = doc["side_by_side"]
+    rows = {r["item"]: r for r in sbs["rows"]}
+    r = rows["3-D SPS: a_rms (eq 23)"]
+    assert r["base"] == doc["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
+    assert r["calibrated"] == cal["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
+    assert r["base"] != r["calibrated"]  # different parameter sets, different runs
+    r = rows["2-D SPS: PSD peak frequency"]
+    assert r["paper"] == paper.TABLE6["2d"]["psd_peak_hz"].value
+    assert r["calibrated"] == cal["table6"]["models"]["2d"]["ours"]["psd_peak_hz"]["mean"]
+    assert sbs["held"]["calibrated"] == sum(o["holds"] for o in cal["orderings"].values())
+    assert {c["key"] for c in sbs["changes"]} == {c["key"] for c in cal["calibration"]["changes"]}
+    assert "side by side" in (tmp_path / "REPORT.md").read_text()
 
 
 def test_cli_reproduce_errors(capsys, tmp_path):
