@@ -720,8 +720,8 @@ def side_by_side(a: dict[str, Any], b: dict[str, Any], labels: tuple[str, str] =
 
     def row(item: str, unit: str, ref: float | None, *path: str) -> None:
         va, vb = _mean(a, *path), _mean(b, *path)
-        if va is None and vb is None:
-            return
+        if (va is None and vb is None) or any(r["item"] == item for r in rows):
+            return  # absent, or already listed (the 3-D SPS is both Table 6's and Table 8's case)
         rows.append({"item": item, "unit": unit, "paper": ref, labels[0]: va, labels[1]: vb})
 
     for m in ("1d", "2d", "3d"):
@@ -781,7 +781,8 @@ def _markdown_side_by_side(s: dict[str, Any], w: Any) -> None:
           f"{_f(ch['admissible'])}, {ch.get('basis', '')})")
     w(f"\n| item | unit | paper | {la} | {lb} |\n|---|---|---|---|---|")
     for r in s["rows"]:
-        w(f"| {r['item']} | {r['unit']} | {_f(r['paper'])} | {_f(r[la])} | {_f(r[lb])} |")
+        nd = 4 if r["unit"] == "m/s²" else 3
+        w(f"| {r['item']} | {r['unit']} | {_f(r['paper'], nd)} | {_f(r[la], nd)} | {_f(r[lb], nd)} |")
     w(f"\n| paper's claim | holds: {la} | holds: {lb} |\n|---|---|---|")
     for o in s["orderings"].values():
         w(f"| {o['claim']} | {_f(o[la])} | {_f(o[lb])} |")
