@@ -22,6 +22,7 @@ from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes._params import declare, load_node_config, timing
+from compactor_ros.nodes._typecheck import TopicTypeGuard
 
 __all__ = ["ControllerNode", "main"]
 
@@ -55,11 +56,15 @@ class ControllerNode(Node):
         self.rules_pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
                                                v["topics.rules"], _qos.topic_qos("rules"))
         self.fast = bool(v["fast_cdr"])
-        self.create_subscription(cv.MSG_CLASSES["sensor_msgs/msg/JointState"], v["topics.suspension"],
-                                 self._on_suspension_raw if self.fast else self._on_suspension,
-                                 _qos.topic_qos("suspension"), raw=self.fast)
-        self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"], v["topics.status"],
-                                 self._on_status, _qos.topic_qos("status"))
+        js, da = "sensor_msgs/msg/JointState", "diagnostic_msgs/msg/DiagnosticArray"
+        susp = self.create_subscription(cv.MSG_CLASSES[js], v["topics.suspension"],
+                                        self._on_suspension_raw if self.fast else self._on_suspension,
+                                        _qos.topic_qos("suspension"), raw=self.fast)
+        status = self.create_subscription(cv.MSG_CLASSES[da], v["topics.status"], self._on_status,
+                                          _qos.topic_qos("status"))
+        subs = [(susp, js), (status, da)]
+        self.exit_code = 0
+        self._type_guard = TopicTypeGuard(self, subs)  # a wrong -r remapping: one error line, exit 2
         self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
                                               _qos.ACK_QOS)
         self._ready = False

@@ -23,6 +23,7 @@ from rclpy.node import Node
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes._params import declare, load_node_config, timing
+from compactor_ros.nodes._typecheck import TopicTypeGuard
 
 __all__ = ["RUNNING_KEYS", "MetricsNode", "main"]
 
@@ -73,12 +74,18 @@ class MetricsNode(Node):
         self.seat_topic = v["topics.seat_imu"]
         imu = cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
         fast = bool(v["fast_cdr"])
-        self.create_subscription(imu, v["topics.seat_imu"], self._on_seat_raw if fast else self._on_seat,
-                                 _qos.topic_qos("seat_imu"), raw=fast)
-        self.create_subscription(imu, v["topics.floor_imu"], self._on_floor_raw if fast else self._on_floor,
-                                 _qos.topic_qos("floor_imu"), raw=fast)
-        self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"], v["topics.status"],
-                                 self._on_status, _qos.topic_qos("status"))
+        da = "diagnostic_msgs/msg/DiagnosticArray"
+        seat = self.create_subscription(imu, v["topics.seat_imu"],
+                                        self._on_seat_raw if fast else self._on_seat,
+                                        _qos.topic_qos("seat_imu"), raw=fast)
+        floor = self.create_subscription(imu, v["topics.floor_imu"],
+                                         self._on_floor_raw if fast else self._on_floor,
+                                         _qos.topic_qos("floor_imu"), raw=fast)
+        status = self.create_subscription(cv.MSG_CLASSES[da], v["topics.status"], self._on_status,
+                                          _qos.topic_qos("status"))
+        subs = [(seat, "sensor_msgs/msg/Imu"), (floor, "sensor_msgs/msg/Imu"), (status, da)]
+        self.exit_code = 0
+        self._type_guard = TopicTypeGuard(self, subs)  # a wrong -r remapping: one error line, exit 2
         self.pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
                                          v["topics.metrics"], _qos.topic_qos("metrics"))
         self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],

@@ -26,6 +26,7 @@ from compactor_ros.errors import CompactorError
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes import _qos, make_executor
 from compactor_ros.nodes._params import declare, load_node_config, timing, usage, wants_help
+from compactor_ros.nodes._typecheck import TopicTypeGuard
 
 __all__ = ["LISTENERS", "PlantNode", "main"]
 
@@ -83,8 +84,12 @@ class PlantNode(Node):
                                                      self._on_command_raw if self.fast else self._on_command,
                                                      _qos.topic_qos("command"), raw=self.fast)
         self.acks: dict[str, int] = {}
-        self.create_subscription(cv.MSG_CLASSES["std_msgs/msg/Header"], t["topics.ack"], self._on_ack,
-                                 _qos.ACK_READER_QOS)
+        ack_sub = self.create_subscription(cv.MSG_CLASSES["std_msgs/msg/Header"], t["topics.ack"],
+                                           self._on_ack, _qos.ACK_READER_QOS)
+        guarded = [(ack_sub, "std_msgs/msg/Header")]
+        if self._cmd_sub is not None:
+            guarded.append((self._cmd_sub, "sensor_msgs/msg/JointState"))
+        self._type_guard = TopicTypeGuard(self, guarded)  # a wrong -r remapping: one error line, exit 2
         self.wait_for = list(v["wait_for"])
         self.pace = list(v["pace"])
         self.max_lead_ns = int(v["max_lead_steps"]) * self.timing.dt_ns
@@ -302,6 +307,8 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f"[ERROR] [plant]: {err}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
+        if node is not None and node.exit_code == 2:
+            return 2  # shut down by the topic-type guard (its error line is printed)
         print("[WARN] [plant]: interrupted", file=sys.stderr)
         return 130
     finally:

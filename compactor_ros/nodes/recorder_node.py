@@ -23,6 +23,7 @@ from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes._convert import ACK_NONE_NS, MSG_CLASSES, ack_msg, stamp_from_cdr
 from compactor_ros.nodes._params import declare, load_node_config, timing
+from compactor_ros.nodes._typecheck import TopicTypeGuard
 
 __all__ = ["RecorderNode", "main"]
 
@@ -65,9 +66,11 @@ class RecorderNode(Node):
                                            raw=True)
             self._names[k] = sub.topic_name  # after remapping
             self.bag.add_topic(sub.topic_name, spec.msgtype, spec.qos)
-            self._subs.append(sub)
+            self._subs.append((sub, spec.msgtype))
         self._ack_pub = self.create_publisher(MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
                                               _qos.ACK_QOS)
+        self.exit_code = 0
+        self._type_guard = TopicTypeGuard(self, self._subs)  # a wrong -r remapping: one line, exit 2
         self._ack(ACK_NONE_NS)  # ready
         self.get_logger().info(f"recording {len(keys)} topics to {self.bag.path} "
                                f"(from t = {self.timing.first_ns / 1e9:g} s)")

@@ -41,7 +41,7 @@ class Ctx:
             self.executor.remove_node(n)
             n.destroy_node()
         self.executor.shutdown()
-        rclpy.shutdown(context=self.context)
+        rclpy.try_shutdown(context=self.context)
 
 
 @pytest.fixture

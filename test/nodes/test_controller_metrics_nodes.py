@@ -140,3 +140,27 @@ def test_metrics_pairs_stamps_skips_warmup_and_matches_offline(ctx, tmp_path: Pa
     finals = [m for m in b.metrics if m.status[0].name == "metrics/final"]
     assert len(finals) == 1 and float(cv.diagnostic_values(finals[0])[2]["a_w"]) == s["a_w"]
     del node
+
+
+def test_remapping_onto_a_topic_of_another_type_is_an_error(ctx, capsys) -> None:
+    """-r /seat/suspension:=/seat/imu (an Imu topic): one error line naming both types, exit code 2."""
+    from test.nodes.conftest import Ctx
+
+    node = ctx.add(ControllerNode(controller=FakeCtrl(), context=ctx.context,
+                                  cli_args=["--ros-args", "-r", "/seat/suspension:=/seat/imu"],
+                                  parameter_overrides=[Parameter("overrides", value=["run.seat=sac"])]))
+    other = Ctx()  # another participant (one process cannot hold a topic with two types)
+    try:
+        imu_pub = other.add(Node("imu_source", context=other.context))
+        imu_pub.create_publisher(Imu, "/seat/imu", _qos.SENSOR_QOS)
+        for _ in range(400):
+            if node.exit_code == 2 or not ctx.context.ok():
+                break
+            other.executor.spin_once(timeout_sec=0.005)
+            if ctx.context.ok():
+                ctx.executor.spin_once(timeout_sec=0.02)
+    finally:
+        other.close()
+    assert node.exit_code == 2
+    err = capsys.readouterr().err
+    assert "/seat/imu" in err and "sensor_msgs/msg/Imu" in err and "sensor_msgs/msg/JointState" in err
