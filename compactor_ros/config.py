@@ -212,10 +212,17 @@ def default_config_path() -> Path:
     here = Path(__file__).resolve().parent.parent / "config" / "compactor.yaml"
     if here.is_file():
         return here
-    installed = Path(sys.prefix) / "share" / "compactor_ros" / "config" / "compactor.yaml"
-    if installed.is_file():
-        return installed
-    raise ConfigError(f"default configuration not found (looked at {here} and {installed})")
+    import os
+
+    ament = os.environ.get("AMENT_PREFIX_PATH", "")
+    prefixes = [Path(sys.prefix)] + [Path(p) for p in ament.split(os.pathsep) if p]
+    tried = [here]
+    for prefix in prefixes:  # pip: <venv>/share/...; colcon: <install>/compactor_ros/share/...
+        candidate = prefix / "share" / "compactor_ros" / "config" / "compactor.yaml"
+        tried.append(candidate)
+        if candidate.is_file():
+            return candidate
+    raise ConfigError("default configuration not found (looked at " + ", ".join(map(str, tried)) + ")")
 
 
 def _read_yaml(path: Path) -> Any:
