@@ -111,6 +111,14 @@ _CONTROLLER = (
     RosParam("rules_decimation", 100, "publish the fired rules every N steps", "", (1, 1_000_000)),
     RosParam("command_subscribers", 1, "matched subscribers of the command topic before readiness is acked "
              "(the plant, plus the recorder when it records commands)", "", (0, 100)),
+    RosParam("deflection_source", "sensor", "e, e' from the suspension deflection sensor (topics.suspension) "
+             "or estimated from the seat and floor IMUs (issue 7)", choices=("sensor", "estimate")),
+    _topic("seat_imu", "subscribed when deflection_source is estimate"),
+    _topic("floor_imu", "subscribed when deflection_source is estimate"),
+    RosParam("topics.diagnostics", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray sensor-fault state "
+             "(safe state, episodes per stream)"),
+    RosParam("diagnostics_period", 1.0, "period of the sensor diagnostics on the node clock (also sent at "
+             "every fault event); 0 = events only", "s", (0.0, 3600.0)),
 )
 
 _METRICS = (
@@ -118,6 +126,9 @@ _METRICS = (
     RosParam("publish_period", 1.0, "sim-time period of the running metrics", "s", (0.01, 3600.0)),
     RosParam("summary_path", "", "write the final summary JSON here ('' = do not write)"),
     RosParam("ack_every", 50, "ack progress every N processed steps", "", (1, 10_000)),
+    RosParam("resample_hz", 0.0, "0 = lock-step pairing of seat and floor samples by stamp on the exchange "
+             "grid; > 0 = wall-clock mode: real sensors resampled by their stamps onto this rate (issue 7)",
+             "Hz", (0.0, 100_000.0)),
 )
 
 _RECORDER = (

@@ -5,6 +5,18 @@ and data writers are not ordered). The command (sensor_msgs/JointState 'seat_act
 echoes that stamp; the fired fuzzy rules go out on /controller/rules every ``rules_decimation`` steps.
 Readiness is acked on /run/ack only once the command publisher is matched, so the plant's first step is
 never answered into the void.
+
+Real sensors (issue 7): every input stream goes through a ``sensing.SensorMonitor`` (``SeatInputs``): NaN/Inf,
+a stale stream (no message for ``sensing.monitor.stale_after_s``), out-of-order or repeated stamps,
+saturated or stuck values put the controller in its safe state — zero command, i.e. the passive seat —
+until ``recover_after_n`` good samples arrive; then the law is reset (no integral or dt bridges the fault).
+Each episode is logged once when it starts (warning) and once when it ends (info), and the monitors'
+state goes out on ``topics.diagnostics`` (diagnostic_msgs/DiagnosticArray, 'controller/sensors') at each
+event and every ``diagnostics_period``. Every sample is answered (the lock-step plant waits for it).
+``deflection_source`` sensor: e, ė from /seat/suspension; estimate: from the seat and floor IMUs
+(``sensing.DeflectionEstimator``, passive until it has settled). Stale checks run on the node clock: sim
+time with ``use_sim_time`` (a steady clock would call the stream stale whenever the plant pauses), else
+the steady clock (wall-clock mode: any sensor rate, dt from the stamps).
 """
 
 from __future__ import annotations
@@ -56,15 +68,32 @@ class ControllerNode(Node):
         self.rules_pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
                                                v["topics.rules"], _qos.topic_qos("rules"))
         self.fast = bool(v["fast_cdr"])
-        js, da = "sensor_msgs/msg/JointState", "diagnostic_msgs/msg/DiagnosticArray"
-        susp = self.create_subscription(cv.MSG_CLASSES[js], v["topics.suspension"],
-                                        self._on_suspension_raw if self.fast else self._on_suspension,
-                                        _qos.topic_qos("suspension"), raw=self.fast)
-        status = self.create_subscription(cv.MSG_CLASSES[da], v["topics.status"], self._on_status,
-                                          _qos.topic_qos("status"))
-        subs = [(susp, js), (status, da)]
+        self.deflection_source = str(v["deflection_source"])
+        js, imu = cv.MSG_CLASSES["sensor_msgs/msg/JointState"], cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
+        if self.deflection_source == "sensor":
+            subs = [(self.create_subscription(js, v["topics.suspension"],
+                                              self._on_suspension_raw if self.fast else self._on_suspension,
+                                              _qos.topic_qos("suspension"), raw=self.fast),
+                     "sensor_msgs/msg/JointState")]
+        else:
+            if str(self.cfg.get("controller.law")) == "skyhook":
+                raise ConfigError("controller: deflection_source 'estimate' cannot drive the skyhook law "
+                                  "(no seat velocity estimate); use controller.law=fuzzy-pid")
+            # estimate mode: the IMUs instead of /seat/suspension; each seat sample is answered
+            subs = [(self.create_subscription(imu, v["topics.seat_imu"],
+                                              self._on_seat_raw if self.fast else self._on_seat,
+                                              _qos.topic_qos("seat_imu"), raw=self.fast),
+                     "sensor_msgs/msg/Imu"),
+                    (self.create_subscription(imu, v["topics.floor_imu"],
+                                              self._on_floor_raw if self.fast else self._on_floor,
+                                              _qos.topic_qos("floor_imu"), raw=self.fast),
+                     "sensor_msgs/msg/Imu")]
+        status = self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
+                                          v["topics.status"], self._on_status, _qos.topic_qos("status"))
         self.exit_code = 0
-        self._type_guard = TopicTypeGuard(self, subs)  # a wrong -r remapping: one error line, exit 2
+        # a wrong -r remapping: one error line, exit 2
+        self._type_guard = TopicTypeGuard(self, [*subs, (status, "diagnostic_msgs/msg/DiagnosticArray")])
+        self._init_inputs(v, subs)
         self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
                                               _qos.ACK_QOS)
         self._ready = False
@@ -74,6 +103,68 @@ class ControllerNode(Node):
         self.finished = False
         self.cpu = CpuMeter()
 
+    # --- sensor supervision (issue 7) -------------------------------------------------------------------
+    def _init_inputs(self, v: dict[str, Any], subs: list[tuple[Any, str]]) -> None:
+        from compactor_ros.sensing import DeflectionEstimator, MonitorLimits, SeatInputs
+
+        lim = MonitorLimits.from_config(self.cfg)
+        est = DeflectionEstimator.from_config(self.cfg) if self.deflection_source == "estimate" else None
+        names = [s.topic_name for s, _ in subs]
+        if est is None:
+            names = [names[0], v["topics.seat_imu"], v["topics.floor_imu"]]
+        else:
+            names = [v["topics.suspension"], *names]
+        self.inputs = SeatInputs(lim, est, names=(names[0], names[1], names[2]))
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        # sim time: the plant's pauses are not staleness; wall-clock mode: the steady clock
+        self._rx = self.get_clock() if self.sim_time else Clock(clock_type=ClockType.STEADY_TIME)
+        self.n_safe = 0            # samples answered with the safe (zero) command
+        self.fault_log: list[str] = []
+        self._diag_pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
+                                               v["topics.diagnostics"], _qos.topic_qos("status"))
+        self._diag_period = float(v["diagnostics_period"])
+        self._next_diag = 0.0
+        self.create_timer(lim.stale_after_s / 5.0, self._tick, clock=self._rx)
+
+    def _now(self, stamp_s: float | None = None) -> float:
+        """Receive time [s]. Sim time: never before the stamp (/clock and data are not ordered)."""
+        now = self._rx.now().nanoseconds / 1e9
+        return max(now, stamp_s) if self.sim_time and stamp_s is not None else now
+
+    def _tick(self) -> None:
+        now = self._now()
+        if self._t_last >= 0:  # a stream is stale only once data has started (not while waiting for it)
+            self._log(self.inputs.tick(now))
+        if self._diag_period > 0 and now >= self._next_diag:
+            self._next_diag = now + self._diag_period
+            self._publish_diagnostics()
+
+    def _log(self, events: list[Any]) -> None:
+        """One line per episode start (warning) and end (info), and a diagnostics message."""
+        if not events:
+            return
+        for ev in events:
+            self.fault_log.append(ev.message)
+            if ev.is_fault:  # separate call sites: rclpy keys a logger's severity by call site
+                self.get_logger().warning(ev.message)
+            else:
+                self.get_logger().info(ev.message)
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self) -> None:
+        s = self.inputs.summary()
+        values: dict[str, Any] = {"safe": s["safe"], "safe_samples": self.n_safe,
+                                  "deflection_source": self.deflection_source}
+        for key, m in s.items():
+            if isinstance(m, dict):
+                for k, x in m.items():
+                    values[f"{key}.{k}"] = x if not isinstance(x, dict) else ",".join(
+                        f"{a}:{b}" for a, b in x.items())
+        self._diag_pub.publish(cv.diagnostic_array(
+            self._rx.now().nanoseconds, "controller/sensors", values,
+            message="safe state: zero command" if s["safe"] else "ok", level=1 if s["safe"] else 0,
+            hardware_id=self.get_name()))
+
     def _check_ready(self) -> None:
         if self.cmd_pub.get_subscription_count() >= self._need_subs:
             self._ready = True
@@ -82,23 +173,57 @@ class ControllerNode(Node):
 
     def _on_suspension(self, msg: Any) -> None:
         e, ec, seat_vel, _force = cv.suspension_values(msg)
-        self._answer(cv.stamp_ns(msg.header.stamp), e, ec, seat_vel)
+        self._suspension(cv.stamp_ns(msg.header.stamp), e, ec, seat_vel)
 
     def _on_suspension_raw(self, data: bytes) -> None:
         t_ns, names, pos, vel, _eff = cv.joint_state_from_cdr(data)
         if names[:2] == cv.SUSPENSION_JOINTS:  # the plant's order
-            self._answer(t_ns, pos[0], vel[0], vel[1])
+            self._suspension(t_ns, pos[0], vel[0], vel[1])
             return
         i = names.index("seat_suspension") if "seat_suspension" in names else 0  # by name otherwise
         j = names.index("seat_heave") if "seat_heave" in names else None
-        self._answer(t_ns, pos[i], vel[i], vel[j] if j is not None else float("nan"))
+        self._suspension(t_ns, pos[i], vel[i], vel[j] if j is not None else float("nan"))
 
-    def _answer(self, t_ns: int, e: float, ec: float, seat_vel: float) -> None:
+    def _suspension(self, t_ns: int, e: float, ec: float, seat_vel: float) -> None:
+        t = t_ns / 1e9
+        got, ev = self.inputs.suspension(t, e, ec, self._now(t))
+        self._log(ev)
+        self._answer(t_ns, got, seat_vel)
+
+    def _on_seat(self, msg: Any) -> None:
+        self._seat_sample(cv.stamp_ns(msg.header.stamp), cv.imu_acc_z(msg))
+
+    def _on_seat_raw(self, data: bytes) -> None:
+        self._seat_sample(*cv.imu_z_from_cdr(data))
+
+    def _on_floor(self, msg: Any) -> None:
+        self._floor_sample(cv.stamp_ns(msg.header.stamp), cv.imu_acc_z(msg))
+
+    def _on_floor_raw(self, data: bytes) -> None:
+        self._floor_sample(*cv.imu_z_from_cdr(data))
+
+    def _floor_sample(self, t_ns: int, z: float) -> None:
+        t = t_ns / 1e9
+        self._log(self.inputs.floor_imu(t, z, self._now(t)))
+
+    def _seat_sample(self, t_ns: int, z: float) -> None:
+        t = t_ns / 1e9
+        got, ev = self.inputs.seat_imu(t, z, self._now(t))
+        self._log(ev)
+        self._answer(t_ns, got, 0.0)
+
+    def _answer(self, t_ns: int, got: tuple[float, float] | None, seat_vel: float) -> None:
         if t_ns <= self._t_last:
             return  # repeated or out-of-order sample: already answered
         self._t_last = t_ns
-        # t from the stamp of the sample answered, never now() (ros2.md §6)
-        u = self.ctrl.update(t_ns / 1e9, e, ec, seat_vel)
+        if self.inputs.take_reset():
+            self.ctrl.reset()  # a recovered stream: no integral or dt across the fault
+        if got is None:
+            u = 0.0  # safe state: zero command (passive seat); still answered, the plant waits for it
+            self.n_safe += 1
+        else:
+            # t from the stamp of the sample answered, never now() (ros2.md §6)
+            u = self.ctrl.update(t_ns / 1e9, got[0], got[1], seat_vel)
         if self.fast:
             self.cmd_pub.publish(cdr_joint_state(t_ns, cv.ACTUATOR_JOINTS, (), (), (u,)))
         else:
@@ -123,7 +248,10 @@ class ControllerNode(Node):
         if state == "finished" and not self.finished:
             self.finished = True
             stats = self.ctrl.stats() if hasattr(self.ctrl, "stats") else {}
+            stats["safe_samples"] = self.n_safe
+            stats["sensors"] = self.inputs.summary()
             self.get_logger().info("controller stats: " + json.dumps(stats, default=str))
+            self._publish_diagnostics()
             self.get_logger().info(self.cpu.report(self.timing.n_total))
 
 

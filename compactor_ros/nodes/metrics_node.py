@@ -6,6 +6,16 @@ the first recorded sample exactly as ``compactor analyze`` does on the bag. Runn
 factor go out on /metrics (diagnostic_msgs/DiagnosticArray, keys with units) every ``publish_period`` of
 sim time; when the plant's 'finished' status arrives and every sample is in, the final summary is published,
 logged as JSON and written to ``summary_path``.
+
+Real sensors (issue 7): each IMU stream goes through a ``sensing.SensorMonitor`` (NaN/Inf, out-of-order or
+repeated stamps, saturated or stuck values; in wall-clock mode also a stale stream). A fault episode is
+logged once when it starts and once when it ends; its samples are marked invalid and left out of every
+metric (``ComfortAccumulator.add(..., valid=False)``: the filter is fed the last valid input, T counts valid
+samples only). The final summary reports the excluded intervals and seconds and carries a warning.
+``resample_hz`` 0 (lock-step, sim time): samples paired by stamp on the exchange grid, as above.
+``resample_hz`` > 0 (wall-clock mode, real sensors at any rate with jittered stamps): both streams are
+resampled by their stamps onto that rate (``sensing.MetricsInputs``) and evaluated from the first sample;
+stale checks run on the steady clock; the summary is final at the plant's 'finished' status or shutdown.
 """
 
 from __future__ import annotations
@@ -18,6 +28,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
@@ -51,7 +62,9 @@ class MetricsNode(Node):
         self.cfg = load_node_config(v)
         self.timing = timing(self.cfg)
         self.g = float(self.cfg.gravity)
-        fs = 1e9 / self.timing.dt_ns
+        self.resample_hz = float(v["resample_hz"])
+        self.wall = self.resample_hz > 0
+        fs = self.resample_hz if self.wall else 1e9 / self.timing.dt_ns
         if accumulator is None:
             from compactor_ros.comfort import ComfortAccumulator
 
@@ -86,11 +99,58 @@ class MetricsNode(Node):
         subs = [(seat, "sensor_msgs/msg/Imu"), (floor, "sensor_msgs/msg/Imu"), (status, da)]
         self.exit_code = 0
         self._type_guard = TopicTypeGuard(self, subs)  # a wrong -r remapping: one error line, exit 2
+        self._init_inputs(seat.topic_name, floor.topic_name)
         self.pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
                                          v["topics.metrics"], _qos.topic_qos("metrics"))
         self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
                                               _qos.ACK_QOS)
         self._ack(cv.ACK_NONE_NS)
+
+    # --- sensor supervision (issue 7) ----------------------------------------------------------------
+    def _init_inputs(self, seat: str, floor: str) -> None:
+        from compactor_ros.sensing import MetricsInputs, MonitorLimits
+
+        lim = MonitorLimits.from_config(self.cfg)
+        self.inputs = MetricsInputs(lim, self.g, self.resample_hz if self.wall else None, names=(seat, floor))
+        self.mon_seat, self.mon_floor = self.inputs.monitors
+        self.fault_log: list[str] = []
+        self._wall_first: float | None = None
+        self._wall_last: float | None = None
+        self._wall_next_pub = -math.inf
+        if self.wall:
+            self._rx = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_timer(lim.stale_after_s / 5.0, self._tick, clock=self._rx)
+
+    def _now(self) -> float:
+        return self._rx.now().nanoseconds / 1e9
+
+    def _tick(self) -> None:
+        if self._wall_first is not None:  # stale only once data has started
+            self._log(self.inputs.tick(self._now()))
+            self.inputs.pop_events()
+
+    def _log(self, events: Any) -> None:
+        """One line per fault episode start (warning: the interval is excluded) and end (info)."""
+        for ev in events:
+            if ev is None:
+                continue
+            self.fault_log.append(ev.message)
+            if ev.is_fault:  # separate call sites: rclpy keys a logger's severity by call site
+                self.get_logger().warning(ev.message)
+            else:
+                self.get_logger().info(ev.message)
+
+    def _wall_samples(self, out: list[tuple[float, float, float, bool]]) -> None:
+        self._log(self.inputs.pop_events())
+        for t, a_s, a_f, ok in out:
+            if self._wall_first is None:
+                self._wall_first = t
+                self._wall_next_pub = t + self._period_ns / 1e9
+            self._wall_last = t
+            self.acc.add(a_s, floor=a_f, valid=ok)
+            if t >= self._wall_next_pub:
+                self._publish_running(round(t * 1e9))
+                self._wall_next_pub += self._period_ns / 1e9
 
     # --- inputs ------------------------------------------------------------------------------------
     def _on_seat(self, msg: Any) -> None:
@@ -106,17 +166,31 @@ class MetricsNode(Node):
         self._floor_sample(*cv.imu_z_from_cdr(data))
 
     def _seat_sample(self, t: int, z: float) -> None:
+        if self.wall:
+            self._wall_samples(self.inputs.seat(t / 1e9, z, self._now()))
+            return
         if t > self._last_seat:
             self._last_seat = t
-        if t >= self._next:
-            self._seat[t] = z - self.g  # REP-145: gravity included
+        if t >= self.timing.first_ns:  # warm-up stamps are never evaluated, so never supervised either
+            ok, ev = self.mon_seat.feed(t / 1e9, z)  # lock-step: receive time = stamp
+            if ev is not None:
+                self._log((ev,))
+            if t >= self._next:
+                self._seat[t] = (z - self.g, ok)  # REP-145: gravity included
         self._advance()
 
     def _floor_sample(self, t: int, z: float) -> None:
+        if self.wall:
+            self._wall_samples(self.inputs.floor(t / 1e9, z, self._now()))
+            return
         if t > self._last_floor:
             self._last_floor = t
-        if t >= self._next:
-            self._floor[t] = z - self.g
+        if t >= self.timing.first_ns:  # warm-up stamps are never evaluated, so never supervised either
+            ok, ev = self.mon_floor.feed(t / 1e9, z)  # lock-step: receive time = stamp
+            if ev is not None:
+                self._log((ev,))
+            if t >= self._next:
+                self._floor[t] = (z - self.g, ok)
         self._advance()
 
     def _on_status(self, msg: Any) -> None:
@@ -125,6 +199,10 @@ class MetricsNode(Node):
             self.cpu.start()
         if state == "finished":
             self._finished_status = True
+            if self.wall:
+                if self.summary is None:
+                    self._finalise(complete=True)
+                return
             self._advance()
 
     # --- evaluation --------------------------------------------------------------------------------
@@ -134,7 +212,10 @@ class MetricsNode(Node):
         seat, floor = self._seat, self._floor
         while self._next <= tm.last_ns and self._next in seat and self._next in floor:
             t = self._next
-            self.acc.add(seat.pop(t), floor=floor.pop(t))
+            a_s, ok_s = seat.pop(t)
+            a_f, ok_f = floor.pop(t)
+            # a fault interval of either stream is left out of every metric (issue 7)
+            self.acc.add(a_s, floor=a_f, valid=ok_s and ok_f)
             self._next = t + dt
             if self._next >= self._next_pub:
                 self._publish_running(t)
@@ -162,20 +243,32 @@ class MetricsNode(Node):
             self.get_logger().warning(f"only {n} samples evaluated; no summary")
             return
         res = self.acc.result().to_dict()
+        n_all = n + int(getattr(self.acc, "excluded_samples", 0))
+        if self.wall:
+            first, last = self._wall_first, self._wall_last
+        else:
+            first, last = tm.first_ns / 1e9, (tm.first_ns + (n_all - 1) * tm.dt_ns) / 1e9
         summary = {
             "complete": complete,
+            "mode": f"wall-clock, resampled at {self.resample_hz:g} Hz" if self.wall else "lock-step",
             "topic": self.seat_topic,
             "samples": n,
             "fs_hz": self.fs,
-            "t_first_s": tm.first_ns / 1e9,
-            "t_last_s": (tm.first_ns + (n - 1) * tm.dt_ns) / 1e9,
-            "expected_samples": tm.n_record,
+            "t_first_s": first,
+            "t_last_s": last,
+            "expected_samples": None if self.wall else tm.n_record,
+            "excluded_intervals": [[a, b] for a, b in self.inputs.intervals()],
+            "fault_episodes": sum(len(m.episodes) for m in self.inputs.monitors),
+            "sensor_faults": {m.name: [ep.to_dict() for ep in m.episodes] for m in self.inputs.monitors},
             "config_digest": self.cfg.digest(),
             "model": str(self.cfg.run.model),
             "seat": str(self.cfg.run.seat),
             "seed": int(self.cfg.run.seed),
         }
         summary.update(res)
+        if res.get("warning"):
+            self.get_logger().warning("metrics: " + res["warning"] + "; intervals [s] "
+                                      + json.dumps(summary["excluded_intervals"]))
         self.summary = summary
         self.pub.publish(cv.diagnostic_array(
             tm.final_ns, "metrics/final",
@@ -197,7 +290,7 @@ class MetricsNode(Node):
 
     def finish(self) -> None:
         """On shutdown: an interrupted run still gets a (marked incomplete) summary of what arrived."""
-        if self.summary is None:
+        if self.summary is None and not getattr(self, "exit_code", 0):
             try:
                 self._finalise(complete=False)
             except Exception as exc:  # shutting down: log, never raise from here

@@ -91,3 +91,31 @@ def test_bad_command_line_value(argv: list[str], needles: list[str]) -> None:
     line = _one_line(r)
     for n in needles:
         assert n in line, line
+
+
+@pytest.mark.parametrize("node,remap,topic,pub_type", [
+    ("metrics", "/seat/imu:=/seat/suspension", "/seat/suspension", "JointState"),
+    ("controller", "/seat/suspension:=/seat/imu", "/seat/imu", "Imu"),
+])
+def test_remapped_topic_with_wrong_type(node: str, remap: str, topic: str, pub_type: str) -> None:
+    """A subscription remapped onto a topic of another type: one line naming topic and types, exit 2."""
+    import rclpy
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu, JointState
+
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    try:
+        other = Node("wrong_type_publisher", context=ctx)
+        other.create_publisher({"Imu": Imu, "JointState": JointState}[pub_type], topic, 10)
+        args = [node, "--ros-args", "-r", remap]
+        if node == "controller":
+            args += ["-p", "overrides:=[run.seat=sac]"]
+        r = _run(args, timeout=60)
+        other.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    line = _one_line(r)
+    for n in (topic, f"sensor_msgs/msg/{pub_type}", "type mismatch", node):
+        assert n in line, line
