@@ -221,8 +221,17 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
                                         preexec_fn=(lambda k=nice: os.nice(k)) if nice else None)
         plant = procs["plant"]
         deadline = t0 + limit
+        lost_controller = False
         while plant.poll() is None:
             dead = [n for n in names if n != "plant" and procs[n].poll() is not None]
+            if "controller" in dead:
+                # fault tolerance (issue 7): the plant applies its fallback after reply_timeout and the
+                # run completes; the controller's exit code is reported (run.ok is False)
+                if not lost_controller:
+                    lost_controller = True
+                    print(f"compactor run: controller exited with code {procs['controller'].returncode}; "
+                          "the plant goes on with its fallback command", file=sys.stderr)
+                dead.remove("controller")
             if dead:
                 raise CompactorError(f"node {dead[0]} exited early with code {procs[dead[0]].returncode}"
                                      f" (log: {logs[dead[0]]})")

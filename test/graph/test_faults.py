@@ -1,12 +1,13 @@
 """Fault-tolerant graph runs (issue 7): a node killed mid-run, the recorder killed without closing its bag.
 
-The four nodes are started as separate OS processes with the command lines of ``compactor run``
-(``compactor_ros.cli.run`` helpers), on the session's unique ROS_DOMAIN_ID with a temporary ROS_LOG_DIR
-(test/conftest.py); every wait is bounded and every process is stopped by its PID. Truths: the step count
-of the configuration (one message per step per sensor topic, stamps on the k·dt grid), an independent reader
-(rosbags), ``compactor analyze`` as a subprocess (exit code, stderr). Ctrl-C on ``compactor run`` is tested
-in test_graph_run.py (exit 130, finalised bag); here the node processes are checked to be gone after it.
-"""
+The controller test runs ``compactor run``'s ``run_graph`` and SIGKILLs the controller by its PID; the
+recorder test starts the four nodes as separate OS processes with ``run_graph``'s command lines
+(``compactor_ros.cli.run`` helpers; run_graph itself stops when the recorder dies). All on the session's
+unique ROS_DOMAIN_ID with a temporary ROS_LOG_DIR (test/conftest.py); every wait is bounded and every
+process is stopped by its PID. Truths: the step count of the configuration (one message per step per
+sensor topic, stamps on the k·dt grid), an independent reader (rosbags), ``compactor analyze`` as a
+subprocess (exit code, stderr). Ctrl-C on ``compactor run``: exit 130, finalised bag, and no node process
+of the run left (test_graph_run.py checks the bag of a 1-D run; this one a 2-D sac+nss run)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -77,34 +79,37 @@ def _logs(tmp: Path) -> str:
 
 
 def test_controller_killed_plant_falls_back_and_run_completes(tmp_path: Path) -> None:
+    """`compactor run` (run_graph) with the controller SIGKILLed mid-run: the plant falls back after its
+    reply timeout, the run completes, the bag has one message per step per sensor topic."""
+    from compactor_ros.cli.run import run_graph
+
     cfg = load_config(None, ["run.model=2d", "run.seat=sac+nss", "run.duration_s=4.0", "run.warmup_s=1.0",
                              "run.seed=3"])
     bag = tmp_path / "bag"
-    procs = _launch(cfg, tmp_path, bag, ["-p", "reply_timeout:=0.5"])
-    try:
-        # kill the controller once the recorded interval has started (bag data on disk)
-        _wait_for(lambda: _progress(tmp_path, bag) > 200_000, 120, procs, "recording to start")
-        procs["controller"].send_signal(signal.SIGKILL)
-        procs["controller"].wait(timeout=10)
-        procs["plant"].wait(timeout=150)           # the run completes without the controller
-        end = time.monotonic() + 20
-        while not (tmp_path / "summary.json").exists() and time.monotonic() < end:
-            time.sleep(0.05)
-    finally:
-        _stop(procs, ["plant"])
-        _stop(procs, ["metrics"])
-        _stop(procs, ["recorder"])
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=5)
-    log = _logs(tmp_path)
-    assert procs["controller"].returncode == -signal.SIGKILL
-    assert procs["plant"].returncode == 0, log
-    assert procs["recorder"].returncode == 0 and procs["metrics"].returncode == 0, log
-    plant = yaml.safe_load((tmp_path / "plant.json").read_text())
-    assert plant["misses"] >= 1, plant                  # it did fall back
-    assert "applying" in (tmp_path / "plant.log").read_text()  # ... and said so
+    out: dict[str, object] = {}
+
+    def target() -> None:
+        try:
+            out["run"] = run_graph(cfg, bag, quiet=True, timeout=150.0,
+                                   extra_args={"plant": ["-p", "reply_timeout:=0.5"]})
+        except Exception as exc:  # reported by the assertion below
+            out["error"] = exc
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    deadline = time.monotonic() + 120
+    while th.is_alive() and _progress(tmp_path, bag) < 200_000 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    ctl = [p for p in _children(os.getpid()) if _is_node(p, "controller")]
+    assert len(ctl) == 1, ctl
+    os.kill(ctl[0], signal.SIGKILL)
+    th.join(timeout=200)
+    assert not th.is_alive(), "run_graph did not return"
+    assert "error" not in out, out.get("error")
+    run = out["run"]
+    assert run.exit_codes["controller"] == -signal.SIGKILL
+    assert all(c == 0 for n, c in run.exit_codes.items() if n != "controller"), run.logs
+    assert run.plant is not None and run.plant["misses"] >= 1          # it did fall back
     msgs = _read(bag)
     n = round(4.0 / 0.001)
     expect = round(1.0 / 0.001) * DT_NS + np.arange(n, dtype=np.int64) * DT_NS
@@ -114,6 +119,8 @@ def test_controller_killed_plant_falls_back_and_run_completes(tmp_path: Path) ->
     assert 0 < len(cmds) < n                             # commands stop with the controller ...
     assert np.all(np.diff(cmds) == DT_NS) and cmds[0] == expect[0]   # ... none lost before the kill
     assert msgs["/run/status"][-1][1].status[0].message == "finished"
+    assert run.summary is not None and run.summary["complete"] and run.summary["samples"] == n
+    assert run.analysis is not None and run.analysis["samples"] == n
 
 
 def test_recorder_sigkill_bag_readable_and_analyzed_with_warning(tmp_path: Path) -> None:
@@ -202,3 +209,12 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except OSError:
         return "gone"
+
+
+def _is_node(pid: int, name: str) -> bool:
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return False
+    return any(a.endswith(f"/{name}".encode()) or a == f"compactor_ros.nodes.{name}_node".encode()
+               for a in argv[:3])
