@@ -35,7 +35,7 @@ def _one_line(r: subprocess.CompletedProcess[str]) -> str:
 def yamls(tmp_path_factory) -> dict[str, Path]:
     d = tmp_path_factory.mktemp("cfg")
     files = {"negative": "seat: {k_s: -5}\n", "unknown": "seat: {k_sss: 3}\n", "syntax": "seat: {k_s: [\n",
-             "text": "seat: {k_s: soft}\n"}
+             "text": "seat: {k_s: soft}\n", "stale": "sensing: {monitor: {stale_after_s: -1.0}}\n"}
     out = {}
     for k, v in files.items():
         out[k] = d / f"{k}.yaml"
@@ -53,6 +53,10 @@ def yamls(tmp_path_factory) -> dict[str, Path]:
     ("controller", ["-p", "config_path:=/no/such/compactor.yaml"], ["/no/such/compactor.yaml"]),
     ("metrics", ["-p", "config_path:=/no/such/compactor.yaml"], ["/no/such/compactor.yaml"]),
     ("recorder", ["-p", "bag_path:=/proc/no/bag"], ["/proc/no/bag"]),
+    ("controller", ["-p", "deflection_source:=laser"], ["deflection_source", "laser"]),
+    ("metrics", ["-p", "resample_hz:=-5.0"], ["resample_hz", "range"]),
+    ("controller", ["-p", "deflection_source:=estimate",
+                    "-p", "overrides:=[run.seat=sac,controller.law=skyhook]"], ["estimate", "skyhook"]),
 ])
 def test_bad_ros_parameter(node: str, args: list[str], needles: list[str]) -> None:
     r = _run([node, "--ros-args", *args])
@@ -67,6 +71,8 @@ def test_bad_ros_parameter(node: str, args: list[str], needles: list[str]) -> No
     *[(n, "unknown", ["seat.k_sss"]) for n in ("plant", "controller", "metrics")],
     ("plant", "syntax", ["YAML"]),
     ("plant", "text", ["seat.k_s", "soft"]),
+    ("controller", "stale", ["sensing.monitor.stale_after_s", "-1"]),
+    ("metrics", "stale", ["sensing.monitor.stale_after_s", "-1"]),
 ])
 def test_bad_config_yaml(yamls, node: str, kind: str, needles: list[str]) -> None:
     r = _run([node, "--ros-args", "-p", f"config_path:={yamls[kind]}"])
