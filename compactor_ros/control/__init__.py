@@ -22,8 +22,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
+from compactor_ros.control import _kernel as _ck
 from compactor_ros.control.actuator import IdealActuator, SemiActiveDamper, semi_active_force
-from compactor_ros.control.fuzzy import TABLE3, FiredRule, FuzzyGainScheduler
+from compactor_ros.control.fuzzy import _CENTRES, _CONSEQUENTS, TABLE3, FiredRule, FuzzyGainScheduler
 from compactor_ros.control.fuzzy_pid import FuzzyPID
 from compactor_ros.control.pid import PID
 from compactor_ros.control.skyhook import Skyhook
@@ -77,27 +80,55 @@ class SeatController:
             self._semi = True
         else:
             raise ConfigError(f"controller.actuator: unknown actuator {self.actuator_name!r}")
+        # parameters of the compiled update (control/_kernel.py); the law/actuator objects above validate
+        # them and give the fired rules, the state lives in self.cs
+        cp = np.zeros(_ck.CP_LEN)
+        cp[_ck.CP_FUZZY] = 1.0 if self._fuzzy else 0.0
+        cp[_ck.CP_SEMI] = 1.0 if self._semi else 0.0
+        cp[_ck.CP_CS] = self.c_s
+        cp[_ck.CP_DT0] = self.dt0
+        self._cons = _CONSEQUENTS
+        if isinstance(self.law, FuzzyPID):
+            sch = self.law.scheduler
+            self._cons = sch._cons
+            cp[_ck.CP_INV_E] = sch._inv_e
+            cp[_ck.CP_INV_EC] = sch._inv_ec
+            cp[_ck.CP_KP_MIN], cp[_ck.CP_KP_SPAN] = self.law.kp_min, self.law.kp_span
+            cp[_ck.CP_KI_MIN], cp[_ck.CP_KI_SPAN] = self.law.ki_min, self.law.ki_span
+            cp[_ck.CP_KD_MIN], cp[_ck.CP_KD_SPAN] = self.law.kd_min, self.law.kd_span
+            cp[_ck.CP_ILIM] = self.law.pid.integral_limit
+        else:
+            cp[_ck.CP_CSKY] = self.law.c_sky
+        if isinstance(self.actuator, SemiActiveDamper):
+            cp[_ck.CP_CMIN] = self.actuator.c_min
+            cp[_ck.CP_FMAX] = self.actuator.f_max
+        cp[_ck.CP_TAU] = self.actuator.lag.tau
+        self.cp = cp
         self.reset()
 
     def reset(self) -> None:
         """Back to t = 0: integral, lag state and statistics cleared."""
         self.law.reset()
         self.actuator.reset()
-        self._t_prev: float | None = None
-        self._e = 0.0
-        self._ec = 0.0
-        self.last_u = 0.0
-        self.last_damper_force = 0.0
-        self._n = 0
-        self._n_clipped = 0
-        self._inj = 0.0
-        self._cmd_energy = 0.0
-        self._n_active = 0
-        self._active_energy = 0.0
-        self._diss = 0.0
-        self._max_u = 0.0
-        self._max_fd = 0.0
-        self._sum_K = [0.0, 0.0, 0.0]
+        self.cs = _ck.new_state()
+
+    @property
+    def last_u(self) -> float:
+        """The last command returned [N]."""
+        return float(self.cs[_ck.CS_LAST_U])
+
+    @property
+    def last_damper_force(self) -> float:
+        """Semi-active: the last realised damper force F_D [N] (0 for the ideal actuator)."""
+        return float(self.cs[_ck.CS_LAST_FD])
+
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(cp, cs, cons, centres)`` for :func:`compactor_ros.control._kernel.update` (the fused loop).
+
+        ``cs`` is this controller's live state: the fused loop advances it in place, so :meth:`stats` and
+        :meth:`last_rules` afterwards describe the fused run.
+        """
+        return self.cp, self.cs, self._cons, _CENTRES
 
     def update(self, t: float, e: float, ec: float, seat_vel: float) -> float:
         """Command u_c for the measurement at time ``t``, to be held over the next exchange.
@@ -119,57 +150,21 @@ class SeatController:
         float
             u_c [N], entering the seat equation as ``- u_c`` (eq. 18).
         """
-        if self._t_prev is None:
-            dt = self.dt0
-        else:
-            dt = t - self._t_prev
+        cs = self.cs
+        if cs[_ck.CS_HAS_T] != 0.0:
+            t_prev = float(cs[_ck.CS_T_PREV])
+            dt = t - t_prev
             if not dt > 0.0:
                 if dt == 0.0:
-                    return self.last_u
-                raise ModelError(f"controller: time went backwards (t = {t!r} s after {self._t_prev!r} s)")
-        self._t_prev = t
-        self._e = e
-        self._ec = ec
+                    return float(cs[_ck.CS_LAST_U])
+                raise ModelError(f"controller: time went backwards (t = {t!r} s after {t_prev!r} s)")
         if self._fuzzy:
-            u_law = self.law.step(e, ec, dt)  # type: ignore[union-attr]
-            K = self.law.last_K  # type: ignore[union-attr]
-            s = self._sum_K
-            s[0] += K[0]
-            s[1] += K[1]
-            s[2] += K[2]
-            f_star = self.c_s * ec + u_law
-        else:
-            if not math.isfinite(seat_vel):
-                raise ModelError(f"skyhook input seat_vel is not finite: {seat_vel!r}")
-            u_law = self.law.force(seat_vel)  # type: ignore[union-attr]
-            f_star = u_law
-        self._n += 1
-        if self._semi:
-            f_d = self.actuator.apply(f_star, ec, dt)  # type: ignore[call-arg]
-            if self.actuator.last_clipped:  # type: ignore[union-attr]
-                self._n_clipped += 1
-                if self._fuzzy:
-                    self.law.freeze_last()  # type: ignore[union-attr]
-            u = f_d - self.c_s * ec  # the plant keeps c_s ec: c_s ec + u_c = F_D
-            self.last_damper_force = f_d
-            self._inj -= f_d * ec * dt
-            self._diss += f_d * ec * dt
-            a = abs(f_d)
-            if a > self._max_fd:
-                self._max_fd = a
-        else:
-            u = self.actuator.apply(u_law, dt)  # type: ignore[call-arg]
-            self._inj -= u * ec * dt
-        p = -u * ec  # power of the command into the seat [W]
-        self._cmd_energy += p * dt
-        if p > 0.0:
-            self._n_active += 1
-            self._active_energy += p * dt
-        a = abs(u)
-        if a > self._max_u:
-            self._max_u = a
-        self.last_u = u
-        return u
+            if not (math.isfinite(e) and math.isfinite(ec)):
+                raise ModelError(f"fuzzy controller input is not finite: e={e!r}, ec={ec!r}")
+        elif not math.isfinite(seat_vel):
+            raise ModelError(f"skyhook input seat_vel is not finite: {seat_vel!r}")
+        # the same compiled function the fused in-process loop calls (bit-identical commands)
+        return _ck.update(float(t), float(e), float(ec), float(seat_vel), self.cp, cs, self._cons, _CENTRES)
 
     def stats(self) -> dict[str, Any]:
         """Run statistics (JSON-able).
@@ -184,32 +179,35 @@ class SeatController:
         ``max_abs_damper_force`` (max |F_D|) [N]; fuzzy-pid also ``mean_gains`` (mean K_p, K_i, K_d) and
         ``integral`` [m s].
         """
-        n = self._n
+        cs = self.cs
+        n = int(cs[_ck.CS_N])
         out: dict[str, Any] = {
             "law": self.law_name,
             "actuator": self.actuator_name,
             "n_updates": n,
-            "clipped_fraction": (self._n_clipped / n) if n else 0.0,
-            "injected_energy_J": float(self._inj),
-            "command_energy_J": float(self._cmd_energy),
-            "active_power_fraction": (self._n_active / n) if n else 0.0,
-            "active_energy_J": float(self._active_energy),
-            "max_abs_force": float(self._max_u),
+            "clipped_fraction": (float(cs[_ck.CS_N_CLIP]) / n) if n else 0.0,
+            "injected_energy_J": float(cs[_ck.CS_INJ]),
+            "command_energy_J": float(cs[_ck.CS_CMD]),
+            "active_power_fraction": (float(cs[_ck.CS_N_ACT]) / n) if n else 0.0,
+            "active_energy_J": float(cs[_ck.CS_ACT_E]),
+            "max_abs_force": float(cs[_ck.CS_MAX_U]),
         }
         if self._semi:
-            out["dissipated_energy_J"] = float(self._diss)
-            out["max_abs_damper_force"] = float(self._max_fd)
+            out["dissipated_energy_J"] = float(cs[_ck.CS_DISS])
+            out["max_abs_damper_force"] = float(cs[_ck.CS_MAX_FD])
         if self._fuzzy:
-            out["mean_gains"] = [float(s / n) if n else 0.0 for s in self._sum_K]
-            out["integral"] = float(self.law.integral)  # type: ignore[union-attr]
+            out["mean_gains"] = [float(cs[i]) / n if n else 0.0
+                                 for i in (_ck.CS_SUM_KP, _ck.CS_SUM_KI, _ck.CS_SUM_KD)]
+            out["integral"] = float(cs[_ck.CS_INT])
         return out
 
     def last_rules(self) -> list[tuple[int, str, str, float]]:
         """(rule number, e set, ec set, firing strength) of the rules that fired at the last update."""
-        if not self._fuzzy or self._t_prev is None:
+        cs = self.cs
+        if not self._fuzzy or cs[_ck.CS_HAS_T] == 0.0:
             return []
-        return [(r.index, r.e_set, r.ec_set, r.strength)
-                for r in self.law.fired_rules(self._e, self._ec)]  # type: ignore[union-attr]
+        return [(r.index, r.e_set, r.ec_set, r.strength)  # recomputed from the last inputs
+                for r in self.law.fired_rules(float(cs[_ck.CS_E]), float(cs[_ck.CS_EC]))]  # type: ignore[union-attr]
 
 
 def make_controller(cfg: Any) -> SeatController | None:

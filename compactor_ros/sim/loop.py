@@ -4,7 +4,9 @@ Timing: at exchange k the plant's measurement m_k (at t_k = k·dt) goes to the c
 ``u_k = ctrl.update(m_k.t, m_k.e, m_k.ec, m_k.seat_vel)``, and the plant integrates [t_k, t_k+1) with
 u_k held.
 The warm-up (``run.warmup_s``) is simulated with the controller in the loop and then discarded. Seats
-without a controller (passive, nss) run the whole loop inside numba (identical results, see the tests).
+without a controller (passive, nss) run the whole loop inside numba, and so do the controlled seats with a
+:class:`~compactor_ros.control.SeatController` (the fused loop of ``sim/_fused.py``); any other controller
+object is stepped from Python. All paths give bit-identical results (see the tests).
 """
 
 from __future__ import annotations
@@ -83,6 +85,31 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
                 progress(k / max(n_tot - 1, 1))
         u_rec = np.zeros(n_r)
         stats: dict[str, Any] = {}
+    elif hasattr(ctrl, "kernel_args"):
+        # fused: controller updates inside the plant's whole-run kernel (sim/_fused.py), the same compiled
+        # functions Plant.step and SeatController.update call, so bit-identical to the per-step loop below
+        from compactor_ros.sim._fused import run_closed
+
+        ctrl.reset()
+        cp, cs, cons, centres = ctrl.kernel_args()
+        meas = np.empty(kn.M_LEN)
+        meas[:] = (m0.t, m0.seat_acc, m0.floor_acc, m0.e, m0.ec, m0.seat_vel, m0.force, m0.u)
+        u_rec = np.zeros(n_r)
+        chunk = max(1, n_tot // 100) if progress else n_tot
+        k_last = n_tot - 1  # exchanges 0 … n_tot − 2 advance the plant; the last update only answers m_last
+        while plant.k < k_last:
+            k_stop = plant._floor_for(plant.k, min(k_last, plant.k + chunk))
+            bad = run_closed(plant.k, k_stop, n_tot, n_w, plant.y, *plant._args, plant._work, plant._aux,
+                             plant._stats, meas, cp, cs, cons, centres, out, u_rec)
+            if bad >= 0:
+                plant.k = bad
+                plant._check(1, bad)
+            plant.k = k_stop
+            if progress:
+                progress(plant.k / n_tot)
+        run_closed(k_last, n_tot, n_tot, n_w, plant.y, *plant._args, plant._work, plant._aux, plant._stats,
+                   meas, cp, cs, cons, centres, out, u_rec)
+        stats = dict(ctrl.stats())
     else:
         ctrl.reset()
         meas = np.empty(kn.M_LEN)

@@ -1,0 +1,43 @@
+"""Fused closed loop: plant exchanges and controller updates in one numba kernel (seats sac, sac+nss).
+
+:func:`run_closed` is the loop of :func:`compactor_ros.sim.loop.simulate` written out in numba: at exchange
+k the controller answers the measurement m_k (``control._kernel.update``, the function
+``SeatController.update`` calls), and the plant integrates [t_k, t_k+1) with u_k held
+(``model._kernel.advance``, the function ``Plant.step`` calls). Same compiled functions, same order, so the
+result is bit-identical to stepping the plant and the controller one call at a time (and to the node graph).
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from compactor_ros.control._kernel import update
+from compactor_ros.model._kernel import IP_SUB, M_LEN, advance
+
+
+@njit(cache=True)
+def run_closed(k_start, k_end, n_total, n_warm, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz,
+               el_idx, el_val, el_par, el_soil, cs_idx, cs_val, sp, fp, ip, tracks, floor, trig, work, aux,
+               stats, meas, cp, cs, cons, centres, out, u_rec):
+    """Exchanges k_start … k_end − 1 of the closed loop, from the measurement m_{k_start} in ``meas``.
+
+    For each k: u_k = update(m_k); m_k and u_k go to ``out[:, k − n_warm]`` / ``u_rec[k − n_warm]`` when
+    inside the recorded interval; unless k is the last exchange (n_total − 1) the plant advances to m_{k+1}
+    (left in ``meas``). Returns −1, or the exchange index at which the state became non-finite.
+    """
+    n_rec = out.shape[1]
+    n_sub = ip[IP_SUB]
+    for k in range(k_start, k_end):
+        u = update(meas[0], meas[3], meas[4], meas[5], cp, cs, cons, centres)
+        r = k - n_warm
+        if 0 <= r < n_rec:
+            for m in range(M_LEN):
+                out[m, r] = meas[m]
+            u_rec[r] = u
+        if k < n_total - 1:
+            bad = advance(k, u, n_sub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, el_idx, el_val,
+                          el_par, el_soil, cs_idx, cs_val, sp, fp, ip, tracks, floor, trig, work, aux, stats,
+                          meas)
+            if bad:
+                return k
+    return -1

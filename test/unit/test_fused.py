@@ -1,0 +1,123 @@
+"""Fused closed loop (sim/_fused.py) == per-step loop (Plant.step + SeatController.update), bit for bit.
+
+The ROS node graph steps the plant and the controller one call at a time in separate processes; the in-process
+``simulate()`` runs both inside one numba kernel. The truth here is the manual per-step loop written in the
+test itself (the graph's timing: u_k from m_k, plant integrates [t_k, t_k+1) with u_k held); the fused
+result must equal it exactly (``==`` on every float), and so must the controller statistics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from compactor_ros.config import load_config
+from compactor_ros.control import make_controller
+from compactor_ros.model.plant import Plant
+from compactor_ros.sim import simulate
+
+FIELDS = ("t", "seat_acc", "floor_acc", "e", "ec", "seat_vel", "force")
+
+
+def manual_loop(cfg, plant_cls=Plant):
+    """The per-step reference: Plant.step(u) and make_controller(cfg).update(...) from Python."""
+    plant = plant_cls(cfg)
+    ctrl = make_controller(cfg)
+    ctrl.reset()
+    m = plant.reset()
+    n_w, n_r = plant.n_warmup, plant.n_record
+    rows = {f: [] for f in FIELDS}
+    u_rec = []
+    for k in range(n_w + n_r):
+        u = ctrl.update(m.t, m.e, m.ec, m.seat_vel)
+        if k >= n_w:
+            for f in FIELDS:
+                rows[f].append(getattr(m, f))
+            u_rec.append(u)
+        if k < n_w + n_r - 1:
+            m = plant.step(u)
+    return {f: np.array(v) for f, v in rows.items()}, np.array(u_rec), ctrl, plant
+
+
+def assert_identical(res, ref, u_ref):
+    for f in FIELDS:
+        got = getattr(res, f)
+        assert got.shape == ref[f].shape
+        assert np.array_equal(got, ref[f]), f"{f}: max diff {np.max(np.abs(got - ref[f]))}"
+    assert np.array_equal(res.u, u_ref)
+
+
+CASES = [
+    # (model, seat, law, actuator, lag_s)
+    ("1d", "sac", "fuzzy-pid", "ideal", 0.0),
+    ("1d", "sac+nss", "fuzzy-pid", "ideal", 0.0),
+    ("1d", "sac", "fuzzy-pid", "semi-active", 0.0),
+    ("1d", "sac+nss", "fuzzy-pid", "semi-active", 0.01),
+    ("1d", "sac", "fuzzy-pid", "ideal", 0.01),
+    ("1d", "sac+nss", "skyhook", "ideal", 0.0),
+    ("1d", "sac", "skyhook", "semi-active", 0.0),
+    ("1d", "sac+nss", "skyhook", "semi-active", 0.02),
+    ("1d", "sac", "skyhook", "ideal", 0.01),
+    ("3d", "sac+nss", "fuzzy-pid", "semi-active", 0.01),
+]
+
+
+@pytest.mark.parametrize(("model", "seat", "law", "actuator", "lag"), CASES)
+def test_fused_equals_per_step(model, seat, law, actuator, lag):
+    cfg = load_config(overrides={
+        "run.model": model, "run.seat": seat, "controller.law": law, "controller.actuator": actuator,
+        "controller.lag_s": lag, "run.duration_s": 1.0 if model == "3d" else 2.0, "run.warmup_s": 0.3,
+        "controller.f_max": 500.0,  # lowest allowed limit: the semi-active damper clips (anti-windup)
+    })
+    ref, u_ref, ctrl_ref, plant_ref = manual_loop(cfg)
+    ctrl = make_controller(cfg)
+    res = simulate(cfg, controller=ctrl)
+    assert_identical(res, ref, u_ref)
+    assert res.controller_stats == ctrl_ref.stats()
+    assert res.plant_stats == plant_ref.stats()
+    assert ctrl.last_rules() == ctrl_ref.last_rules()
+    assert np.any(u_ref != 0.0)
+    if actuator == "semi-active":
+        assert 0.0 < res.controller_stats["clipped_fraction"] < 1.0
+
+
+def test_fused_rig_across_floor_windows():
+    """Seat rig: the floor motion is sampled in windows; chunks of the fused loop follow them exactly."""
+
+    class SmallWindowPlant(Plant):
+        FLOOR_WINDOW = 700
+
+    cfg = load_config(overrides={
+        "run.model": "1d", "run.seat": "sac+nss", "rig.kind": "sweep", "run.duration_s": 2.0,
+        "run.warmup_s": 0.25, "controller.actuator": "semi-active", "controller.lag_s": 0.005,
+    })
+    ref, u_ref, ctrl_ref, _ = manual_loop(cfg, SmallWindowPlant)
+    fracs = []
+    res = simulate(cfg, progress=fracs.append, plant=SmallWindowPlant(cfg))
+    assert_identical(res, ref, u_ref)
+    assert res.controller_stats == ctrl_ref.stats()
+    assert fracs[-1] == 1.0 and len(fracs) > 10
+
+
+def test_python_controller_object_still_stepped():
+    """A controller that is not a SeatController (no kernel) runs the per-step loop, same numbers."""
+    cfg = load_config(overrides={"run.model": "1d", "run.seat": "sac", "run.duration_s": 1.0,
+                                 "run.warmup_s": 0.1})
+
+    class Wrapped:
+        def __init__(self):
+            self.inner = make_controller(cfg)
+
+        def reset(self):
+            self.inner.reset()
+
+        def update(self, t, e, ec, v):
+            return self.inner.update(t, e, ec, v)
+
+        def stats(self):
+            return self.inner.stats()
+
+    res_py = simulate(cfg, controller=Wrapped())
+    res = simulate(cfg)
+    assert np.array_equal(res.seat_acc, res_py.seat_acc) and np.array_equal(res.u, res_py.u)
+    assert res.controller_stats == res_py.controller_stats
