@@ -1,7 +1,8 @@
 """Wall time and real-time factor of in-process runs (issue 2 performance target: ≥ 100× real time).
 
 Measures, for the 3-D model with the NSS seat (60 s recorded + 10 s warm-up, the paper's base case) and a few
-other cases:
+other cases (controlled seats: the fused closed loop of sim/_fused.py, and once the per-step path the node
+graph uses, Plant.step + SeatController.update from Python, for comparison):
 * ``cold``: first run in a fresh process (numba cache loaded, terrain built, plant assembled); the
   ``fresh`` row runs with an empty ``NUMBA_CACHE_DIR``, so its cold time includes compiling the kernel;
 * ``warm``: the same run again in the same process (integration only, plus plant construction);
@@ -25,11 +26,18 @@ CASES = [
     ("3d", "nss", 60.0, "fresh"),  # empty numba cache: includes compiling the kernel
     ("3d", "nss", 60.0),
     ("3d", "passive", 60.0),
+    ("3d", "sac+nss", 60.0, "fresh"),  # compiles the fused closed-loop kernel too
     ("3d", "sac+nss", 60.0),
+    ("3d", "sac", 60.0),
+    ("3d", "sac+nss", 60.0, "cached", "semi-active"),
+    ("3d", "sac+nss", 60.0, "cached", "skyhook"),
+    ("3d", "sac+nss", 60.0, "per-step"),  # Plant.step + SeatController.update from Python (graph's path)
     ("2d", "nss", 60.0),
     ("1d", "nss", 60.0),
 ]
-CASES = [c if len(c) == 4 else (*c, "cached") for c in CASES]
+CASES = [(*c, *("cached", "")[len(c) - 3:]) for c in CASES]
+_VARIANTS = {"": {}, "semi-active": {"controller.actuator": "semi-active", "controller.lag_s": 0.01},
+             "skyhook": {"controller.law": "skyhook"}}
 
 _CHILD = r"""
 import json, sys, time
@@ -37,16 +45,32 @@ t_import = time.perf_counter()
 from compactor_ros.config import load_config
 from compactor_ros.model.plant import Plant
 from compactor_ros.sim import simulate
-model, seat, dur = sys.argv[1], sys.argv[2], float(sys.argv[3])
-cfg = load_config(overrides={"run.model": model, "run.seat": seat, "run.duration_s": dur})
+model, seat, dur, mode = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4]
+ov = {"run.model": model, "run.seat": seat, "run.duration_s": dur, **json.loads(sys.argv[5])}
+cfg = load_config(overrides=ov)
 sim_t = float(cfg.run.duration_s) + float(cfg.run.warmup_s)
+
+
+class PerStep:  # hides the controller's kernel: simulate() then steps plant and controller from Python
+    def __init__(self, c):
+        self.c = c
+        self.update, self.reset, self.stats = c.update, c.reset, c.stats
+
+
+def run(plant=None):
+    if mode == "per-step":
+        from compactor_ros.control import make_controller
+        return simulate(cfg, plant=plant, controller=PerStep(make_controller(cfg)))
+    return simulate(cfg, plant=plant)
+
+
 t0 = time.perf_counter()
-res = simulate(cfg)
+res = run()
 cold = time.perf_counter() - t0
 t0 = time.perf_counter(); c0 = time.process_time()
 p = Plant(cfg)
 build = time.perf_counter() - t0
-res = simulate(cfg, plant=p)
+res = run(p)
 warm = time.perf_counter() - t0
 cpu = time.process_time() - c0
 print(json.dumps({"model": model, "seat": seat, "sim_s": sim_t, "cold_s": cold, "warm_s": warm,
@@ -61,32 +85,36 @@ def main() -> int:
     args = ap.parse_args()
     cases = CASES[:2] if args.quick else CASES
     rows = []
-    for model, seat, dur, cache in cases:
+    for model, seat, dur, cache, variant in cases:
         t0 = time.perf_counter()
         env = dict(os.environ)
         with tempfile.TemporaryDirectory(prefix="bench-numba-") as tmp:
             if cache == "fresh":
                 env["NUMBA_CACHE_DIR"] = tmp
-            r = subprocess.run([sys.executable, "-c", _CHILD, model, seat, str(dur)], capture_output=True,
-                               text=True, timeout=900, env=env)
+            r = subprocess.run([sys.executable, "-c", _CHILD, model, seat, str(dur), cache,
+                                json.dumps(_VARIANTS[variant])], capture_output=True, text=True, timeout=900,
+                               env=env)
         if r.returncode != 0:
             print(r.stderr, file=sys.stderr)
             return 1
         row = json.loads(r.stdout.strip().splitlines()[-1])
         row["process_s"] = time.perf_counter() - t0
         row["cache"] = cache
+        row["seat"] = seat + (f"/{variant}" if variant else "")
         rows.append(row)
-    hdr = (f"{'model':5} {'seat':8} {'cache':6} {'sim s':>6} {'cold s':>7} {'RTF cold':>8} {'warm s':>7} "
+    hdr = (f"{'model':5} {'seat':20} {'cache':8} {'sim s':>6} {'cold s':>7} {'RTF cold':>8} {'warm s':>7} "
            f"{'RTF warm':>8} {'cpu s':>6} {'RTF cpu':>8} {'build s':>7}")
     print(hdr)
     print("-" * len(hdr))
     for r in rows:
-        print(f"{r['model']:5} {r['seat']:8} {r['cache']:6} {r['sim_s']:6.0f} {r['cold_s']:7.3f} "
+        print(f"{r['model']:5} {r['seat']:20} {r['cache']:8} {r['sim_s']:6.0f} {r['cold_s']:7.3f} "
               f"{r['sim_s'] / r['cold_s']:8.0f} {r['warm_s']:7.3f} {r['sim_s'] / r['warm_s']:8.0f} "
               f"{r['warm_cpu_s']:6.3f} "
               f"{r['sim_s'] / r['warm_cpu_s']:8.0f} {r['build_s']:7.3f}")
     print("RTF = simulated time incl. warm-up / wall (cpu: / process CPU time). cold = first run in a fresh "
-          "process (numba cache load, terrain, plant); warm = second run (plant rebuilt).")
+          "process (numba cache load, terrain, plant); warm = second run (plant rebuilt). sac/sac+nss run "
+          "the fused closed loop (sim/_fused.py) unless 'per-step' (Plant.step + SeatController.update from "
+          "Python, the node graph's path); semi-active = semi-active damper with 10 ms lag.")
     return 0
 
 
