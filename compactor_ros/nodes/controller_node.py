@@ -124,7 +124,9 @@ class ControllerNode(Node):
                                                v["topics.diagnostics"], _qos.topic_qos("status"))
         self._diag_period = float(v["diagnostics_period"])
         self._next_diag = 0.0
-        self.create_timer(lim.stale_after_s / 5.0, self._tick, clock=self._rx)
+        # the tick itself runs on the steady clock in both modes (a sim-clock timer is re-evaluated on every
+        # /clock message, i.e. every step); what it compares is receive time on self._rx
+        self.create_timer(lim.stale_after_s / 2.0, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _now(self, stamp_s: float | None = None) -> float:
         """Receive time [s]. Sim time: never before the stamp (/clock and data are not ordered)."""
