@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from compactor_ros.control.fuzzy import _gains_jit
+from compactor_ros.model._jitcache import depend_on
 
 # ---- cp (float64): parameters ------------------------------------------------------------------------
 (CP_FUZZY, CP_SEMI, CP_CS, CP_DT0, CP_INV_E, CP_INV_EC, CP_KP_MIN, CP_KP_SPAN, CP_KI_MIN, CP_KI_SPAN,
@@ -33,6 +34,8 @@ CP_LEN = 17
  CS_N_FROZEN, CS_LAG_Y, CS_LAG_DT, CS_LAG_A, CS_LAG_G, CS_E, CS_EC, CS_KP, CS_KI, CS_KD,
  CS_CLIPPED) = range(31)
 CS_LEN = 31
+#: modules whose jitted functions :func:`update` calls (numba's cache does not track them)
+DEPS = ("compactor_ros.control.fuzzy",)
 
 
 def new_state() -> np.ndarray:
@@ -167,3 +170,6 @@ def update(t, e, ec, seat_vel, cp, cs, cons, centres):
         cs[CS_MAX_U] = a
     cs[CS_LAST_U] = u
     return u
+
+
+depend_on(update, DEPS)

@@ -11,7 +11,10 @@ from __future__ import annotations
 
 from numba import njit
 
+from compactor_ros.control import _kernel as _ck
 from compactor_ros.control._kernel import update
+from compactor_ros.model import _kernel as _mk
+from compactor_ros.model._jitcache import depend_on
 from compactor_ros.model._kernel import IP_SUB, M_LEN, advance
 
 
@@ -41,3 +44,7 @@ def run_closed(k_start, k_end, n_total, n_warm, y, mi_nnz, mi_idx, mi_val, grav,
             if bad:
                 return k
     return -1
+
+
+# recompile when any callee's source changes (numba's cache only watches this file)
+depend_on(run_closed, ("compactor_ros.control._kernel", "compactor_ros.model._kernel", *_ck.DEPS, *_mk.DEPS))

@@ -121,3 +121,41 @@ def test_python_controller_object_still_stepped():
     res = simulate(cfg)
     assert np.array_equal(res.seat_acc, res_py.seat_acc) and np.array_equal(res.u, res_py.u)
     assert res.controller_stats == res_py.controller_stats
+
+
+def test_cache_recompiles_when_a_callee_module_changes(tmp_path):
+    """numba's cache watches only the caller's file; depend_on() adds the callees' sources."""
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    pkg = tmp_path / "jcpkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    callee = "from numba import njit\n\n@njit(cache=True)\ndef g(x):\n    return x + {}\n"
+    (pkg / "callee.py").write_text(callee.format("1.0"))
+    (pkg / "caller.py").write_text(textwrap.dedent("""
+        from numba import njit
+        from compactor_ros.model._jitcache import depend_on
+        from jcpkg.callee import g
+
+        @njit(cache=True)
+        def f(x):
+            return 2.0 * g(x)
+
+        depend_on(f, ("jcpkg.callee",))
+    """))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+    code = "from jcpkg.caller import f; print(f(1.0))"
+
+    def run():
+        r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        return float(r.stdout.strip())
+
+    assert run() == 4.0
+    assert run() == 4.0  # from the cache
+    (pkg / "callee.py").write_text(callee.format("5.0"))
+    assert run() == 12.0  # the caller was recompiled against the edited callee
