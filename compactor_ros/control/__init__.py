@@ -15,6 +15,12 @@ the plant always keeps its passive damper c_s ec. Hence
   (dissipative, force-limited, control/actuator.py), and the controller **returns
   u_c = F_D - c_s ec**, so that the plant's c_s ec + u_c is exactly the damper force F_D.
   Anti-windup: while F_D != F* the Fuzzy-PID integral is frozen.
+
+**Implementation.** :class:`SeatController` keeps its state in a small array and runs each update as one
+compiled function (``control/_kernel.py``), the same function the in-process fused loop calls from inside the
+plant kernel (``sim/_fused.py``): the node graph (one ``update`` per message) and ``compactor sim`` give
+bit-identical commands. The classes below (:class:`FuzzyPID`, :class:`PID`, :class:`Skyhook`, actuators) are
+the documented reference of the same arithmetic (test/unit/test_fused.py checks equality to the last bit).
 """
 
 from __future__ import annotations

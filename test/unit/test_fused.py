@@ -159,3 +159,55 @@ def test_cache_recompiles_when_a_callee_module_changes(tmp_path):
     assert run() == 4.0  # from the cache
     (pkg / "callee.py").write_text(callee.format("5.0"))
     assert run() == 12.0  # the caller was recompiled against the edited callee
+
+
+def reference_update(law, act, c_s, semi, fuzzy, dt, e, ec, v):
+    """The controller composed from the documented Python classes (FuzzyPID/Skyhook, actuators), one step."""
+    if fuzzy:
+        u_law = law.step(e, ec, dt)
+        f_star = c_s * ec + u_law
+    else:
+        u_law = law.force(v)
+        f_star = u_law
+    if semi:
+        f_d = act.apply(f_star, ec, dt)
+        if act.last_clipped and fuzzy:
+            law.freeze_last()
+        return f_d - c_s * ec
+    return act.apply(u_law, dt)
+
+
+@pytest.mark.parametrize(("law_name", "actuator", "lag"), [
+    ("fuzzy-pid", "ideal", 0.0), ("fuzzy-pid", "ideal", 0.01), ("fuzzy-pid", "semi-active", 0.0),
+    ("fuzzy-pid", "semi-active", 0.02), ("skyhook", "ideal", 0.005), ("skyhook", "semi-active", 0.01),
+])
+def test_kernel_equals_reference_classes(law_name, actuator, lag):
+    """SeatController's compiled update == FuzzyPID/PID/Skyhook + IdealActuator/SemiActiveDamper in Python."""
+    from compactor_ros.control import FuzzyPID, IdealActuator, SemiActiveDamper, Skyhook
+
+    cfg = load_config(overrides={"run.seat": "sac", "controller.law": law_name,
+                                 "controller.actuator": actuator, "controller.lag_s": lag,
+                                 "controller.f_max": 500.0})
+    c = cfg.controller
+    c_s = float(cfg.seat.c_s)
+    fuzzy, semi = law_name == "fuzzy-pid", actuator == "semi-active"
+    law = FuzzyPID(cfg) if fuzzy else Skyhook(cfg)
+    act = SemiActiveDamper(c.c_min_factor * c_s, c.f_max, lag) if semi else IdealActuator(lag)
+    ctrl = make_controller(cfg)
+    rng = np.random.default_rng(3)
+    dt = float(cfg.run.dt_exchange)
+    t = np.arange(3000) * dt
+    e = 0.015 * np.sin(2 * np.pi * 1.7 * t) + 0.002 * rng.standard_normal(t.size)  # beyond e_max at times
+    ec = 0.3 * np.cos(2 * np.pi * 1.7 * t) + 0.05 * rng.standard_normal(t.size)
+    v = 0.2 * np.sin(2 * np.pi * 2.3 * t + 0.4)
+    n_diff = 0
+    for k in range(t.size):
+        u = ctrl.update(float(t[k]), float(e[k]), float(ec[k]), float(v[k]))
+        dt_k = dt if k == 0 else float(t[k]) - float(t[k - 1])  # the controller's dt = t - t_prev
+        u_ref = reference_update(law, act, c_s, semi, fuzzy, dt_k, float(e[k]), float(ec[k]), float(v[k]))
+        n_diff += u != u_ref
+    assert n_diff == 0
+    if semi:
+        assert 0.0 < ctrl.stats()["clipped_fraction"] < 1.0
+    if fuzzy:
+        assert ctrl.stats()["integral"] == law.integral
