@@ -75,7 +75,7 @@ def _e(k):
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf, "saturated"])
-def test_bad_values_safe_state_entered_and_left(ctx, bad) -> None:
+def test_bad_values_safe_state_entered_and_left(ctx, capfd, bad) -> None:
     fake = FakeCtrl()
     sat = ["sensing.monitor.saturation=0.05"] if bad == "saturated" else []   # |e| full scale 5 cm
     node, b = _controller(ctx, fake, overrides=sat)
@@ -95,6 +95,8 @@ def test_bad_values_safe_state_entered_and_left(ctx, bad) -> None:
     assert len(node.fault_log) == 2 and "sensor fault" in node.fault_log[0]   # once per start / end
     assert "recovered" in node.fault_log[1]
     assert ("nonfinite" if bad != "saturated" else "saturated") in node.fault_log[0]
+    err = capfd.readouterr().err                                        # the node's own log lines
+    assert err.count("/seat/suspension: sensor fault") == 1 and err.count("/seat/suspension: recovered") == 1
     assert 1 in _levels(b) and _levels(b)[-1] == 0                     # diagnostics: safe, then ok
     _, _, kv = cv.diagnostic_values(b.diags[-1])
     assert kv["suspension.episodes"] == "1" and kv["safe_samples"] == str(len(safe))
