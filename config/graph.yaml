@@ -32,14 +32,18 @@ plant:
 controller:
   ros__parameters:
     rules_decimation: 100       # fired rules on /controller/rules every 100 steps (10 Hz at 1 kHz)
+    deflection_source: sensor   # sensor (/seat/suspension) | estimate (from the seat and floor IMUs)
+    diagnostics_period: 1.0     # s between sensor-fault diagnostics messages
     topics:
       suspension: /seat/suspension
       command: /seat/command
       rules: /controller/rules
+      diagnostics: /diagnostics
 
 metrics:
   ros__parameters:
     publish_period: 1.0         # s of sim time between running values on /metrics
+    resample_hz: 0.0            # 0 = lock-step pairing by stamp; > 0 = wall-clock mode resampled to this rate
     ack_every: 50
     topics:
       seat_imu: /seat/imu

@@ -103,6 +103,8 @@ TOPICS: dict[str, TopicSpec] = {
                   description="seat_actuator effort u_c [N], stamp = the step it answers"),
         TopicSpec("rules", "/controller/rules", "diagnostic_msgs/msg/DiagnosticArray", dict(STATUS_QOS),
                   description="fuzzy rules that fired, decimated"),
+        TopicSpec("diagnostics", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", dict(STATUS_QOS),
+                  description="controller sensor-fault state (safe state, episodes), at events and 1 Hz"),
         TopicSpec("metrics", "/metrics", "diagnostic_msgs/msg/DiagnosticArray", dict(STATUS_QOS),
                   description="running ISO 2631-1 metrics at 1 Hz of sim time, and the final summary"),
         TopicSpec("status", "/run/status", "diagnostic_msgs/msg/DiagnosticArray", dict(LATCHED_QOS),
