@@ -120,7 +120,8 @@ def cdr_joint_state(t_ns: int, names: Sequence[str], position: Sequence[float], 
     return w.bytes()
 
 
-def _fmt(v: Any) -> str:
+def diagnostic_value_text(v: Any) -> str:
+    """KeyValue text of a diagnostic value: floats in repr (round-trip), containers as JSON."""
     if isinstance(v, float):
         return repr(v)
     if isinstance(v, (dict, list, tuple)):
@@ -141,7 +142,7 @@ def cdr_diagnostic_array(t_ns: int, name: str, values: Mapping[str, Any], messag
     w.u32(len(values))
     for k, v in values.items():
         w.string(str(k))
-        w.string(_fmt(v))
+        w.string(diagnostic_value_text(v))
     return w.bytes()
 
 

@@ -160,7 +160,7 @@ def _table(rec: dict[str, Any]) -> str:
     rows = [
         ("samples / duration", f"{rec['samples']} / {rec['duration_s']:.3f} s at {rec['fs_hz']:.6g} Hz"
                                + (" (resampled)" if t["resampled"] else "")),
-        ("timing", f"jitter std {t['jitter_std_s'] * 1e6:.3g} us, max {t['jitter_max_s'] * 1e6:.3g} us, "
+        ("timing", f"jitter std {t['jitter_std_s'] * 1e6:.3f} us, max {t['jitter_max_s'] * 1e6:.3f} us, "
                    f"{len(t['gaps'])} gap(s), {rec['out_of_order']} out of order, {rec['duplicates']} dup."),
         ("raw z mean", f"{rec['raw_z_mean']:.4f} m/s² (gravity {rec['gravity_subtracted']} subtracted)"),
         ("a_rms (eq 23)", f"{f(rec['a_rms'])} m/s²"),

@@ -7,7 +7,6 @@ in-process loop uses the same arithmetic, so both paths see bit-identical times)
 
 from __future__ import annotations
 
-import json
 import math
 import struct
 from collections.abc import Mapping
@@ -18,6 +17,8 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
+
+from compactor_ros.bag.simbag import diagnostic_value_text
 
 __all__ = [
     "ACK_NONE_NS",
@@ -151,19 +152,12 @@ def ack_ns(msg: Header) -> tuple[str, int]:
     return msg.frame_id, stamp_ns(msg.stamp)
 
 
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, (dict, list, tuple)):
-        return json.dumps(v, default=str)
-    return "" if v is None else str(v)
-
-
 def diagnostic_array(t_ns: int, name: str, values: Mapping[str, Any], message: str = "",
                      level: int = 0, hardware_id: str = "compactor_ros") -> DiagnosticArray:
     """A DiagnosticArray with one status whose KeyValues are ``values`` (floats in repr: round-trip)."""
     st = DiagnosticStatus(level=bytes([level]), name=name, message=message, hardware_id=hardware_id,
-                          values=[KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()])
+                          values=[KeyValue(key=str(k), value=diagnostic_value_text(v))
+                                  for k, v in values.items()])
     return DiagnosticArray(header=Header(stamp=ns_to_time(t_ns)), status=[st])
 
 
