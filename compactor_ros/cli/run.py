@@ -120,6 +120,24 @@ def _str_list(items: list[str]) -> str:
     return "[" + ",".join(items) + "]" if items else "['']"
 
 
+def _child_setup(nice: int) -> None:
+    """In each node process before exec: lower priority if asked, and die with ``compactor run``.
+
+    Nodes run in their own sessions (``start_new_session``), so a terminal's Ctrl-C reaches only
+    ``compactor run``, which then stops them in order (plant first, recorder last: nothing in flight is
+    lost). PR_SET_PDEATHSIG makes the kernel send SIGTERM to a node whose runner died (even by SIGKILL),
+    so no node outlives it.
+    """
+    if nice:
+        os.nice(nice)
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG = 1 (Linux)
+    except (OSError, AttributeError):
+        pass
+
+
 def _stop(procs: dict[str, subprocess.Popen[bytes]], names: list[str], grace: float = 15.0) -> None:
     """SIGINT by PID, bounded wait, then SIGTERM, then SIGKILL."""
     for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
@@ -218,7 +236,8 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
             nice = consumer_nice if n in ("metrics", "recorder") else 0
             procs[n] = subprocess.Popen(_executable(n) + common + per_node[n], env=env,
                                         stdout=fh, stderr=err, stdin=subprocess.DEVNULL,
-                                        preexec_fn=(lambda k=nice: os.nice(k)) if nice else None)
+                                        start_new_session=True,
+                                        preexec_fn=lambda k=nice: _child_setup(k))
         plant = procs["plant"]
         deadline = t0 + limit
         lost_controller = False
