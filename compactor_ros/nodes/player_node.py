@@ -372,6 +372,11 @@ class BagPlayer(Node):
             return None
         return self._t_first_ns + round((now - self._wall0) * self.options.rate * 1e9)
 
+    def drain(self, timeout_s: float = 2.0) -> bool:
+        """After the last message: bounded wait for reliable subscribers' acknowledgements."""
+        pubs = list(self._pubs.values()) + ([self._clock_pub] if self._clock_pub else [])
+        return _drain_publishers(pubs, timeout_s)
+
     def poll(self, now: float) -> float | None:
         """Publish what is due at wall time ``now`` [s]; seconds until the next message, None at the end."""
         if self._wall0 is None:
@@ -409,6 +414,18 @@ class BagPlayer(Node):
         return max(wait, 0.0)
 
 
+def _drain_publishers(pubs: list[Any], timeout_s: float) -> bool:
+    """Wait (bounded) until reliable subscribers acknowledged every sample, so exiting loses none."""
+    from rclpy.duration import Duration
+
+    end = time.monotonic() + timeout_s
+    ok = True
+    for pub in pubs:
+        left = max(end - time.monotonic(), 0.0)
+        ok = pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))) and ok
+    return ok
+
+
 def play(options: PlayOptions, *, context: Any = None, deadline_s: float | None = None,
          clock: Any = time.monotonic) -> int:
     """Run a whole playback in this process (rclpy must be initialised on ``context``); message count.
@@ -437,6 +454,7 @@ def play(options: PlayOptions, *, context: Any = None, deadline_s: float | None 
             if t_end is not None:
                 wait = min(wait, max(t_end - now, 0.0))
             executor.spin_once(timeout_sec=min(wait, 0.05))
+        node.drain()
         node.get_logger().info(f"played {node.published} message(s)")
         return node.published
     finally:
