@@ -227,3 +227,26 @@ def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], tuple[float, ...]
     vel, off = _f64_seq(data, off)
     eff, off = _f64_seq(data, off)
     return stamp_from_cdr(data), names, pos, vel, eff
+
+
+class ImuCallbacks:
+    """Mixin: seat / floor Imu subscription callbacks (message or raw CDR) → ``_seat_sample(t_ns, z)`` and
+    ``_floor_sample(t_ns, z)`` of the node (z = linear_acceleration.z, gravity included)."""
+
+    def _seat_sample(self, t_ns: int, z: float) -> None:
+        raise NotImplementedError
+
+    def _floor_sample(self, t_ns: int, z: float) -> None:
+        raise NotImplementedError
+
+    def _on_seat(self, msg: Any) -> None:
+        self._seat_sample(stamp_ns(msg.header.stamp), imu_acc_z(msg))
+
+    def _on_seat_raw(self, data: bytes) -> None:
+        self._seat_sample(*imu_z_from_cdr(data))
+
+    def _on_floor(self, msg: Any) -> None:
+        self._floor_sample(stamp_ns(msg.header.stamp), imu_acc_z(msg))
+
+    def _on_floor_raw(self, data: bytes) -> None:
+        self._floor_sample(*imu_z_from_cdr(data))

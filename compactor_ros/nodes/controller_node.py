@@ -39,7 +39,7 @@ from compactor_ros.nodes._typecheck import TopicTypeGuard
 __all__ = ["ControllerNode", "main"]
 
 
-class ControllerNode(Node):
+class ControllerNode(cv.ImuCallbacks, Node):
     """Wraps one seat controller; see the module docstring."""
 
     def __init__(self, controller: Any = None, **kwargs: Any) -> None:
@@ -191,18 +191,6 @@ class ControllerNode(Node):
         got, ev = self.inputs.suspension(t, e, ec, self._now(t))
         self._log(ev)
         self._answer(t_ns, got, seat_vel)
-
-    def _on_seat(self, msg: Any) -> None:
-        self._seat_sample(cv.stamp_ns(msg.header.stamp), cv.imu_acc_z(msg))
-
-    def _on_seat_raw(self, data: bytes) -> None:
-        self._seat_sample(*cv.imu_z_from_cdr(data))
-
-    def _on_floor(self, msg: Any) -> None:
-        self._floor_sample(cv.stamp_ns(msg.header.stamp), cv.imu_acc_z(msg))
-
-    def _on_floor_raw(self, data: bytes) -> None:
-        self._floor_sample(*cv.imu_z_from_cdr(data))
 
     def _floor_sample(self, t_ns: int, z: float) -> None:
         t = t_ns / 1e9

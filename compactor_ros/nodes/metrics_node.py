@@ -52,7 +52,7 @@ RUNNING_KEYS = {
 }
 
 
-class MetricsNode(Node):
+class MetricsNode(cv.ImuCallbacks, Node):
     """Streaming comfort evaluation of the recorded interval; see the module docstring."""
 
     def __init__(self, accumulator: Any = None, **kwargs: Any) -> None:
@@ -153,44 +153,28 @@ class MetricsNode(Node):
                 self._wall_next_pub += self._period_ns / 1e9
 
     # --- inputs ------------------------------------------------------------------------------------
-    def _on_seat(self, msg: Any) -> None:
-        self._seat_sample(cv.stamp_ns(msg.header.stamp), cv.imu_acc_z(msg))
-
-    def _on_seat_raw(self, data: bytes) -> None:
-        self._seat_sample(*cv.imu_z_from_cdr(data))
-
-    def _on_floor(self, msg: Any) -> None:
-        self._floor_sample(cv.stamp_ns(msg.header.stamp), cv.imu_acc_z(msg))
-
-    def _on_floor_raw(self, data: bytes) -> None:
-        self._floor_sample(*cv.imu_z_from_cdr(data))
-
     def _seat_sample(self, t: int, z: float) -> None:
         if self.wall:
             self._wall_samples(self.inputs.seat(t / 1e9, z, self._now()))
             return
-        if t > self._last_seat:
-            self._last_seat = t
-        if t >= self.timing.first_ns:  # warm-up stamps are never evaluated, so never supervised either
-            ok, ev = self.mon_seat.feed(t / 1e9, z)  # lock-step: receive time = stamp
-            if ev is not None:
-                self._log((ev,))
-            if t >= self._next:
-                self._seat[t] = (z - self.g, ok)  # REP-145: gravity included
-        self._advance()
+        self._last_seat = max(self._last_seat, t)
+        self._lockstep_sample(t, z, self.mon_seat, self._seat)
 
     def _floor_sample(self, t: int, z: float) -> None:
         if self.wall:
             self._wall_samples(self.inputs.floor(t / 1e9, z, self._now()))
             return
-        if t > self._last_floor:
-            self._last_floor = t
+        self._last_floor = max(self._last_floor, t)
+        self._lockstep_sample(t, z, self.mon_floor, self._floor)
+
+    def _lockstep_sample(self, t: int, z: float, monitor: Any, store: dict[int, Any]) -> None:
+        """Supervise one lock-step sample and queue it (gravity removed) for pairing by stamp."""
         if t >= self.timing.first_ns:  # warm-up stamps are never evaluated, so never supervised either
-            ok, ev = self.mon_floor.feed(t / 1e9, z)  # lock-step: receive time = stamp
+            ok, ev = monitor.feed(t / 1e9, z)  # lock-step: receive time = stamp
             if ev is not None:
                 self._log((ev,))
             if t >= self._next:
-                self._floor[t] = (z - self.g, ok)
+                store[t] = (z - self.g, ok)  # REP-145: gravity included
         self._advance()
 
     def _on_status(self, msg: Any) -> None:
