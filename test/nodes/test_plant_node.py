@@ -4,7 +4,6 @@ REP-145 messages, bounded timeouts with fallback, free-running, final status."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -13,6 +12,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 
 from compactor_ros.errors import ConfigError
+from compactor_ros.model import Measurement
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes import _qos
 from compactor_ros.nodes.plant_node import PlantNode
@@ -20,16 +20,7 @@ from compactor_ros.nodes.plant_node import PlantNode
 G = 9.81
 
 
-@dataclass(frozen=True)
-class M:
-    t: float
-    seat_acc: float
-    floor_acc: float
-    e: float
-    ec: float
-    seat_vel: float
-    force: float
-    u: float
+M = Measurement  # the plant contract (model/plant.py): the fake plant returns the real type
 
 
 class FakePlant:
