@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -16,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-__all__ = ["psd_overlay", "running_rms_plot", "save", "time_history", "xy_lines"]
+__all__ = ["plot_metric_lines", "psd_overlay", "running_rms_plot", "save", "time_history"]
 
 _DPI = 120
 _SIZE = (9.0, 4.8)
@@ -119,21 +120,22 @@ def running_rms_plot(path: str | Path, t: np.ndarray, rms: np.ndarray, *, mtvv: 
     return save(fig, path)
 
 
-def xy_lines(path: str | Path, x: Sequence[float] | np.ndarray,
-             ys: Mapping[str, Sequence[float] | np.ndarray], *, title: str, xlabel: str, ylabel: str,
-             logy: bool = False, markers: bool = True, reference: Mapping[str, float] | None = None) -> Path:
-    """x–y line plot of several curves (sweeps); ``reference`` draws labelled horizontal lines."""
-    fig, ax = plt.subplots(figsize=_SIZE)
-    for label, y in ys.items():
-        ax.plot(x, y, marker="o" if markers else None, ms=3, lw=1.2, label=label)
-    for label, v in (reference or {}).items():
-        ax.axhline(v, ls="--", lw=0.8, color="0.4", label=label)
-    if logy:
-        ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, which="both", alpha=0.3)
-    if len(ys) > 1 or reference:
+def plot_metric_lines(path: str | Path, curves: Mapping[str, Mapping[str, Any]], xlabel: str, title: str,
+                      metrics: Sequence[tuple[str, str]] = (("a_w", "a_w, Wk-weighted (m/s²)"),
+                                                            ("a_rms", "a_rms, eq 23 (m/s²)"))) -> Path:
+    """Side-by-side panels of metric vs parameter, one line per curve, optional seed error bars.
+
+    ``curves[label]`` holds ``x`` and, per metric, a list of means; ``<metric>_std`` (optional) gives
+    error bars over seeds (as in the paper's Fig 12, which shows one realisation).
+    """
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 3.6), squeeze=False)
+    for ax, (k, ylabel) in zip(axes[0], metrics, strict=True):
+        for lab, cv in curves.items():
+            err = cv.get(f"{k}_std")
+            ax.errorbar(cv["x"], cv[k], yerr=err, marker="o", ms=3, capsize=2 if err else 0, label=lab)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+    fig.suptitle(title)
     return save(fig, path)

@@ -13,7 +13,9 @@ from typing import Any
 
 from compactor_ros.config import load_config
 from compactor_ros.errors import ConfigError
-from compactor_ros.study.reproduce import Plan, _clean, reproduce, with_plan_overrides
+from compactor_ros.study.cases import Plan, with_plan_overrides
+from compactor_ros.study.report import json_safe
+from compactor_ros.study.reproduce import reproduce
 from compactor_ros.study.runner import default_workers
 
 __all__ = ["add_parser", "main"]
@@ -67,7 +69,7 @@ def main(args: argparse.Namespace) -> int:
     comp = reproduce(cfg, plan, out=args.out, workers=workers, dask=args.dask,
                      progress=not args.no_progress, figures=not args.no_figures, compare_with=other)
     if args.json:
-        print(json.dumps(_clean(comp), indent=1, allow_nan=False))
+        print(json.dumps(json_safe(comp), indent=1, allow_nan=False))
     else:
         held = sum(1 for o in comp["orderings"].values() if o["holds"])
         print(f"wrote {comp['paths']['report']} ({comp['n_runs']} runs, {comp['n_unique']} distinct, "

@@ -142,7 +142,7 @@ def _write_csv(rows: list[dict[str, Any]], stream: Any) -> None:
 
 
 def _plots(grid: Grid, agg: list[dict[str, Any]], out: Path) -> list[str]:
-    from compactor_ros.study.reproduce import plot_metric_lines
+    from compactor_ros.plots import plot_metric_lines
 
     if not grid.axes:
         raise ConfigError("--plot needs at least one --param to put on the x axis")
@@ -150,8 +150,6 @@ def _plots(grid: Grid, agg: list[dict[str, Any]], out: Path) -> list[str]:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--plot {out}: cannot create directory ({exc.strerror})") from None
-    import matplotlib.pyplot as plt
-
     x_ax, others = grid.axes[0], grid.axes[1:]
     curves: dict[str, dict[str, Any]] = {}
     for a in agg:
@@ -171,12 +169,8 @@ def _plots(grid: Grid, agg: list[dict[str, Any]], out: Path) -> list[str]:
     unit = f" ({x_ax.unit})" if x_ax.unit else ""
     nseed = len(grid.seeds)
     title = f"sweep over {x_ax.label}" + (f", mean ± s.d. over {nseed} seeds" if nseed > 1 else "")
-    fig = plot_metric_lines(curves, x_ax.label + unit, title)
-    fig.tight_layout()
     path = out / f"sweep_{x_ax.label.replace('.', '_')}.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return [str(path)]
+    return [str(plot_metric_lines(path, curves, x_ax.label + unit, title))]
 
 
 def _table(grid: Grid, agg: list[dict[str, Any]]) -> str:

@@ -2,7 +2,8 @@
 
 ``grid`` parses ``--param`` axes and validates every point through the config loader; ``runner`` runs
 points in-process, in local processes or on a Dask cluster; ``paper`` holds the paper's results as data
-for comparison only (never model inputs); ``reproduce`` builds the case list and writes REPORT.md.
+for comparison only (never model inputs). The reproduction: ``cases`` (what runs), ``analysis`` (paper vs
+ours), ``report`` (REPORT.md and JSON), ``figures`` (PNGs) and ``reproduce`` (the driver).
 """
 
 from compactor_ros.study.grid import Axis, Grid, Point, build_grid, parse_param, parse_seats

@@ -16,7 +16,8 @@ import pytest
 from compactor_ros.cli.main import main as cli_main
 from compactor_ros.config import load_config
 from compactor_ros.study import paper
-from compactor_ros.study.reproduce import Plan, build_cases, reproduce
+from compactor_ros.study.cases import Plan, build_cases
+from compactor_ros.study.reproduce import reproduce
 
 ROOT = Path(__file__).resolve().parents[2]
 CALIBRATED = ROOT / "config" / "calibrated.yaml"
@@ -195,7 +196,7 @@ def test_report_files(small):
 
 
 def test_calibration_bookkeeping():
-    from compactor_ros.study.reproduce import _calibration
+    from compactor_ros.study.analysis import calibration_changes as _calibration
 
     cal = _calibration(load_config(overrides={"soil.wheel.n": 0.9, "seat.k_s": 15000.0,
                                               "run.duration_s": 30.0}))

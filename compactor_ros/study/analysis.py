@@ -1,0 +1,483 @@
+"""Compare the runs of a reproduction with the paper: tables, orderings, trends, sensitivity, side by side.
+
+Every "ours" number is computed here from the run results; the paper's come from
+:mod:`compactor_ros.study.paper`. The output is the machine-readable content of REPORT.md.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import subprocess
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.config import Config
+from compactor_ros.study import paper
+from compactor_ros.study.cases import (
+    AWS,
+    MODEL_LABEL,
+    SEAT_LABEL,
+    Case,
+    Plan,
+    base_config,
+    estimate_parameters,
+    inactive_reason,
+    variation_values,
+)
+from compactor_ros.study.paper import pct
+
+__all__ = ["SEAT_FALLBACK", "analyse", "calibration_changes", "side_by_side"]
+
+def _stat(xs: Sequence[float]) -> dict[str, float]:
+    a = np.asarray([x for x in xs if x is not None and math.isfinite(x)], dtype=float)
+    if a.size == 0:
+        return {"mean": math.nan, "std": math.nan, "min": math.nan, "max": math.nan, "n": 0}
+    return {"mean": float(a.mean()), "std": float(a.std(ddof=1)) if a.size > 1 else 0.0,
+            "min": float(a.min()), "max": float(a.max()), "n": int(a.size)}
+
+
+def _m(res: dict[str, Any], name: str) -> float:
+    v = res["metrics"].get(name)
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
+
+
+def _cmp(ours: float, ref: float) -> dict[str, float]:
+    return {"paper": ref, "ours": ours, "diff": ours - ref,
+            "rel_pct": 100.0 * (ours - ref) / ref if ref else math.nan}
+
+
+def _decreasing(vals: Sequence[float]) -> bool:
+    return all(a > b for a, b in itertools.pairwise(vals))
+
+
+def _trend(x: Sequence[float], y: Sequence[float]) -> dict[str, Any]:
+    xa, ya = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(ya)
+    slope = float(np.polyfit(xa[ok], ya[ok], 1)[0]) if ok.sum() >= 2 else math.nan
+    d = np.diff(ya)
+    return {"slope": slope, "first": float(ya[0]), "last": float(ya[-1]),
+            "range": float(np.nanmax(ya) - np.nanmin(ya)),
+            "rel_range_pct": float(100 * (np.nanmax(ya) - np.nanmin(ya)) / np.nanmean(ya)),
+            "rising_steps": int((d > 0).sum()), "falling_steps": int((d < 0).sum())}
+
+
+def analyse(cfg: Config, plan: Plan, cases: Sequence[Case], results: Sequence[dict[str, Any]]
+            ) -> dict[str, Any]:
+    """Compare the runs with the paper: the machine-readable content of REPORT.md.
+
+    Every "ours" number is computed here from ``results`` (one per case); the paper's come from
+    :mod:`compactor_ros.study.paper`.
+    """
+    by: dict[str, list[tuple[Case, dict[str, Any]]]] = {}
+    for c, r in zip(cases, results, strict=True):
+        by.setdefault(c.group, []).append((c, r))
+    base = base_config(cfg, plan)
+    seed0 = int(base.get("run.seed"))
+    out: dict[str, Any] = {"settings": _settings(base, plan), "paper_source": "Jiang et al., IJAV 2023"}
+    orderings: dict[str, Any] = {}
+
+    # Table 6 / Fig 8c ------------------------------------------------------------------------------
+    models = [m for m in plan.models]
+    per_model: dict[str, dict[int, dict[str, Any]]] = {}
+    for c, r in by.get("models", []):
+        per_model.setdefault(c.meta["model"], {})[c.meta["seed"]] = r
+    t6: dict[str, Any] = {}
+    for m in models:
+        runs = per_model.get(m, {})
+        ours = {k: _stat([_m(r, k) for r in runs.values()]) for k in
+                ("psd_peak_hz", "psd_peak", "psd_peak_below_4hz_hz", "psd_peak_below_4hz", *AWS)}
+        row: dict[str, Any] = {"ours": ours}
+        if m in paper.TABLE6:
+            row["compare"] = {k: _cmp(ours[k]["mean"], paper.TABLE6[m][k].value)
+                              for k in ("psd_peak_hz", "psd_peak")}
+            row["compare"]["a_rms_vs_implied"] = _cmp(ours["a_rms"]["mean"], paper.implied_aws()["models"][m])
+        t6[m] = row
+    pairs = {}
+    for (a, b), rep in paper.FIG8C_AWS_PCT.items():
+        if a in per_model and b in per_model:
+            seeds = sorted(set(per_model[a]) & set(per_model[b]))
+            entry = {"paper_aws_pct": rep.value, "paper_psd_pct": paper.SEC42_PSD_PCT[(a, b)].value}
+            for k, name in (("a_rms", "aws_pct"), ("a_w", "a_w_pct"), ("psd_peak", "psd_pct")):
+                entry[name] = _stat([pct(_m(per_model[a][s], k), _m(per_model[b][s], k)) for s in seeds])
+            pairs[f"{a}>{b}"] = entry
+    out["table6"] = {"models": t6, "pairs": pairs}
+    mods = [m for m in ("1d", "2d", "3d") if m in per_model]  # the claimed order, models that ran
+    if len(mods) >= 2:
+        common = sorted(set.intersection(*(set(per_model[m]) for m in mods)))
+        for cid, k in (("models_aws", "a_rms"), ("models_psd", "psd_peak")):
+            means = [t6[m]["ours"][k]["mean"] for m in mods]
+            per_seed = [_decreasing([_m(per_model[m][s], k) for m in mods]) for s in common]
+            o = {"holds": _decreasing(means), "values": dict(zip(mods, means, strict=True)),
+                 "metric": k, "seeds_holding": f"{sum(per_seed)}/{len(per_seed)}"}
+            if k == "a_rms":
+                o["holds_a_w"] = _decreasing([t6[m]["ours"]["a_w"]["mean"] for m in mods])
+            orderings[cid] = o
+
+    # Table 8 / Fig 11b / experiment -----------------------------------------------------------------
+    per_seat: dict[tuple[str, str], dict[int, dict[str, Any]]] = {}
+    for c, r in by.get("seats", []):
+        per_seat.setdefault((c.meta["seat"], c.meta["actuator"]), {})[c.meta["seed"]] = r
+    t8: dict[str, Any] = {}
+    sps = per_seat.get(("passive", "ideal"), {})
+    for (seat, act), runs in per_seat.items():
+        ours = {k: _stat([_m(r, k) for r in runs.values()]) for k in
+                ("psd_peak_below_4hz", "psd_peak_below_4hz_hz", "psd_peak", "psd_peak_hz", *AWS)}
+        row = {"seat": seat, "actuator": act, "ours": ours,
+               "controller": _controller_stats([r for r in runs.values()])}
+        if seat in paper.TABLE8_PSD_BELOW_4HZ:
+            row["compare"] = {
+                "psd_peak_below_4hz": _cmp(ours["psd_peak_below_4hz"]["mean"],
+                                           paper.TABLE8_PSD_BELOW_4HZ[seat].value),
+                "a_rms_vs_implied": _cmp(ours["a_rms"]["mean"], paper.implied_aws()["seats"][seat]),
+            }
+        if seat != "passive" and sps:
+            seeds = sorted(set(runs) & set(sps))
+            row["reduction_vs_sps"] = {
+                "aws_pct": _stat([pct(_m(sps[s], "a_rms"), _m(runs[s], "a_rms")) for s in seeds]),
+                "a_w_pct": _stat([pct(_m(sps[s], "a_w"), _m(runs[s], "a_w")) for s in seeds]),
+                "psd_pct": _stat([pct(_m(sps[s], "psd_peak_below_4hz"), _m(runs[s], "psd_peak_below_4hz"))
+                                  for s in seeds]),
+                "paper_aws_pct": paper.FIG11B_AWS_RED_PCT[seat].value if seat in paper.FIG11B_AWS_RED_PCT
+                else None,
+                "paper_psd_pct": paper.SEC44_PSD_RED_PCT[seat].value if seat in paper.SEC44_PSD_RED_PCT
+                else None,
+            }
+        t8[f"{seat}/{act}"] = row
+    out["table8"] = t8
+    order = [s for s in ("passive", "sac", "nss", "sac+nss") if (s, "ideal") in per_seat]
+    if len(order) == 4:
+        for cid, k in (("seats_aws", "a_rms"), ("seats_psd", "psd_peak_below_4hz")):
+            means = [t8[f"{s}/ideal"]["ours"][k]["mean"] for s in order]
+            seeds = sorted(set.intersection(*(set(per_seat[(s, "ideal")]) for s in order)))
+            per_seed = [_decreasing([_m(per_seat[(s, "ideal")][sd], k) for s in order]) for sd in seeds]
+            o = {"holds": _decreasing(means), "values": dict(zip(order, means, strict=True)), "metric": k,
+                 "seeds_holding": f"{sum(per_seed)}/{len(per_seed)}"}
+            if k == "a_rms":
+                o["holds_a_w"] = _decreasing([t8[f"{s}/ideal"]["ours"]["a_w"]["mean"] for s in order])
+            if plan.semi_active and all((s, "semi-active") in per_seat for s in ("sac", "sac+nss")):
+                semi = {"passive": means[0], "sac": t8["sac/semi-active"]["ours"][k]["mean"],
+                        "nss": means[2], "sac+nss": t8["sac+nss/semi-active"]["ours"][k]["mean"]}
+                o["holds_semi_active"] = _decreasing([semi[s] for s in order])
+            orderings[cid] = o
+    nss = per_seat.get(("nss", "ideal"))
+    if nss:
+        ours_nss = _stat([_m(r, "a_rms") for r in nss.values()])
+        meas = paper.EXPERIMENT["measured_aws"].value
+        sim = paper.EXPERIMENT["simulated_aws"].value
+        out["experiment"] = {
+            "measured": meas, "paper_simulated": sim,
+            "paper_difference_pct": paper.EXPERIMENT["difference_pct"].value,
+            "paper_difference_pct_recomputed": pct(max(meas, sim), min(meas, sim)),
+            "ours_a_rms": ours_nss, "ours_a_w": _stat([_m(r, "a_w") for r in nss.values()]),
+            "ours_vs_measured_pct": pct(max(meas, ours_nss["mean"]), min(meas, ours_nss["mean"])),
+            "ours_vs_paper_sim_pct": pct(max(sim, ours_nss["mean"]), min(sim, ours_nss["mean"])),
+            "model": plan.seat_model, "seed_note": "NSS 3-D case of Table 8 (the paper's Fig 10 simulation)",
+        }
+
+    # Fig 12 ------------------------------------------------------------------------------------------
+    fig12: dict[str, Any] = {}
+    for group, key in (("fig12a", "seat.mass"), ("fig12b", "operation.speed_kmh")):
+        curves: dict[str, Any] = {}
+        for c, r in by.get(group, []):
+            cv = curves.setdefault(c.meta["seat"], {"x": [], "a_rms": [], "a_w": [],
+                                                    "psd_peak_below_4hz": []})
+            cv["x"].append(c.meta["value"])
+            for k in ("a_rms", "a_w", "psd_peak_below_4hz"):
+                cv[k].append(_m(r, k))
+        for cv in curves.values():
+            idx = np.argsort(cv["x"])
+            for k in list(cv):
+                cv[k] = [cv[k][i] for i in idx]
+            cv["trend_a_rms"] = _trend(cv["x"], cv["a_rms"]) if len(cv["x"]) > 1 else None
+            cv["trend_a_w"] = _trend(cv["x"], cv["a_w"]) if len(cv["x"]) > 1 else None
+        fig12[group] = {"key": key, "curves": curves}
+    out["fig12"] = fig12
+    _fig12_orderings(fig12, orderings)
+
+    # sensitivity -------------------------------------------------------------------------------------
+    out["sensitivity"] = _sensitivity(base, plan, by, per_seat, seed0)
+    out["estimates"] = estimate_parameters(base)
+    out["calibration"] = calibration_changes(cfg)
+    out["orderings"] = {c.id: {"claim": c.text, "source": c.source, **orderings[c.id]}
+                        for c in paper.ORDERINGS if c.id in orderings}
+    out["seed_spread"] = _seed_spread(t6, t8)
+    return out
+
+
+def _fig12_orderings(fig12: dict[str, Any], orderings: dict[str, Any]) -> None:
+    a = fig12.get("fig12a", {}).get("curves", {})
+    b = fig12.get("fig12b", {}).get("curves", {})
+    seats = [s for s in ("passive", "sac", "nss", "sac+nss") if s in a]
+
+    def holds_dir(curves: dict[str, Any], sign: int) -> dict[str, Any]:
+        per = {}
+        for s, cv in curves.items():
+            t = cv.get("trend_a_rms")
+            if t is None:
+                continue
+            ok = sign * t["slope"] > 0 and sign * (t["last"] - t["first"]) > 0
+            per[s] = {"holds": bool(ok), "monotonic": (t["falling_steps"] if sign < 0 else t["rising_steps"])
+                      == len(cv["x"]) - 1, "slope": t["slope"]}
+        return {"holds": bool(per) and all(p["holds"] for p in per.values()), "per_seat": per,
+                "metric": "a_rms"}
+
+    if a and all(len(cv["x"]) > 1 for cv in a.values()):
+        orderings["mass_falls"] = holds_dir(a, -1)
+        rng = {s: a[s]["trend_a_rms"]["range"] for s in a}
+        orderings["mass_most_sps"] = {"holds": "passive" in rng and max(rng, key=rng.get) == "passive",
+                                      "range_a_rms": rng}
+        if "sac+nss" in rng:
+            orderings["sacnss_flattest"] = {"holds": min(rng, key=rng.get) == "sac+nss", "range_a_rms": rng}
+    if b and all(len(cv["x"]) > 1 for cv in b.values()):
+        orderings["speed_rises"] = holds_dir(b, +1)
+    if len(seats) == 4 and all(s in b for s in seats):
+        n_ok = n = 0
+        for curves in (a, b):
+            for i in range(len(curves[seats[0]]["x"])):
+                n += 1
+                n_ok += _decreasing([curves[s]["a_rms"][i] for s in seats])
+        orderings["fig12_order"] = {"holds": n_ok == n, "points_holding": f"{n_ok}/{n}", "metric": "a_rms"}
+
+
+def _controller_stats(runs: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Mean of numeric controller statistics in the runs' summaries (clipped fraction, energy, ...)."""
+    vals: dict[str, list[float]] = {}
+    for r in runs:
+        summ = r.get("summary", {})
+        ctrl = summ.get("controller") if isinstance(summ.get("controller"), dict) else {
+            k: v for k, v in summ.items() if any(w in k for w in ("clip", "energy", "stop", "hits"))}
+        for k, v in (ctrl or {}).items():
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                vals.setdefault(k, []).append(float(v))
+    return {k: float(np.mean(v)) for k, v in vals.items()}
+
+
+def _sensitivity(base: Config, plan: Plan, by: dict[str, Any], per_seat: dict[Any, Any],
+                 seed0: int) -> dict[str, Any]:
+    rows: dict[str, Any] = {}
+    ref = {}
+    for seat in plan.sensitivity_seats:
+        r = per_seat.get((seat, "ideal"), {}).get(seed0)
+        if r is not None:
+            ref[seat] = r
+    for c, r in by.get("sensitivity", []):
+        key, seat = c.meta["key"], c.meta["seat"]
+        row = rows.setdefault(key, {"key": key, "unit": base.param(key).unit, "base": base.get(key),
+                                    "why": base.param(key).why, "runs": []})
+        b = ref.get(seat)
+        run = {"seat": seat, "value": c.meta["value"],
+               "a_rms": _m(r, "a_rms"), "a_w": _m(r, "a_w"),
+               "psd_peak_below_4hz": _m(r, "psd_peak_below_4hz"),
+               "psd_peak_below_4hz_hz": _m(r, "psd_peak_below_4hz_hz")}
+        if b is not None:
+            run["a_rms_change_pct"] = 100 * (run["a_rms"] / _m(b, "a_rms") - 1)
+            run["a_w_change_pct"] = 100 * (run["a_w"] / _m(b, "a_w") - 1)
+        row["runs"].append(run)
+    # headline reduction SPS → SAC+NSS at each variation (both seats varied the same way)
+    for row in rows.values():
+        by_val: dict[str, dict[str, float]] = {}
+        for run in row["runs"]:
+            by_val.setdefault(repr(run["value"]), {})[run["seat"]] = run["a_rms"]
+        red = {}
+        for v, d in by_val.items():
+            if "passive" in d and "sac+nss" in d:
+                red[v] = pct(d["passive"], d["sac+nss"])
+            elif "passive" in d and "sac+nss" in ref:
+                red[v] = pct(d["passive"], _m(ref["sac+nss"], "a_rms"))
+            elif "sac+nss" in d and "passive" in ref:
+                red[v] = pct(_m(ref["passive"], "a_rms"), d["sac+nss"])
+        row["sacnss_reduction_pct"] = red
+        ch = [abs(run.get("a_rms_change_pct", 0.0)) for run in row["runs"]]
+        row["max_abs_change_pct"] = max(ch) if ch else 0.0
+    skipped = []
+    for e in estimate_parameters(base):
+        k = e["key"]
+        if k in rows:
+            continue
+        vals, _ = variation_values(base, k)
+        if not vals:
+            skipped.append({"key": k, "reason": "no stated range (limits only)"})
+            continue
+        reasons = {s: inactive_reason(base.with_overrides({"run.seat": s, "run.model": plan.seat_model}),
+                                       k, s) for s in plan.sensitivity_seats}
+        if all(reasons.values()):
+            skipped.append({"key": k, "reason": "; ".join(sorted(set(reasons.values())))})
+        elif plan.sensitivity is not None and k not in plan.sensitivity:
+            skipped.append({"key": k, "reason": "not in this plan's sensitivity list"})
+    base_red = (pct(_m(ref["passive"], "a_rms"), _m(ref["sac+nss"], "a_rms"))
+                if "passive" in ref and "sac+nss" in ref else math.nan)
+    ranked = sorted(rows.values(), key=lambda r: -r["max_abs_change_pct"])
+    return {"reference": {s: {"a_rms": _m(r, "a_rms"), "a_w": _m(r, "a_w")} for s, r in ref.items()},
+            "reference_sacnss_reduction_pct": base_red, "parameters": ranked, "not_varied": skipped}
+
+
+def _seed_spread(t6: dict[str, Any], t8: dict[str, Any]) -> dict[str, Any]:
+    """Coefficient of variation [%] of a_rms and the PSD maximum over terrain seeds, per case."""
+    out = {}
+    for name, row in [*((f"{m} passive", r) for m, r in t6.items()), *t8.items()]:
+        o = row["ours"]
+        a, p = o["a_rms"], o.get("psd_peak_below_4hz", o.get("psd_peak"))
+        out[name] = {"n": a["n"],
+                     "a_rms_cv_pct": 100 * a["std"] / a["mean"] if a["mean"] else math.nan,
+                     "psd_below_4hz_cv_pct": 100 * p["std"] / p["mean"] if p["mean"] else math.nan}
+    return out
+
+
+#: model.md §7/§10: the passive seat's k_s, c_s are Table 7 values whose use for the SPS is an estimate; §10
+#: lists k_s (to 15 kN/m) as the third calibration knob and §7 offers c_s = 600–800 N s/m as its fallback.
+SEAT_FALLBACK: dict[str, tuple[float, float]] = {"seat.k_s": (3000.0, 15000.0), "seat.c_s": (600.0, 800.0)}
+
+
+def calibration_changes(cfg: Config) -> dict[str, Any]:
+    """Every value that differs from the schema defaults, and whether it is an admissible calibration.
+
+    Admissible (model.md §10): an ``estimate`` inside its config range, or the seat's k_s / c_s inside the
+    model.md §7 fallback (:data:`SEAT_FALLBACK`; note that they also apply to the NSS and SAC seats).
+    """
+    changes = []
+    for key, p in cfg.params.items():
+        v = cfg.get(key)
+        if v == p.default or p.tag == "run":
+            continue
+        num = isinstance(v, (int, float)) and not isinstance(v, bool)
+        inside = p.range is None or not num or p.range[0] <= v <= p.range[1]
+        basis = "estimate inside its range" if p.tag == "estimate" and inside else None
+        if basis is None and key in SEAT_FALLBACK and num and inside:
+            lo, hi = SEAT_FALLBACK[key]
+            if lo <= v <= hi:
+                basis = "model.md §7 seat fallback (applies to every seat)"
+        changes.append({"key": key, "default": p.default, "value": v, "tag": p.tag,
+                        "admissible": basis is not None, "basis": basis or "not admissible"})
+    return {"performed": bool(changes), "changes": changes,
+            "note": "No calibration: every value is the config default" if not changes else
+            "Values differ from the defaults (admissible calibration = an 'estimate' inside its range, or "
+            "the §7 seat fallback, model.md §7/§10)"}
+
+
+def _code_version() -> str:
+    import compactor_ros
+
+    ver = getattr(compactor_ros, "__version__", "?")
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                             timeout=5, cwd=here).stdout.strip()
+        if rev:
+            dirty = subprocess.run(["git", "status", "--porcelain", "--", str(here.parent),
+                                    str(here.parent.parent / "config")], capture_output=True, text=True,
+                                   timeout=5, cwd=here).stdout.strip()
+            rev += "+uncommitted changes" if dirty else ""
+    except (OSError, subprocess.SubprocessError):
+        rev = ""
+    return f"{ver} ({rev})" if rev else ver
+
+
+def _settings(base: Config, plan: Plan) -> dict[str, Any]:
+    fs = 1.0 / float(base.get("run.dt_exchange"))
+    seg = float(base.get("comfort.psd_segment_s"))
+    dur = float(base.get("run.duration_s"))
+    ov = float(base.get("comfort.psd_overlap"))
+    nav = int((dur - seg) // (seg * (1 - ov)) + 1) if dur >= seg else 1
+    return {
+        "duration_s": dur, "warmup_s": float(base.get("run.warmup_s")),
+        "dt_exchange_s": float(base.get("run.dt_exchange")), "substeps": base.get("run.substeps"),
+        "seed0": int(base.get("run.seed")), "seeds": plan.seeds, "seat_model": plan.seat_model,
+        "speed_kmh": base.get("operation.speed_kmh"), "seat_mass_kg": base.get("seat.mass"),
+        "controller_law": base.get("controller.law"), "terrain_class": base.get("terrain.iso_class"),
+        "psd": {"signal": "raw seat acceleration (unweighted)", "window": "hann", "overlap": ov,
+                "df_hz": 1.0 / seg if dur >= seg else 1.0 / dur, "averages": nav, "fs_hz": fs},
+        "percent_convention": "(larger - smaller) / larger, the paper's claimed larger value as denominator",
+        "a_ws": "a_rms = plain r.m.s. of the seat acceleration (paper eq 23, primary); "
+                "a_w = ISO 2631-1 Wk-weighted r.m.s. (both over the recorded interval)",
+        "config_digest": base.digest(), "code_version": _code_version(), "config_source": base.source,
+    }
+
+
+
+def _mean(d: dict[str, Any] | None, *path: str) -> float | None:
+    for k in path:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    if isinstance(d, dict):
+        return d.get("mean")
+    return d
+
+
+def side_by_side(a: dict[str, Any], b: dict[str, Any], labels: tuple[str, str] = ("base", "calibrated")
+                 ) -> dict[str, Any]:
+    """Key numbers of two reproductions (two parameter sets) beside the paper's.
+
+    Parameters
+    ----------
+    a, b
+        Two :func:`analyse` results (e.g. the default and the calibrated configuration).
+    labels
+        Column names of ``a`` and ``b``.
+
+    Returns
+    -------
+    dict
+        ``labels``, ``sources`` (config files), ``rows`` (item, unit, paper, one value per label; means over
+        seeds, every number taken from the two results), ``orderings`` (claim → holds per label),
+        ``held`` (label → count) and ``changes`` (``b``'s calibration changes).
+    """
+    rows: list[dict[str, Any]] = []
+
+    def row(item: str, unit: str, ref: float | None, *path: str) -> None:
+        va, vb = _mean(a, *path), _mean(b, *path)
+        if (va is None and vb is None) or any(r["item"] == item for r in rows):
+            return  # absent, or already listed (the 3-D SPS is both Table 6's and Table 8's case)
+        rows.append({"item": item, "unit": unit, "paper": ref, labels[0]: va, labels[1]: vb})
+
+    for m in ("1d", "2d", "3d"):
+        if m not in a.get("table6", {}).get("models", {}):
+            continue
+        ml = MODEL_LABEL[m]
+        ref6 = paper.TABLE6.get(m, {})
+        row(f"{ml} SPS: PSD peak frequency", "Hz", ref6["psd_peak_hz"].value if ref6 else None,
+            "table6", "models", m, "ours", "psd_peak_hz")
+        row(f"{ml} SPS: max PSD", "m² s⁻³", ref6["psd_peak"].value if ref6 else None,
+            "table6", "models", m, "ours", "psd_peak")
+        row(f"{ml} SPS: a_rms (eq 23)", "m/s²", paper.implied_aws()["models"].get(m),
+            "table6", "models", m, "ours", "a_rms")
+        row(f"{ml} SPS: a_w (Wk)", "m/s²", None, "table6", "models", m, "ours", "a_w")
+    for pk, e in a.get("table6", {}).get("pairs", {}).items():
+        x, y = pk.split(">")
+        row(f"{MODEL_LABEL[x]} over {MODEL_LABEL[y]}: a_ws excess", "%", e["paper_aws_pct"],
+            "table6", "pairs", pk, "aws_pct")
+        row(f"{MODEL_LABEL[x]} over {MODEL_LABEL[y]}: max-PSD excess", "%", e["paper_psd_pct"],
+            "table6", "pairs", pk, "psd_pct")
+    for key, r8 in a.get("table8", {}).items():
+        seat, act = r8["seat"], r8["actuator"]
+        name = f"3-D {SEAT_LABEL.get(seat, seat)}{' (semi-active)' if act != 'ideal' else ''}"
+        ideal = act == "ideal"
+        row(f"{name}: max PSD < 4 Hz", "m² s⁻³",
+            paper.TABLE8_PSD_BELOW_4HZ[seat].value if ideal and seat in paper.TABLE8_PSD_BELOW_4HZ else None,
+            "table8", key, "ours", "psd_peak_below_4hz")
+        row(f"{name}: a_rms (eq 23)", "m/s²", paper.implied_aws()["seats"].get(seat) if ideal else None,
+            "table8", key, "ours", "a_rms")
+        row(f"{name}: a_w (Wk)", "m/s²", None, "table8", key, "ours", "a_w")
+        if seat != "passive":
+            red = r8.get("reduction_vs_sps") or {}
+            row(f"{name}: a_ws reduction vs SPS", "%", red.get("paper_aws_pct"),
+                "table8", key, "reduction_vs_sps", "aws_pct")
+            row(f"{name}: PSD < 4 Hz reduction vs SPS", "%", red.get("paper_psd_pct"),
+                "table8", key, "reduction_vs_sps", "psd_pct")
+    if a.get("experiment"):
+        row("NSS seat a_rms vs the measurement (0.2385)", "m/s²", a["experiment"]["measured"],
+            "experiment", "ours_a_rms")
+    orderings = {cid: {"claim": o["claim"], labels[0]: o["holds"],
+                       labels[1]: b.get("orderings", {}).get(cid, {}).get("holds")}
+                 for cid, o in a.get("orderings", {}).items()}
+    held = {lab: sum(1 for o in orderings.values() if o[lab] is True) for lab in labels}
+    return {"labels": list(labels), "rows": rows, "orderings": orderings, "held": held,
+            "n_orderings": len(orderings), "changes": b.get("calibration", {}).get("changes", []),
+            "sources": {labels[0]: a.get("settings", {}).get("config_source"),
+                        labels[1]: b.get("settings", {}).get("config_source")}}
+
+

@@ -1,0 +1,304 @@
+"""The reproduction's files: REPORT.md (Markdown tables of paper vs ours), reproduction.json, runs.json."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.errors import ConfigError
+from compactor_ros.study import paper
+from compactor_ros.study.cases import MODEL_LABEL, SEAT_LABEL, Case
+
+__all__ = ["fms", "fmt", "json_safe", "markdown", "write_report"]
+
+def fmt(x: Any, nd: int = 3) -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "**no**"
+    if isinstance(x, (int, float)):
+        if not math.isfinite(x):
+            return "—"
+        return f"{x:.{nd}f}"
+    return str(x)
+
+
+def fms(s: dict[str, float], nd: int = 3) -> str:
+    """mean ± sd (n)."""
+    if s["n"] == 0:
+        return "—"
+    return f"{s['mean']:.{nd}f}" if s["n"] == 1 else f"{s['mean']:.{nd}f} ± {s['std']:.{nd}f}"
+
+
+def write_report(out_dir: str | Path, comp: dict[str, Any], cases: Sequence[Case],
+                 results: Sequence[dict[str, Any]], figures: bool = True) -> dict[str, str]:
+    """Write REPORT.md, reproduction.json, runs.json and PNG figures under ``out_dir``.
+
+    Returns
+    -------
+    dict
+        Paths written, by kind.
+    """
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create directory ({exc.strerror})") from None
+    paths: dict[str, str] = {}
+    if figures:
+        from compactor_ros.study.figures import figures as draw  # matplotlib only when drawing
+
+        figs = draw(out, comp, cases, results)
+    else:
+        figs = {}
+    paths.update(figs)
+    (out / "reproduction.json").write_text(json.dumps(json_safe(comp), indent=1, allow_nan=False) + "\n")
+    paths["json"] = str(out / "reproduction.json")
+    runs = [{"group": c.group, "meta": c.meta, "digest": c.cfg.digest(), "metrics": r["metrics"],
+             "wall_s": r.get("wall_s")} for c, r in zip(cases, results, strict=True)]
+    (out / "runs.json").write_text(json.dumps(json_safe(runs), indent=1, allow_nan=False) + "\n")
+    paths["runs"] = str(out / "runs.json")
+    (out / "REPORT.md").write_text(markdown(comp, figs))
+    paths["report"] = str(out / "REPORT.md")
+    return paths
+
+
+def json_safe(x: Any) -> Any:
+    """JSON-safe: NaN/inf → None, tuples → lists."""
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, np.generic):
+        return json_safe(x.item())
+    return x
+
+
+def _headlines(c: dict[str, Any]) -> list[str]:
+    """A few one-line paper-vs-ours comparisons for the top of the report."""
+    out = []
+    pairs = c["table6"]["pairs"]
+    if "1d>3d" in pairs:
+        e = pairs["1d>3d"]
+        out.append(f"1-D over 3-D, passive seat: a_ws excess {e['paper_aws_pct']:.1f} % → "
+                   f"{fms(e['aws_pct'], 1)} %; max PSD excess {e['paper_psd_pct']:.1f} % → "
+                   f"{fms(e['psd_pct'], 1)} % (Fig 8c, §4.2).")
+    t8 = c["table8"]
+    for key in ("sac/ideal", "nss/ideal", "sac+nss/ideal", "sac+nss/semi-active"):
+        red = t8.get(key, {}).get("reduction_vs_sps")
+        if red:
+            out.append(f"{SEAT_LABEL[t8[key]['seat']]} ({t8[key]['actuator']}) vs SPS, a_ws reduction "
+                       f"{fmt(red['paper_aws_pct'], 1)} % → {fms(red['aws_pct'], 1)} %; PSD < 4 Hz reduction "
+                       f"{fmt(red['paper_psd_pct'], 1)} % → {fms(red['psd_pct'], 1)} % (Fig 11b, Table 8).")
+    if "passive/ideal" in t8:
+        o = t8["passive/ideal"]["ours"]
+        t6 = paper.TABLE6["3d"]
+        out.append(f"3-D SPS max PSD < 4 Hz: {paper.TABLE8_PSD_BELOW_4HZ['passive'].value} (Table 8) / "
+                   f"{t6['psd_peak'].value} (Table 6) m² s⁻³ → {fms(o['psd_peak_below_4hz'])} at "
+                   f"{fms(o['psd_peak_below_4hz_hz'], 2)} Hz (paper {t6['psd_peak_hz'].value} Hz).")
+    e = c.get("experiment")
+    if e:
+        out.append(f"NSS seat a_ws: measured {e['measured']}, paper's simulation {e['paper_simulated']} → "
+                   f"ours {fms(e['ours_a_rms'], 4)} m/s² ({e['ours_vs_measured_pct']:.1f} % from the "
+                   f"measurement; the paper's: {e['paper_difference_pct']:.1f} %).")
+    n_ok = sum(1 for o in c["orderings"].values() if o["holds"])
+    out.append(f"Orderings and trends the paper claims that hold here: {n_ok} of {len(c['orderings'])}.")
+    return out
+
+
+def _markdown_side_by_side(s: dict[str, Any], w: Any) -> None:
+    la, lb = s["labels"]
+    w(f"\n## Parameter sets side by side: {la} and {lb}\n")
+    w(f"Both columns come from complete runs of the same plan: `{la}` = {s['sources'].get(la)}, `{lb}` = "
+      f"{s['sources'].get(lb)} (its own full report: `{lb}/REPORT.md`). The {lb} set changes:\n")
+    for ch in s["changes"]:
+        w(f"- `{ch['key']}` {ch['default']} → {ch['value']} ({ch['tag']}; admissible: "
+          f"{fmt(ch['admissible'])}, {ch.get('basis', '')})")
+    w(f"\n| item | unit | paper | {la} | {lb} |\n|---|---|---|---|---|")
+    for r in s["rows"]:
+        nd = 4 if r["unit"] == "m/s²" else 3
+        w(f"| {r['item']} | {r['unit']} | {fmt(r['paper'], nd)} | {fmt(r[la], nd)} | {fmt(r[lb], nd)} |")
+    w(f"\n| paper's claim | holds: {la} | holds: {lb} |\n|---|---|---|")
+    for o in s["orderings"].values():
+        w(f"| {o['claim']} | {fmt(o[la])} | {fmt(o[lb])} |")
+    w(f"\nOrderings holding: {la} {s['held'][la]}/{s['n_orderings']}, {lb} {s['held'][lb]}/"
+      f"{s['n_orderings']}. Means over the terrain seeds; the paper's a_ws are the implied values "
+      "(model.md §11).\n")
+
+
+def markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
+    st = c["settings"]
+    L: list[str] = []
+    w = L.append
+    w("# Reproduction of Jiang et al. (IJAV 2023) with compactor_ros\n")
+    w(f"Code {st['code_version']}, config digest `{st['config_digest'][:16]}`. Runs: {st['duration_s']:g} s "
+      f"recorded after {st['warmup_s']:g} s warm-up, exchange {st['dt_exchange_s'] * 1e3:g} ms × "
+      f"{st['substeps']} substeps, {st['speed_kmh']:g} km/h, {st['seat_mass_kg']:g} kg, ISO 8608 class "
+      f"{st['terrain_class']}, controller {st['controller_law']}; terrain seeds {st['seed0']}…"
+      f"{st['seed0'] + st['seeds'] - 1} for Tables 6/8 (mean ± sample s.d. over seeds), seed {st['seed0']} "
+      "for Fig 12 and the sensitivity study.\n")
+    p = st["psd"]
+    w(f"- **a_ws**: {st['a_ws']}.\n- **PSD**: {p['signal']}, Welch, {p['window']} window, "
+      f"{100 * p['overlap']:g} % overlap, Δf = {p['df_hz']:g} Hz, {p['averages']} averages, fs = "
+      f"{p['fs_hz']:g} Hz; peak frequencies are ±Δf/2.\n- **Percentages**: {st['percent_convention']} "
+      "(a reversed ordering shows as a negative number).\n- **Nothing from the paper is fed into the "
+      "model**; the paper's numbers are printed for comparison only (`compactor_ros/study/paper.py`). "
+      f"{c['calibration']['note']}.\n")
+    if "wall_s" in c:
+        w(f"- **Run time**: {c['n_runs']} runs ({c['n_unique']} distinct) in {c['wall_s']:.1f} s wall with "
+          f"{c['workers']} worker(s); simulated {c['sim_seconds']:.0f} s → "
+          f"{c['sim_seconds'] / max(c['wall_s'], 1e-9):.0f}× real time overall.\n")
+    if c["calibration"]["changes"]:
+        w("\n| changed key | default | value | tag | admissible calibration |\n|---|---|---|---|---|")
+        for ch in c["calibration"]["changes"]:
+            w(f"| `{ch['key']}` | {ch['default']} | {ch['value']} | {ch['tag']} | {fmt(ch['admissible'])} "
+              f"({ch.get('basis', '')}) |")
+        w("")
+
+    w("\n## Headline numbers (paper → ours, a_ws = plain r.m.s., eq 23)\n")
+    for line in _headlines(c):
+        w(f"- {line}")
+    if c.get("side_by_side"):
+        _markdown_side_by_side(c["side_by_side"], w)
+    w("\n## Orderings the paper claims\n\n| claim | source | holds here | detail |\n|---|---|---|---|")
+    for o in c["orderings"].values():
+        det = o.get("seeds_holding") or o.get("points_holding") or ""
+        if "seeds_holding" in o:
+            det = f"{det} seeds"
+        if "holds_a_w" in o:
+            det += f"; with a_w: {fmt(o['holds_a_w'])}"
+        if "holds_semi_active" in o:
+            det += f"; semi-active SAC: {fmt(o['holds_semi_active'])}"
+        if "per_seat" in o:
+            det = ", ".join(f"{SEAT_LABEL.get(k, k)} {fmt(v['holds'])}"
+                            + ("" if v["monotonic"] or not v["holds"] else " (not monotonic)")
+                            for k, v in o["per_seat"].items())
+        if "range_a_rms" in o:
+            det = ", ".join(f"{SEAT_LABEL.get(k, k)} {v:.3f}" for k, v in o["range_a_rms"].items()) + " m/s²"
+        w(f"| {o['claim']} | {o['source']} | {fmt(o['holds'])} | {det} |")
+
+    t6 = c["table6"]
+    w("\n## Table 6 and Fig 8c: passive seat on the 1-D, 2-D and 3-D models\n")
+    w("| model | PSD peak f (Hz): paper / ours | max PSD (m² s⁻³): paper / ours | a_rms (eq 23) ours | "
+      "implied paper a_ws | a_w (Wk) ours | max PSD < 4 Hz ours |\n|---|---|---|---|---|---|---|")
+    for m, row in t6["models"].items():
+        o, cm = row["ours"], row.get("compare", {})
+        w(f"| {MODEL_LABEL.get(m, m)} | {fmt(cm.get('psd_peak_hz', {}).get('paper'))} / "
+          f"{fms(o['psd_peak_hz'])} | {fmt(cm.get('psd_peak', {}).get('paper'))} / {fms(o['psd_peak'])} | "
+          f"{fms(o['a_rms'])} | {fmt(cm.get('a_rms_vs_implied', {}).get('paper'))} | {fms(o['a_w'])} | "
+          f"{fms(o['psd_peak_below_4hz'])} |")
+    if t6["pairs"]:
+        w("\n| pair | a_ws excess: paper (Fig 8c) | ours a_rms | ours a_w | PSD excess: paper (§4.2) | ours "
+          "|\n|---|---|---|---|---|---|")
+        for k, e in t6["pairs"].items():
+            a, b = k.split(">")
+            w(f"| {MODEL_LABEL[a]} > {MODEL_LABEL[b]} | {e['paper_aws_pct']:.1f} % | "
+              f"{fms(e['aws_pct'], 1)} % | {fms(e['a_w_pct'], 1)} % | {e['paper_psd_pct']:.1f} % | "
+              f"{fms(e['psd_pct'], 1)} % |")
+    w("\nThe 'implied' a_ws are derived from the paper's percentages and its 0.2157 m/s² NSS simulation "
+      "(model.md §11); the paper prints no absolute a_ws for these cases.")
+    for k in ("fig8c", "fig8d"):
+        if k in figs:
+            w(f"\n![{k}]({Path(figs[k]).name})")
+
+    w("\n## Table 8 and Fig 11b: 3-D model, four seats; ideal and semi-active actuator\n")
+    w("| seat | actuator | max PSD < 4 Hz (m² s⁻³): paper / ours | at f (Hz) | a_rms ours | implied paper "
+      "a_ws | a_w ours | a_ws reduction vs SPS: paper / ours (a_rms; a_w) | PSD reduction: paper / ours | "
+      "controller |\n|---|---|---|---|---|---|---|---|---|---|")
+    for row in c["table8"].values():
+        o, cm, red = row["ours"], row.get("compare", {}), row.get("reduction_vs_sps")
+        redtxt = (f"{fmt(red['paper_aws_pct'], 1)} / {fms(red['aws_pct'], 1)}; {fms(red['a_w_pct'], 1)} %"
+                  if red else "—")
+        psdred = f"{fmt(red['paper_psd_pct'], 1)} / {fms(red['psd_pct'], 1)} %" if red else "—"
+        ctl = ", ".join(f"{k} {v:.3g}" for k, v in row["controller"].items()) or "—"
+        w(f"| {SEAT_LABEL.get(row['seat'], row['seat'])} | {row['actuator']} | "
+          f"{fmt(cm.get('psd_peak_below_4hz', {}).get('paper'))} / {fms(o['psd_peak_below_4hz'])} | "
+          f"{fms(o['psd_peak_below_4hz_hz'], 2)} | {fms(o['a_rms'])} | "
+          f"{fmt(cm.get('a_rms_vs_implied', {}).get('paper'))} | {fms(o['a_w'])} | {redtxt} | {psdred} | "
+          f"{ctl} |")
+    w("\nNote: Table 8's SPS value (0.621) exceeds Table 6's 3-D value (0.480) although Table 6's peak lies "
+      "below 4 Hz: the paper's two tables come from different runs or settings (model.md §11). Compare "
+      "trends and ratios rather than absolute values. 'semi-active' replaces c_s and the ideal actuator "
+      "by one dissipative damper (model.md §8; the paper's controller is the ideal one).")
+    for k in ("fig11b", "fig11c"):
+        if k in figs:
+            w(f"\n![{k}]({Path(figs[k]).name})")
+
+    e = c.get("experiment")
+    if e:
+        w("\n## Experiment check (§4.3, Fig 10): NSS seat\n")
+        w("| | a_ws (m/s²) | difference to the measurement |\n|---|---|---|")
+        w(f"| measured (paper) | {e['measured']:.4f} | — |")
+        w(f"| simulated (paper) | {e['paper_simulated']:.4f} | {e['paper_difference_pct']:.1f} % printed, "
+          f"{e['paper_difference_pct_recomputed']:.1f} % recomputed |")
+        w(f"| ours, a_rms (eq 23) | {fms(e['ours_a_rms'], 4)} | {e['ours_vs_measured_pct']:.1f} % |")
+        w(f"| ours, a_w (Wk) | {fms(e['ours_a_w'], 4)} | — |")
+        w(f"\nOurs vs the paper's simulation: {e['ours_vs_paper_sim_pct']:.1f} %. Percentages follow the "
+          "paper's convention, (larger − smaller)/larger.")
+
+    w("\n## Fig 12: a_ws vs driver mass and vs speed (3-D, ideal actuator)\n")
+    for g, title, unit in (("fig12a", "driver mass", "kg"), ("fig12b", "speed", "km/h")):
+        f12 = c["fig12"].get(g)
+        if not f12 or not f12["curves"]:
+            continue
+        seats = list(f12["curves"])
+        xs = f12["curves"][seats[0]]["x"]
+        w(f"\n**{title} ({unit})**, a_rms (eq 23) in m/s² [a_w in brackets]\n")
+        w("| " + title + " | " + " | ".join(SEAT_LABEL.get(s, s) for s in seats) + " |")
+        w("|---" * (len(seats) + 1) + "|")
+        for i, x in enumerate(xs):
+            w(f"| {x:g} | " + " | ".join(f"{f12['curves'][s]['a_rms'][i]:.3f} "
+                                         f"[{f12['curves'][s]['a_w'][i]:.3f}]" for s in seats) + " |")
+        w("\n| seat | LS slope of a_rms | range (m/s²) | range (% of mean) |\n|---|---|---|---|")
+        for s in seats:
+            t = f12["curves"][s]["trend_a_rms"]
+            if t:
+                w(f"| {SEAT_LABEL.get(s, s)} | {t['slope']:.4g} m/s² per {unit} | {t['range']:.3f} | "
+                  f"{t['rel_range_pct']:.1f} |")
+        if g in figs:
+            w(f"\n![{g}]({Path(figs[g]).name})")
+
+    sens = c["sensitivity"]
+    w("\n## Estimated parameters and one-at-a-time sensitivity\n")
+    w("Parameters tagged `estimate` in config/compactor.yaml (the paper does not give them):\n")
+    w("| key | value | unit | range / choices | provenance |\n|---|---|---|---|---|")
+    for est in c["estimates"]:
+        rng = est["range"] or est["choices"] or (f"limits {est['limits']}" if est["limits"] else "—")
+        w(f"| `{est['key']}` | {est['value']} | {est['unit']} | {rng} | {est['why']} |")
+    ref = sens["reference"]
+    if sens["parameters"]:
+        w(f"\nEach varied to the ends of its range (or its other choices), everything else at the defaults; "
+          f"3-D, seed {st['seed0']}. Reference a_rms: "
+          + ", ".join(f"{SEAT_LABEL.get(k, k)} {v['a_rms']:.4f} m/s²" for k, v in ref.items())
+          + f"; SAC+NSS reduction {fmt(sens['reference_sacnss_reduction_pct'], 1)} % (paper "
+          f"{paper.FIG11B_AWS_RED_PCT['sac+nss'].value} %). Sorted by the largest |change|.\n")
+        w("| key | base | value | seat | a_rms (m/s²) | change | a_w change | PSD peak < 4 Hz at (Hz) | "
+          "SAC+NSS reduction |\n|---|---|---|---|---|---|---|---|---|")
+        for row in sens["parameters"]:
+            for run in row["runs"]:
+                red = row["sacnss_reduction_pct"].get(repr(run["value"]))
+                w(f"| `{row['key']}` | {row['base']} | {run['value']} | {SEAT_LABEL.get(run['seat'])} | "
+                  f"{run['a_rms']:.4f} | {fmt(run.get('a_rms_change_pct'), 1)} % | "
+                  f"{fmt(run.get('a_w_change_pct'), 1)} % | {fmt(run['psd_peak_below_4hz_hz'], 2)} | "
+                  f"{fmt(red, 1)} % |")
+    if sens["not_varied"]:
+        w("\nNot varied: " + "; ".join(f"`{x['key']}` ({x['reason']})" for x in sens["not_varied"]) + ".")
+    if "sensitivity" in figs:
+        w(f"\n![sensitivity]({Path(figs['sensitivity']).name})")
+
+    w("\n## Terrain-seed spread\n\nThe paper shows one terrain realisation. Coefficient of variation over "
+      f"{st['seeds']} seeds:\n\n| case | n | a_rms CV | max-PSD CV |\n|---|---|---|---|")
+    for name, v in c["seed_spread"].items():
+        w(f"| {name} | {v['n']} | {fmt(v['a_rms_cv_pct'], 1)} % | {fmt(v['psd_below_4hz_cv_pct'], 1)} % |")
+    w("\nA difference between two cases smaller than about twice these spreads is not resolved by one "
+      "realisation.\n")
+    return "\n".join(L) + "\n"
+
+
