@@ -1,9 +1,9 @@
-"""Real seat sensors (issue 7): stream supervision, deflection estimation, sensor models. Pure numerics.
+"""Real seat sensors (docs/sensors.md): supervision, deflection estimation, sensor models. Pure numerics.
 
-- ``faults``: :class:`SensorMonitor`, :class:`FaultIntervals`, :func:`mask_intervals`,
-  :class:`MetricsInputs` (paired, validity-flagged IMU samples for the metrics node).
-- ``estimator``: :class:`DeflectionEstimator` (e, ė from seat and floor IMUs), :class:`SeatInputs`
-  (monitors + estimator: what the controller node needs, or None = passive).
+- ``faults``: :class:`SensorMonitor`, :class:`FaultIntervals`, :func:`mask_intervals`.
+- ``estimator``: :class:`DeflectionEstimator` (e, ė from seat and floor IMUs).
+- ``inputs``: the node input adapters, :class:`SeatInputs` (monitors + estimator: what the controller
+  node needs, or None = passive) and :class:`MetricsInputs` (validity-flagged IMU samples for metrics).
 - ``noise``: a "real sensor" model (noise, bias, jitter, rate, saturation, dropouts) and the streaming
   resamplers that put jittered streams back on a uniform grid (wall-clock metrics).
 
@@ -11,18 +11,18 @@ Numbers come from the proposed ``sensing`` block of ``config/compactor.yaml`` th
 constructors; the classes themselves take every threshold as an argument.
 """
 
-from compactor_ros.sensing.estimator import DeflectionEstimator, SeatInputs
+from compactor_ros.sensing.estimator import DeflectionEstimator
 from compactor_ros.sensing.faults import (
     FaultEpisode,
     FaultEvent,
     FaultIntervals,
     FaultKind,
-    MetricsInputs,
     MonitorLimits,
     SensorMonitor,
     mask_intervals,
     valid_segments,
 )
+from compactor_ros.sensing.inputs import MetricsInputs, SeatInputs
 from compactor_ros.sensing.noise import PairedResampler, SensorModel, StreamResampler
 
 __all__ = [

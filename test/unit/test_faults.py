@@ -292,7 +292,7 @@ def test_shipped_config_block_builds_every_sensing_object():
 
 
 def test_metrics_inputs_lock_step_pairs_by_stamp_and_flags_the_episode():
-    from compactor_ros.sensing.faults import MetricsInputs
+    from compactor_ros.sensing.inputs import MetricsInputs
 
     g = 9.81
     mi = MetricsInputs(LIM, gravity=g)
@@ -322,7 +322,7 @@ def test_metrics_inputs_lock_step_pairs_by_stamp_and_flags_the_episode():
 
 
 def test_metrics_inputs_wall_clock_resamples_and_excludes_a_stale_gap():
-    from compactor_ros.sensing.faults import MetricsInputs
+    from compactor_ros.sensing.inputs import MetricsInputs
 
     g = 9.81
     rng = np.random.default_rng(21)
