@@ -1,37 +1,53 @@
-"""Read rosbag2 MCAP bags (a ``.mcap`` file or a bag directory) without rclpy (spec/ros2.md §9–§10).
+"""Read rosbag2 bags without rclpy: MCAP and sqlite3 storage, a bag directory or a single storage file.
 
-Records are read linearly with ``mcap``'s stream reader and CDR is decoded with ``mcap_ros2``. So a bag
-whose writer crashed (no summary section, possibly a cut-off last chunk) is still read from the messages
-that are there, with a warning. Stamps come from ``header.stamp``; IMU ``linear_acceleration`` is returned
-as recorded (REP-145: z includes +g). :meth:`ImuSeries.uniform` puts a series on a uniform grid and reports
-rate, jitter, gaps, out-of-order stamps and duplicates.
+Storage is recognised by each file's first bytes: MCAP (any chunk compression: none, zstd, lz4) and
+sqlite3 (``.db3``); rosbag2's own compression (``compression_mode: file`` in metadata.yaml, or a bare
+``.mcap.zstd`` / ``.db3.zstd`` file) is undone into a temporary file, ``compression_mode: message``
+per message. MCAP records are read linearly, so a bag whose writer crashed (no summary section, possibly
+a cut-off last chunk) is still read from the messages that are there, with a warning. CDR is decoded by
+``compactor_ros.bag.cdr`` (the Imu fast path) or ``mcap_ros2`` (any type; a sqlite3 bag without message
+definitions takes them from rosbags' Jazzy type store). Stamps come from ``header.stamp``; IMU
+``linear_acceleration`` is returned as recorded (REP-145: z includes +g). :meth:`ImuSeries.uniform` puts a
+series on a uniform grid and reports rate, jitter, gaps, out-of-order stamps and duplicates.
+
+Every failure is a :class:`~compactor_ros.errors.BagError` whose message names the file.
 """
 
 from __future__ import annotations
 
+import contextlib
+import heapq
 import logging
+import sqlite3
 import struct
+import tempfile
+import zlib
 from array import array
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError
-from mcap.records import Channel, Footer, Message, Schema, Statistics
+from mcap.records import Channel, Chunk, Footer, Message, Schema, Statistics
 from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
+from compactor_ros.bag.cdr import ImuHead, imu_from_cdr
 from compactor_ros.errors import BagError
 
 __all__ = [
     "IMU_TYPE",
     "JOINT_STATE_TYPE",
+    "STORAGE_IDS",
     "BagScan",
     "ImuSeries",
     "JointStateSeries",
+    "TopicInfo",
     "UniformSeries",
     "bag_files",
     "iter_messages",
@@ -39,50 +55,132 @@ __all__ = [
     "list_topics",
     "read_imu",
     "read_joint_state",
+    "topic_info",
 ]
 
 log = logging.getLogger(__name__)
 
 IMU_TYPE = "sensor_msgs/msg/Imu"
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+#: rosbag2 ``storage_identifier`` values this reader supports.
+STORAGE_IDS = ("mcap", "sqlite3")
 #: An interval longer than this many median sample periods is reported as a gap.
 GAP_FACTOR = 1.5
 #: Stamps are taken as uniform (used as recorded, no resampling) when every interval is within this
 #: fraction of the median interval (plus 2 ns for nanosecond rounding).
 UNIFORM_TOL = 1e-3
 _MAGIC = b"\x89MCAP0\r\n"
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+_ZSTD_MAGIC = b"\x28\xb5\x2f\xfd"
+_SUFFIXES = (".mcap", ".db3", ".mcap.zstd", ".db3.zstd")
 
 
 # --- file level ------------------------------------------------------------------------------------------
-def bag_files(path: str | Path) -> list[Path]:
-    """The ``.mcap`` files of a bag: the file itself, or a directory's files (metadata.yaml order)."""
+@dataclass(frozen=True)
+class _File:
+    """One storage file of a bag: where, which storage, which rosbag2 compression."""
+
+    path: Path
+    storage: str          # "mcap" | "sqlite3"
+    zstd_file: bool       # the whole file is zstd-compressed (compression_mode: file)
+    zstd_messages: bool   # each message is zstd-compressed (compression_mode: message)
+
+
+def _sniff(path: Path) -> tuple[str, bool]:
+    """(storage, zstd-compressed file) from the first bytes; BagError naming the file otherwise."""
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(16)
+            zstd_file = head.startswith(_ZSTD_MAGIC)
+            if zstd_file:
+                import zstandard
+
+                try:
+                    head = zstandard.ZstdDecompressor().stream_reader(fh).read(16)
+                except zstandard.ZstdError as exc:
+                    raise BagError(f"{path}: corrupt zstd-compressed bag file ({exc})") from None
+    except OSError as exc:
+        raise BagError(f"{path}: cannot open ({exc.strerror})") from None
+    if head.startswith(_MAGIC):
+        return "mcap", zstd_file
+    if head.startswith(_SQLITE_MAGIC):
+        return "sqlite3", zstd_file
+    name = path.name.lower().removesuffix(".zstd")
+    if name.endswith(".mcap"):
+        raise BagError(f"{path}: not an MCAP file (bad magic bytes)")
+    if name.endswith(".db3"):
+        raise BagError(f"{path}: not an sqlite3 database (bad header)")
+    raise BagError(f"{path}: not a rosbag2 storage file (neither MCAP nor sqlite3)")
+
+
+def _layout(path: str | Path) -> list[_File]:
+    """The storage files of a bag: the file itself, or a directory's files (metadata.yaml order)."""
     p = Path(path)
     if not p.exists():
         raise BagError(f"{p}: no such file or directory")
     if p.is_file():
-        return [p]
+        storage, zf = _sniff(p)
+        return [_File(p, storage, zf, False)]
     meta = p / "metadata.yaml"
     files: list[Path] = []
+    per_message = False
     if meta.is_file():
         try:
-            info = yaml.safe_load(meta.read_text()) or {}
-            rel = info["rosbag2_bagfile_information"].get("relative_file_paths") or []
-        except (yaml.YAMLError, KeyError, TypeError, AttributeError):
+            info = (yaml.safe_load(meta.read_text()) or {})["rosbag2_bagfile_information"]
+            rel = info.get("relative_file_paths") or []
+            ident = info.get("storage_identifier", "")
+            mode = str(info.get("compression_mode") or "").lower()
+            fmt = str(info.get("compression_format") or "").lower()
+            files = [p / Path(str(r)).name for r in rel]
+        except (yaml.YAMLError, KeyError, TypeError, AttributeError, UnicodeDecodeError):
             raise BagError(f"{meta}: not a rosbag2 metadata file") from None
-        ident = info["rosbag2_bagfile_information"].get("storage_identifier", "mcap")
-        if ident != "mcap":
-            raise BagError(f"{p}: storage '{ident}' is not supported (only mcap)")
-        files = [p / r for r in rel if (p / r).is_file()]
+        if ident and ident not in STORAGE_IDS:
+            raise BagError(f"{p}: storage '{ident}' is not supported ({', '.join(STORAGE_IDS)})")
+        if mode not in ("", "none", "file", "message"):
+            raise BagError(f"{meta}: compression_mode '{mode}' is not supported (none, file, message)")
+        if mode in ("file", "message") and fmt != "zstd":
+            raise BagError(f"{meta}: compression_format '{fmt}' is not supported (zstd)")
+        per_message = mode == "message"
+        files = [f for f in files if f.is_file()]
     if not files:
-        files = sorted(p.glob("*.mcap"))
+        files = sorted(f for f in p.iterdir() if f.is_file() and f.name.lower().endswith(_SUFFIXES))
     if not files:
-        raise BagError(f"{p}: bag directory contains no .mcap file")
-    return files
+        raise BagError(f"{p}: bag directory contains no .mcap or .db3 file")
+    out = []
+    for f in files:
+        storage, zf = _sniff(f)
+        out.append(_File(f, storage, zf, per_message))
+    return out
+
+
+def bag_files(path: str | Path) -> list[Path]:
+    """The storage files (``.mcap``, ``.db3``, possibly ``.zstd``) of a bag, in metadata.yaml order."""
+    return [f.path for f in _layout(path)]
+
+
+@contextlib.contextmanager
+def _plain(f: _File) -> Iterator[Path]:
+    """The file's path, or a temporary decompressed copy of a zstd-compressed file."""
+    if not f.zstd_file:
+        yield f.path
+        return
+    import zstandard
+
+    with tempfile.TemporaryDirectory(prefix="compactor_bag_") as d:
+        out = Path(d) / f.path.name.removesuffix(".zstd")
+        try:
+            with f.path.open("rb") as src, out.open("wb") as dst:
+                zstandard.ZstdDecompressor().copy_stream(src, dst)
+        except zstandard.ZstdError as exc:
+            raise BagError(f"{f.path}: corrupt zstd-compressed bag file ({exc})") from None
+        except OSError as exc:
+            raise BagError(f"{f.path}: cannot decompress ({exc.strerror})") from None
+        yield out
 
 
 @dataclass
 class BagScan:
-    """What a linear read of a bag found: per-topic types and counts, and warnings (truncation)."""
+    """What a read of a bag found: per-topic types and counts, and warnings (truncation)."""
 
     path: Path
     topics: dict[str, str] = field(default_factory=dict)
@@ -91,83 +189,393 @@ class BagScan:
     complete: bool = True
 
 
-def _records(path: Path, scan: BagScan) -> Iterator[tuple[Channel, Schema | None, Message]]:
-    """Messages of one ``.mcap`` file in file order; tolerate a missing summary / cut-off tail."""
+@dataclass(frozen=True)
+class TopicInfo:
+    """A recorded topic: name, ``pkg/msg/Type``, serialization, offered QoS (rosbag2 YAML, may be empty),
+    message count (-1: unknown, e.g. an MCAP file without summary)."""
+
+    name: str
+    msgtype: str
+    encoding: str
+    qos_yaml: str
+    count: int
+
+
+#: One message as the storage readers yield it: topic, type, log time, publish time, schema, channel, CDR.
+_Item = tuple[str, str, int, int, Schema | None, Channel, bytes]
+
+
+# --- MCAP ----------------------------------------------------------------------------------------------
+_REC = struct.Struct("<BQ")        # opcode, record length
+_MSG = struct.Struct("<HIQQ")      # channel id, sequence, log time, publish time
+_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+
+
+def _chunk_bytes(chunk: Chunk) -> bytes:
+    """The chunk's records, decompressed and CRC-checked (CRCValidationError on a mismatch)."""
+    if chunk.compression == "zstd":
+        import zstandard
+
+        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise McapError(f"unsupported chunk compression '{chunk.compression}'")
+    if chunk.uncompressed_crc != 0 and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise CRCValidationError(chunk.uncompressed_crc, zlib.crc32(data), chunk)
+    return data
+
+
+def _chunk_starts(fh: Any) -> list[int] | None:
+    """Per chunk in file order: the earliest log time of it and every later chunk (from the summary)."""
+    from mcap.reader import SeekingReader
+
+    try:
+        summary = SeekingReader(fh).get_summary()
+    except Exception:  # no footer / summary: the writer was killed
+        return None
+    finally:
+        fh.seek(0)
+    if summary is None or not summary.chunk_indexes:
+        return None
+    starts = [c.message_start_time for c in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)]
+    for i in range(len(starts) - 2, -1, -1):
+        starts[i] = min(starts[i], starts[i + 1])
+    return starts
+
+
+def _mcap_items(path: Path, scan: BagScan, want: set[str] | None, ordered: bool,
+                label: Path) -> Iterator[_Item]:
+    """Messages of one MCAP file: file order, or log-time order (``ordered``, exact when the file has a
+    summary; otherwise chunks are taken to start in time order)."""
     try:
         fh = path.open("rb")
     except OSError as exc:
-        raise BagError(f"{path}: cannot open ({exc.strerror})") from None
+        raise BagError(f"{label}: cannot open ({exc.strerror})") from None
     with fh:
-        head = fh.read(len(_MAGIC))
-        if head != _MAGIC:
-            raise BagError(f"{path}: not an MCAP file (bad magic bytes)")
+        if fh.read(len(_MAGIC)) != _MAGIC:
+            raise BagError(f"{label}: not an MCAP file (bad magic bytes)")
         fh.seek(0)
+        starts = _chunk_starts(fh) if ordered else None
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
-        n_msgs = 0
         per_channel: dict[int, int] = {}
+        heap: list[tuple[int, int, _Item]] = []
+        n_msgs = 0
+        n_chunks = 0
         stats: Statistics | None = None
         footer = False
-        reader = StreamReader(fh, validate_crcs=True, record_size_limit=1 << 31)
+
+        def add_channel(ch: Channel) -> None:
+            channels[ch.id] = ch
+            sc = schemas.get(ch.schema_id)
+            scan.topics.setdefault(ch.topic, sc.name if sc is not None else "")
+
+        def item(cid: int, log_t: int, pub_t: int, data: bytes) -> _Item | None:
+            nonlocal n_msgs
+            ch = channels.get(cid)
+            if ch is None:
+                raise BagError(f"{label}: corrupt bag (message on unknown channel {cid})")
+            n_msgs += 1
+            per_channel[cid] = per_channel.get(cid, 0) + 1
+            scan.counts[ch.topic] = scan.counts.get(ch.topic, 0) + 1
+            if want is not None and ch.topic not in want:
+                return None
+            sc = schemas.get(ch.schema_id)
+            return ch.topic, (sc.name if sc else ""), log_t, pub_t, sc, ch, data
+
+        reader = StreamReader(fh, emit_chunks=True, validate_crcs=True, record_size_limit=1 << 31)
         try:
             for rec in reader.records:
-                if isinstance(rec, Message):
-                    ch = channels.get(rec.channel_id)
-                    if ch is None:
-                        raise BagError(f"{path}: corrupt bag (message on unknown channel {rec.channel_id})")
-                    n_msgs += 1
-                    per_channel[rec.channel_id] = per_channel.get(rec.channel_id, 0) + 1
-                    yield ch, schemas.get(ch.schema_id), rec
+                if isinstance(rec, Chunk):
+                    if ordered:  # everything earlier than any chunk still to come is final
+                        known = starts is not None and n_chunks < len(starts)
+                        thr = starts[n_chunks] if known else rec.message_start_time
+                        while heap and heap[0][0] < thr:
+                            yield heapq.heappop(heap)[2]
+                    n_chunks += 1
+                    try:
+                        buf = _chunk_bytes(rec)
+                    except (CRCValidationError, McapError):
+                        if fh.tell() >= path.stat().st_size:
+                            raise EndOfFile() from None  # a cut-off last chunk
+                        raise
+                    except Exception as exc:  # the compression libraries raise their own error types
+                        if fh.tell() >= path.stat().st_size:
+                            raise EndOfFile() from None  # a cut-off last chunk
+                        raise BagError(f"{label}: corrupt bag (chunk decompression failed: {exc})") from None
+                    pos, end = 0, len(buf)
+                    while pos < end:
+                        op, length = _REC.unpack_from(buf, pos)
+                        body = pos + 9
+                        pos = body + length
+                        if pos > end:
+                            raise EndOfFile()
+                        if op == _OP_MESSAGE:
+                            cid, _seq, log_t, pub_t = _MSG.unpack_from(buf, body)
+                            it = item(cid, log_t, pub_t, buf[body + 22:pos])
+                            if it is None:
+                                continue
+                            if ordered:
+                                heapq.heappush(heap, (log_t, n_msgs, it))
+                            else:
+                                yield it
+                        elif op == _OP_CHANNEL:
+                            add_channel(Channel.read(ReadDataStream(BytesIO(buf[body:pos]))))
+                        elif op == _OP_SCHEMA:
+                            sc = Schema.read(ReadDataStream(BytesIO(buf[body:pos])))
+                            schemas[sc.id] = sc
+                elif isinstance(rec, Message):
+                    it = item(rec.channel_id, rec.log_time, rec.publish_time, rec.data)
+                    if it is not None:
+                        if ordered:
+                            heapq.heappush(heap, (rec.log_time, n_msgs, it))
+                        else:
+                            yield it
                 elif isinstance(rec, Schema):
                     schemas[rec.id] = rec
                 elif isinstance(rec, Channel):
-                    channels[rec.id] = rec
-                    sc = schemas.get(rec.schema_id)
-                    scan.topics.setdefault(rec.topic, sc.name if sc is not None else "")
+                    add_channel(rec)
                 elif isinstance(rec, Statistics):
                     stats = rec
                 elif isinstance(rec, Footer):
                     footer = True
         except InvalidMagic:
             if not footer:
-                raise BagError(f"{path}: not an MCAP file (bad magic bytes)") from None
+                raise BagError(f"{label}: not an MCAP file (bad magic bytes)") from None
         except (EndOfFile, struct.error):
             scan.complete = False
             if fh.tell() < path.stat().st_size:  # ran short inside a chunk, not at the end of the file
-                raise BagError(f"{path}: corrupt bag (a record inside a chunk is cut short)") from None
+                raise BagError(f"{label}: corrupt bag (a record inside a chunk is cut short)") from None
             if n_msgs == 0:
-                raise BagError(f"{path}: truncated bag: no complete message could be read") from None
+                raise BagError(f"{label}: truncated bag: no complete message could be read") from None
             scan.warnings.append(
-                f"{path.name}: bag is truncated (no summary section; writer crashed?): "
+                f"{label.name}: bag is truncated (no summary section; writer crashed?): "
                 f"analysed the {n_msgs} messages read before the cut")
         except CRCValidationError:
-            raise BagError(f"{path}: corrupt bag (CRC mismatch in a chunk)") from None
+            raise BagError(f"{label}: corrupt bag (CRC mismatch in a chunk)") from None
         except McapError as exc:
-            raise BagError(f"{path}: corrupt bag ({exc})") from None
+            raise BagError(f"{label}: corrupt bag ({exc})") from None
         except (ValueError, KeyError, UnicodeDecodeError, MemoryError, OverflowError) as exc:
-            raise BagError(f"{path}: corrupt bag ({type(exc).__name__}: {exc})") from None
-        except Exception as exc:  # decompression libraries raise their own error types
-            if type(exc).__module__.split(".")[0] in {"zstandard", "lz4", "backports"}:
-                raise BagError(f"{path}: corrupt bag (chunk decompression failed: {exc})") from None
-            raise
+            raise BagError(f"{label}: corrupt bag ({type(exc).__name__}: {exc})") from None
+        while heap:
+            yield heapq.heappop(heap)[2]
         if stats is not None:  # a complete file: its statistics must match what was read
             for cid, count in stats.channel_message_counts.items():
                 if per_channel.get(cid, 0) != count:
                     topic = channels[cid].topic if cid in channels else f"channel {cid}"
-                    raise BagError(f"{path}: corrupt bag ({per_channel.get(cid, 0)} messages readable on "
+                    raise BagError(f"{label}: corrupt bag ({per_channel.get(cid, 0)} messages readable on "
                                    f"{topic}, the bag's statistics record says {count})")
 
 
-def _scan_messages(path: str | Path, topics: Iterable[str] | None,
-                   scan: BagScan) -> Iterator[tuple[str, str, int, int, Schema | None, Channel, bytes]]:
+def _mcap_topics(path: Path, label: Path) -> dict[str, TopicInfo] | None:
+    """Topics from the MCAP summary (None when the file has none: read it linearly instead)."""
+    from mcap.reader import SeekingReader
+
+    try:
+        with path.open("rb") as fh:
+            if fh.read(len(_MAGIC)) != _MAGIC:
+                raise BagError(f"{label}: not an MCAP file (bad magic bytes)")
+            fh.seek(0)
+            summary = SeekingReader(fh).get_summary()
+    except BagError:
+        raise
+    except Exception:
+        return None
+    if summary is None or not summary.channels:
+        return None
+    counts = summary.statistics.channel_message_counts if summary.statistics else {}
+    out: dict[str, TopicInfo] = {}
+    for cid, ch in sorted(summary.channels.items()):
+        sc = summary.schemas.get(ch.schema_id)
+        n = counts.get(cid, -1) if summary.statistics else -1
+        _merge_topic(out, TopicInfo(ch.topic, sc.name if sc else "", ch.message_encoding,
+                                    ch.metadata.get("offered_qos_profiles", ""), n), label)
+    return out
+
+
+# --- sqlite3 -------------------------------------------------------------------------------------------
+class _Sqlite:
+    """A rosbag2 sqlite3 storage file (schema versions 1-4), read only, with the standard library."""
+
+    def __init__(self, path: Path, label: Path) -> None:
+        self.label = label
+        try:
+            self.con = sqlite3.connect(path.resolve().as_uri() + "?mode=ro&immutable=1", uri=True)
+            tables = {r[0] for r in self.con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            if not {"messages", "topics"} <= tables:
+                raise BagError(f"{label}: not a rosbag2 sqlite3 bag (no messages/topics table)")
+            cols = {r[1] for r in self.con.execute("PRAGMA table_info(topics)")}
+            qos = "offered_qos_profiles" if "offered_qos_profiles" in cols else "''"
+            rows = self.con.execute(f"SELECT id, name, type, serialization_format, {qos} FROM topics "
+                                    "ORDER BY id").fetchall()
+            defs: dict[str, tuple[str, str]] = {}
+            if "message_definitions" in tables:
+                for typ, enc, text in self.con.execute(
+                        "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"):
+                    defs[str(typ)] = (str(enc), str(text))
+            self.counts = dict(self.con.execute("SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id"))
+        except sqlite3.Error as exc:
+            self.close()
+            raise BagError(f"{label}: corrupt or unreadable sqlite3 bag ({exc})") from None
+        self.channels: dict[int, Channel] = {}
+        self.schemas: dict[int, Schema] = {}
+        for tid, name, typ, ser, qos_yaml in rows:
+            enc, text = defs.get(str(typ), ("", ""))
+            self.schemas[tid] = Schema(id=tid, name=str(typ), encoding=enc, data=text.encode())
+            self.channels[tid] = Channel(id=tid, topic=str(name), message_encoding=str(ser), schema_id=tid,
+                                         metadata={"offered_qos_profiles": str(qos_yaml or "")})
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.con.close()
+
+    def topics(self) -> dict[str, TopicInfo]:
+        out: dict[str, TopicInfo] = {}
+        for tid, ch in self.channels.items():
+            _merge_topic(out, TopicInfo(ch.topic, self.schemas[tid].name, ch.message_encoding,
+                                        ch.metadata["offered_qos_profiles"], int(self.counts.get(tid, 0))),
+                         self.label)
+        return out
+
+    def items(self, scan: BagScan, want: set[str] | None, ordered: bool, zstd_messages: bool
+              ) -> Iterator[_Item]:
+        for ch in self.channels.values():
+            scan.topics.setdefault(ch.topic, self.schemas[ch.id].name)
+        ids = [tid for tid, ch in self.channels.items() if want is None or ch.topic in want]
+        for tid, ch in self.channels.items():
+            scan.counts[ch.topic] = scan.counts.get(ch.topic, 0) + int(self.counts.get(tid, 0))
+        if not ids:
+            return
+        unknown = set(self.counts) - set(self.channels)
+        if unknown:
+            raise BagError(f"{self.label}: corrupt bag (messages on unknown topic id {min(unknown)})")
+        query = (f"SELECT topic_id, timestamp, data FROM messages WHERE topic_id IN "
+                 f"({','.join('?' * len(ids))}) ORDER BY {'timestamp, id' if ordered else 'id'}")
+        dec = None
+        if zstd_messages:
+            import zstandard
+
+            dec = zstandard.ZstdDecompressor()
+        chans, schemas = self.channels, self.schemas
+        try:
+            for tid, ts, data in self.con.execute(query, ids):
+                ch = chans[tid]
+                if dec is not None:
+                    data = dec.decompressobj().decompress(data)
+                sc = schemas[tid]
+                yield ch.topic, sc.name, ts, ts, sc, ch, bytes(data)
+        except sqlite3.Error as exc:
+            raise BagError(f"{self.label}: corrupt sqlite3 bag ({exc})") from None
+        except Exception as exc:
+            if type(exc).__module__.split(".")[0] == "zstandard":
+                raise BagError(f"{self.label}: corrupt bag (message decompression failed: {exc})") from None
+            raise
+
+
+# --- bag level -----------------------------------------------------------------------------------------
+def _merge_topic(out: dict[str, TopicInfo], info: TopicInfo, label: Path) -> None:
+    old = out.get(info.name)
+    if old is None:
+        out[info.name] = info
+        return
+    if old.msgtype != info.msgtype:
+        raise BagError(f"{label}: topic {info.name} recorded with two types ({old.msgtype}, {info.msgtype})")
+    n = -1 if -1 in (old.count, info.count) else old.count + info.count
+    out[info.name] = TopicInfo(info.name, old.msgtype, old.encoding, old.qos_yaml or info.qos_yaml, n)
+
+
+def _file_items(f: _File, scan: BagScan, want: set[str] | None, ordered: bool) -> Iterator[_Item]:
+    with _plain(f) as path:
+        if f.storage == "sqlite3":
+            db = _Sqlite(path, f.path)
+            try:
+                yield from db.items(scan, want, ordered, f.zstd_messages)
+            finally:
+                db.close()
+            return
+        if not f.zstd_messages:
+            yield from _mcap_items(path, scan, want, ordered, f.path)
+            return
+        import zstandard
+
+        dec = zstandard.ZstdDecompressor()
+        for topic, typ, log_ns, pub_ns, sc, ch, data in _mcap_items(path, scan, want, ordered, f.path):
+            try:
+                data = dec.decompressobj().decompress(data)
+            except zstandard.ZstdError as exc:
+                raise BagError(f"{f.path}: corrupt bag (message decompression failed: {exc})") from None
+            yield topic, typ, log_ns, pub_ns, sc, ch, data
+
+
+def _scan_messages(path: str | Path, topics: Iterable[str] | None, scan: BagScan, *,
+                   ordered: bool = False, log_warnings: bool = True) -> Iterator[_Item]:
+    """Every message (of ``topics``) of every file: file order, or log-time order across files."""
     want = None if topics is None else set(topics)
-    for f in bag_files(path):
-        for ch, sc, msg in _records(f, scan):
-            scan.counts[ch.topic] = scan.counts.get(ch.topic, 0) + 1
-            if want is None or ch.topic in want:
-                yield ch.topic, (sc.name if sc else ""), msg.log_time, msg.publish_time, sc, ch, msg.data
-    for w in scan.warnings:
-        log.warning(w)
+    files = _layout(path)
+    if ordered and len(files) > 1:
+        yield from heapq.merge(*(_file_items(f, scan, want, True) for f in files), key=lambda m: m[2])
+    else:
+        for f in files:
+            yield from _file_items(f, scan, want, ordered)
+    if log_warnings:
+        for w in scan.warnings:
+            log.warning(w)
+
+
+def topic_info(path: str | Path) -> dict[str, TopicInfo]:
+    """``{topic: TopicInfo}`` of a bag (all its files): from the MCAP summary or the sqlite3 tables, or a
+    linear read of an MCAP file without summary (message counts are then those read)."""
+    out: dict[str, TopicInfo] = {}
+    for f in _layout(path):
+        with _plain(f) as p:
+            if f.storage == "sqlite3":
+                db = _Sqlite(p, f.path)
+                try:
+                    infos = db.topics()
+                finally:
+                    db.close()
+            else:
+                found = _mcap_topics(p, f.path)
+                if found is None:
+                    scan = BagScan(f.path)
+                    qos: dict[str, tuple[str, str]] = {}
+                    for _t, _ty, _l, _p, _sc, ch, _d in _mcap_items(p, scan, None, False, f.path):
+                        qos.setdefault(ch.topic, (ch.message_encoding,
+                                                  ch.metadata.get("offered_qos_profiles", "")))
+                    infos = {t: TopicInfo(t, ty, *qos.get(t, ("cdr", "")), scan.counts.get(t, 0))
+                             for t, ty in scan.topics.items()}
+                else:
+                    infos = found
+        for info in infos.values():
+            _merge_topic(out, info, f.path)
+    return out
+
+
+def _decoder(factory: DecoderFactory, path: str | Path, topic: str, ch: Channel, sc: Schema | None) -> Any:
+    """An ``mcap_ros2`` decoder for the channel (a sqlite3 bag without definitions: rosbags' Jazzy store)."""
+    if sc is not None and not sc.data:
+        try:
+            from rosbags.typesys import Stores, get_typestore
+
+            text, _ = get_typestore(Stores.ROS2_JAZZY).generate_msgdef(sc.name, ros_version=2)
+        except Exception:
+            raise BagError(f"{path}: topic {topic} ({sc.name}): the bag has no message definition and the "
+                           "type is not a standard ROS 2 Jazzy message") from None
+        sc = Schema(id=sc.id, name=sc.name, encoding="ros2msg", data=text.encode())
+    try:
+        dec = factory.decoder_for(ch.message_encoding, sc)
+    except Exception as exc:
+        what = sc.name if sc else "no schema"
+        raise BagError(f"{path}: cannot decode topic {topic} ({what}): {exc}") from None
+    if dec is None:
+        raise BagError(f"{path}: topic {topic}: unsupported encoding '{ch.message_encoding}' "
+                       f"(expected cdr with a ros2msg schema)")
+    return dec
 
 
 def iter_messages(path: str | Path, topics: Iterable[str] | None = None,
@@ -181,71 +589,33 @@ def iter_messages(path: str | Path, topics: Iterable[str] | None = None,
     decoders: dict[int, Any] = {}
     scan = BagScan(Path(path))
     for topic, typ, log_ns, _pub, sc, ch, data in _scan_messages(path, topics, scan):
-        dec = decoders.get(ch.id)
+        dec = decoders.get(id(ch))
         if dec is None:
-            try:
-                dec = factory.decoder_for(ch.message_encoding, sc)
-            except Exception as exc:
-                raise BagError(f"{path}: cannot decode topic {topic} ({typ}): {exc}") from None
-            if dec is None:
-                raise BagError(f"{path}: topic {topic}: unsupported encoding '{ch.message_encoding}' "
-                               f"(expected cdr with a ros2msg schema)")
-            decoders[ch.id] = dec
+            dec = decoders[id(ch)] = _decoder(factory, path, topic, ch, sc)
         try:
             yield topic, typ, log_ns, dec(data)
         except Exception as exc:
             raise BagError(f"{path}: corrupt message on {topic} ({type(exc).__name__})") from None
 
 
-def iter_raw(path: str | Path, topics: Iterable[str] | None = None,
+def iter_raw(path: str | Path, topics: Iterable[str] | None = None, *, scan: BagScan | None = None,
              ) -> Iterator[tuple[str, str, int, int, bytes]]:
-    """Yield ``(topic, type, log_time_ns, publish_time_ns, cdr_bytes)`` in file order, without decoding.
+    """Yield ``(topic, type, log_time_ns, publish_time_ns, cdr_bytes)`` in log-time order, undecoded.
 
-    For players that republish serialized messages; same errors and warnings as :func:`iter_messages`.
+    For players that republish serialized messages (``ros2 bag play`` order: by receive time across all
+    files; ties in file order). sqlite3 stores no publish time: it is the log time there. Same errors as
+    :func:`iter_messages`; a truncated tail is recorded in ``scan`` (``complete``, ``warnings``) when one
+    is given, else logged as a warning.
     """
-    scan = BagScan(Path(path))
-    for topic, typ, log_ns, pub_ns, _sc, _ch, data in _scan_messages(path, topics, scan):
+    sc = scan if scan is not None else BagScan(Path(path))
+    for topic, typ, log_ns, pub_ns, _sc, _ch, data in _scan_messages(path, topics, sc, ordered=True,
+                                                                      log_warnings=scan is None):
         yield topic, typ, log_ns, pub_ns, bytes(data)
 
 
 def list_topics(path: str | Path) -> dict[str, str]:
-    """``{topic: type}`` of a bag (all its files), read linearly."""
-    scan = BagScan(Path(path))
-    for _ in _scan_messages(path, (), scan):
-        pass
-    return dict(scan.topics)
-
-
-class _ImuHead:
-    """The fields of an Imu that analysis needs, parsed straight from CDR (see :func:`_imu_fast`)."""
-
-    __slots__ = ("frame_id", "nanosec", "sec", "x", "y", "z")
-
-    def __init__(self, sec: int, nanosec: int, frame_id: str, x: float, y: float, z: float) -> None:
-        self.sec, self.nanosec, self.frame_id = sec, nanosec, frame_id
-        self.x, self.y, self.z = x, y, z
-
-
-def _imu_fast(data: bytes) -> _ImuHead | None:
-    """Stamp, frame_id and linear_acceleration of a CDR ``sensor_msgs/msg/Imu``; None if not plain CDR.
-
-    Layout (XCDR1, alignment relative to the body after the 4-byte encapsulation header): int32 sec,
-    uint32 nanosec, uint32 length + frame_id bytes (NUL included), pad to 8, then 4 + 9 + 3 + 9 doubles
-    (orientation, its covariance, angular_velocity, its covariance) before linear_acceleration (3 doubles)
-    and its covariance (9). 10× faster than the generic decoder; test_bag_reader compares the two.
-    """
-    if len(data) < 16 or data[0] != 0 or data[1] not in (0, 1):
-        return None
-    e = "<" if data[1] == 1 else ">"
-    sec, nsec, slen = struct.unpack_from(e + "iII", data, 4)
-    p = 12 + slen
-    p += -p % 8
-    la = 4 + p + 8 * (4 + 9 + 3 + 9)
-    if slen < 1 or len(data) < la + 8 * (3 + 9):
-        return None
-    x, y, z = struct.unpack_from(e + "3d", data, la)
-    frame = data[16:16 + slen - 1].decode("utf-8", "replace")
-    return _ImuHead(sec, nsec, frame, x, y, z)
+    """``{topic: type}`` of a bag (all its files); see :func:`topic_info`."""
+    return {name: info.msgtype for name, info in topic_info(path).items()}
 
 
 def _collect(path: str | Path, topic: str, expected: str, sink: Any, fast: Any = None) -> tuple[int, BagScan]:
@@ -264,12 +634,7 @@ def _collect(path: str | Path, topic: str, expected: str, sink: Any, fast: Any =
         m = fast(data) if fast is not None and ch.message_encoding == "cdr" else None
         if m is None:
             if dec is None:
-                try:
-                    dec = factory.decoder_for(ch.message_encoding, sc)
-                except Exception as exc:
-                    raise BagError(f"{path}: cannot decode topic {topic}: {exc}") from None
-                if dec is None:
-                    raise BagError(f"{path}: topic {topic}: unsupported encoding '{ch.message_encoding}'")
+                dec = _decoder(factory, path, topic, ch, sc)
             try:
                 m = dec(data)
             except Exception as exc:
@@ -399,9 +764,10 @@ class ImuSeries:
 def read_imu(path: str | Path, topic: str = "/seat/imu", *, fast: bool = True) -> ImuSeries:
     """All ``sensor_msgs/msg/Imu`` messages of ``topic`` in a bag, time from ``header.stamp``.
 
-    ``fast`` parses the needed fields straight from the CDR bytes; False uses mcap_ros2's decoder.
+    ``fast`` parses the needed fields straight from the CDR bytes (``compactor_ros.bag.cdr``, 10× faster);
+    False uses mcap_ros2's generic decoder. test_bag_reader compares the two.
 
-    Raises :class:`BagError` naming the file for: not MCAP, truncated before any message, corrupt,
+    Raises :class:`BagError` naming the file for: not a bag, truncated before any message, corrupt,
     missing topic (the message lists the topics that exist), wrong type, empty topic.
     """
     cols = {k: array("q") for k in ("stamp", "log", "pub")}
@@ -409,8 +775,8 @@ def read_imu(path: str | Path, topic: str = "/seat/imu", *, fast: bool = True) -
     frames: list[str] = []
 
     def sink(m: Any, log_ns: int, pub_ns: int) -> None:  # compact storage: ~48 bytes per message
-        if not isinstance(m, _ImuHead):
-            m = _ImuHead(m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id,
+        if not isinstance(m, ImuHead):
+            m = ImuHead(m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id,
                          m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
         if not frames:
             frames.append(str(m.frame_id))
@@ -419,7 +785,7 @@ def read_imu(path: str | Path, topic: str = "/seat/imu", *, fast: bool = True) -
         cols["pub"].append(pub_ns)
         xyz.extend((m.x, m.y, m.z))
 
-    n, scan = _collect(path, topic, IMU_TYPE, sink, _imu_fast if fast else None)
+    n, scan = _collect(path, topic, IMU_TYPE, sink, imu_from_cdr if fast else None)
     stamp = np.frombuffer(cols["stamp"], dtype=np.int64).copy()
     acc = np.frombuffer(xyz, dtype=float).reshape(n, 3).copy()
     pubs = np.frombuffer(cols["pub"], dtype=np.int64)

@@ -1,8 +1,8 @@
 """``write_sim_bag``: an in-process SimResult as the same topics, types and stamps as the node graph records.
 
 Used by ``compactor sim --bag DIR`` so in-process and distributed runs compare 1:1 with the same tools. The
-messages are encoded by a small pure-Python CDR (XCDR1, little endian) writer for the few fixed types of a
-run, so ``bag/`` stays free of rclpy; tests decode them with rosbags (an independent implementation).
+messages are encoded by the pure-Python CDR encoders of ``compactor_ros.bag.cdr``, so ``bag/`` stays free
+of rclpy; tests decode them with rosbags (an independent implementation).
 Conventions are those of ``nodes/plant_node.py`` and ``nodes/_convert.py`` (REP-145: z'' + g on
 ``linear_acceleration.z``; frames ``seat`` / ``cab_floor``; covariance[0] = -1 for orientation and angular
 velocity; stamps t_k = k·dt_ns of the recorded interval).
@@ -10,140 +10,27 @@ velocity; stamps t_k = k·dt_ns of the recorded interval).
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import struct
-from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import yaml
 
+from compactor_ros.bag.cdr import (
+    cdr_clock,
+    cdr_diagnostic_array,
+    cdr_imu,
+    cdr_joint_state,
+    diagnostic_value_text,
+)
 from compactor_ros.bag.schema import TOPICS
 from compactor_ros.bag.writer import BagWriter
 from compactor_ros.errors import BagError
 
-__all__ = ["cdr_clock", "cdr_diagnostic_array", "cdr_imu", "cdr_joint_state", "write_sim_bag"]
-
-_ENCAP = b"\x00\x01\x00\x00"  # CDR_LE, options 0
-
-
-class _Cdr:
-    """Append-only XCDR1 little-endian encoder; alignment is relative to the end of the encapsulation."""
-
-    __slots__ = ("buf",)
-
-    def __init__(self) -> None:
-        self.buf = bytearray(_ENCAP)
-
-    def _align(self, n: int) -> None:
-        pad = (-(len(self.buf) - 4)) % n
-        if pad:
-            self.buf += b"\x00" * pad
-
-    def u8(self, v: int) -> None:
-        self.buf += struct.pack("<B", v)
-
-    def i32(self, v: int) -> None:
-        self._align(4)
-        self.buf += struct.pack("<i", v)
-
-    def u32(self, v: int) -> None:
-        self._align(4)
-        self.buf += struct.pack("<I", v)
-
-    def f64s(self, values: Sequence[float]) -> None:
-        self._align(8)
-        self.buf += struct.pack(f"<{len(values)}d", *values)
-
-    def string(self, s: str) -> None:
-        b = s.encode()
-        self.u32(len(b) + 1)
-        self.buf += b + b"\x00"
-
-    def f64_seq(self, values: Sequence[float]) -> None:
-        self.u32(len(values))
-        if len(values):
-            self.f64s(values)
-
-    def str_seq(self, values: Sequence[str]) -> None:
-        self.u32(len(values))
-        for s in values:
-            self.string(s)
-
-    def time(self, t_ns: int) -> None:
-        sec, nsec = divmod(int(t_ns), 1_000_000_000)
-        self.i32(sec)
-        self.u32(nsec)
-
-    def header(self, t_ns: int, frame_id: str) -> None:
-        self.time(t_ns)
-        self.string(frame_id)
-
-    def bytes(self) -> bytes:
-        return bytes(self.buf)
-
-
-_NOT_PROVIDED = (-1.0,) + (0.0,) * 8  # REP-145: covariance[0] = -1, "this field is not provided"
-
-
-def cdr_clock(t_ns: int) -> bytes:
-    """rosgraph_msgs/msg/Clock."""
-    w = _Cdr()
-    w.time(t_ns)
-    return w.bytes()
-
-
-def cdr_imu(t_ns: int, frame_id: str, acc_z: float, acc_covariance: Sequence[float] | None = None) -> bytes:
-    """sensor_msgs/msg/Imu with only linear_acceleration.z [m/s², gravity included] provided."""
-    w = _Cdr()
-    w.header(t_ns, frame_id)
-    w.f64s((0.0, 0.0, 0.0, 1.0))  # orientation (identity; not provided)
-    w.f64s(_NOT_PROVIDED)
-    w.f64s((0.0, 0.0, 0.0))  # angular_velocity
-    w.f64s(_NOT_PROVIDED)
-    w.f64s((0.0, 0.0, float(acc_z)))
-    w.f64s(tuple(acc_covariance) if acc_covariance is not None else (0.0,) * 9)  # zeros = unknown
-    return w.bytes()
-
-
-def cdr_joint_state(t_ns: int, names: Sequence[str], position: Sequence[float], velocity: Sequence[float],
-                    effort: Sequence[float]) -> bytes:
-    """sensor_msgs/msg/JointState."""
-    w = _Cdr()
-    w.header(t_ns, "")
-    w.str_seq(names)
-    w.f64_seq([float(x) for x in position])
-    w.f64_seq([float(x) for x in velocity])
-    w.f64_seq([float(x) for x in effort])
-    return w.bytes()
-
-
-def diagnostic_value_text(v: Any) -> str:
-    """KeyValue text of a diagnostic value: floats in repr (round-trip), containers as JSON."""
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, (dict, list, tuple)):
-        return json.dumps(v, default=str)
-    return "" if v is None else str(v)
-
-
-def cdr_diagnostic_array(t_ns: int, name: str, values: Mapping[str, Any], message: str = "",
-                         level: int = 0, hardware_id: str = "compactor_ros") -> bytes:
-    """diagnostic_msgs/msg/DiagnosticArray, one status (the layout of nodes/_convert.diagnostic_array)."""
-    w = _Cdr()
-    w.header(t_ns, "")
-    w.u32(1)
-    w.u8(level)
-    w.string(name)
-    w.string(message)
-    w.string(hardware_id)
-    w.u32(len(values))
-    for k, v in values.items():
-        w.string(str(k))
-        w.string(diagnostic_value_text(v))
-    return w.bytes()
+# the encoders live in compactor_ros.bag.cdr; their names stay importable from here
+__all__ = ["cdr_clock", "cdr_diagnostic_array", "cdr_imu", "cdr_joint_state", "diagnostic_value_text",
+           "write_sim_bag"]
 
 
 def _arr(result: Any, name: str, n: int | None = None) -> np.ndarray:

@@ -215,7 +215,7 @@ def test_fast_imu_parser_equals_generic_decoder(bag: tuple[Path, dict]) -> None:
 @pytest.mark.parametrize("little", [True, False])
 @pytest.mark.parametrize("frame", ["", "s", "seat_link_12"])
 def test_fast_imu_parser_against_rosbags(little: bool, frame: str) -> None:
-    from compactor_ros.bag.reader import _imu_fast
+    from compactor_ros.bag.cdr import imu_from_cdr as _imu_fast
 
     msg = _imu(1_234_567_890_123, 9.7, frame, x=-0.25)
     data = bytes(TS.serialize_cdr(msg, IMU, little_endian=little))

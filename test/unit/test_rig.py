@@ -173,17 +173,16 @@ def _seat_on_rig(z: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float, mass: f
     n = (z.shape[0] - 1) // 2
     zs, vs = z[0], v[0]  # seat starts on the floor's motion (e = ė = 0)
     acc_max, floor_max = 0.0, 0.0
-    (k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) = args
     for i in range(n - 1):
         j = 2 * i
         e1, ed1 = zs - z[j], vs - v[j]
-        a1 = seat_force(e1, ed1, k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) / mass
+        a1 = seat_force(e1, ed1, *args) / mass
         e2, ed2 = zs + 0.5 * dt * vs - z[j + 1], vs + 0.5 * dt * a1 - v[j + 1]
-        a2 = seat_force(e2, ed2, k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) / mass
+        a2 = seat_force(e2, ed2, *args) / mass
         e3, ed3 = zs + 0.5 * dt * (vs + 0.5 * dt * a1) - z[j + 1], vs + 0.5 * dt * a2 - v[j + 1]
-        a3 = seat_force(e3, ed3, k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) / mass
+        a3 = seat_force(e3, ed3, *args) / mass
         e4, ed4 = zs + dt * (vs + 0.5 * dt * a2) - z[j + 2], vs + dt * a3 - v[j + 2]
-        a4 = seat_force(e4, ed4, k_s, c_s, nss, al, b1, b2, b, u_eq, p0, sc, sk, scc) / mass
+        a4 = seat_force(e4, ed4, *args) / mass
         zs += dt * (vs + dt * (a1 + a2 + a3) / 6.0)
         vs += dt * (a1 + 2 * a2 + 2 * a3 + a4) / 6.0
         if i * dt > t_skip:
