@@ -102,10 +102,11 @@ def render(params: dict[str, Param], source: str = "config/compactor.yaml") -> s
         f"Generated from `{source}` by `python -m compactor_ros.paramdoc`; do not edit by hand "
         "(`python -m compactor_ros.paramdoc --check` fails when this page is stale).",
         "",
-        "Every number of the model, the controller and the evaluation is a record in that file: value, unit, "
-        "provenance tag, bounds and reason. Override any of them with `--set key=value` or `--config my.yaml` "
-        "(plain values); a value outside its bounds, a wrong type or an unknown key is rejected with one line "
-        "naming the key. **range** is the plausible interval (used by sensitivity studies and calibration; "
+        "Every number of the model, the controller and the evaluation is a record in that file: value, "
+        "unit, provenance tag, bounds and reason. Override any of them with `--set key=value` or "
+        "`--config my.yaml` (plain values); a value outside its bounds, a wrong type or an unknown key is "
+        "rejected with one line naming the key. **range** is the plausible interval (used by sensitivity "
+        "studies and calibration; "
         "enforced unless hard **limits** are given), **limits** are hard bounds. The equations these numbers "
         "enter are in [model.md](model.md) and [comfort.md](comfort.md).",
         "",
@@ -146,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--output", type=Path, default=DEFAULT_OUTPUT,
                     help=f"page to write or check (default: {DEFAULT_OUTPUT.relative_to(_ROOT)})")
     mode = ap.add_mutually_exclusive_group()
-    mode.add_argument("--check", action="store_true", help="exit 1 if the page differs from the generated one")
+    mode.add_argument("--check", action="store_true",
+                      help="exit 1 if the page differs from the generated one")
     mode.add_argument("--stdout", action="store_true", help="print the page instead of writing it")
     args = ap.parse_args(argv)
     try:

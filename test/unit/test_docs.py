@@ -1,5 +1,5 @@
-"""The repository documents itself: no reference leaves it, every Markdown link resolves, the parameter page is
-fresh and docs/model.md reaches the code of every element law in one hop.
+"""The repository documents itself: no reference leaves it, every Markdown link resolves, the parameter page
+is fresh and docs/model.md reaches the code of every element law in one hop.
 
 Scans the tracked files (``git ls-files``), so a file nobody committed is not judged.
 """
@@ -53,9 +53,13 @@ def _text(rel: str) -> str | None:
         return None
 
 
+def _inside(path: Path) -> bool:
+    return path.resolve().is_relative_to(ROOT)
+
+
 def _resolves(rel: str, target: str) -> bool:
-    here = (ROOT / rel).parent
-    return (ROOT / target).exists() or (here / target).exists()
+    """True if ``target`` names an existing path of this repository (from its root or ``rel``'s folder)."""
+    return any(p.exists() and _inside(p) for p in (ROOT / target, (ROOT / rel).parent / target))
 
 
 def reference_problems(rel: str, text: str) -> list[str]:
@@ -65,11 +69,13 @@ def reference_problems(rel: str, text: str) -> list[str]:
         where = f"{rel}:{no}"
         for m in _OUTSIDE.finditer(line):
             bad.append(f"{where}: path outside the repository {m.group(0)!r}")
-        for m in _SECTION_NO.finditer(line):
-            bad.append(f"{where}: design-note section number {line[max(0, m.start() - 12):m.end() + 3]!r}")
-        for m in _NOTE_REF.finditer(line):
-            if not _resolves(rel, m.group(1)):
-                bad.append(f"{where}: {m.group(1)!r} is not a file of this repository (cite docs/...)")
+        unresolved = [m.group(1) for m in _NOTE_REF.finditer(line) if not _resolves(rel, m.group(1))]
+        for name in unresolved:
+            bad.append(f"{where}: {name!r} is not a file of this repository (cite docs/...)")
+        if not unresolved:
+            for m in _SECTION_NO.finditer(line):
+                quote = line[max(0, m.start() - 12):m.end() + 3]
+                bad.append(f"{where}: design-note section number {quote!r}")
         for m in _ISSUE.finditer(line):
             bad.append(f"{where}: issue-tracker reference {m.group(0)!r}")
     return bad
@@ -81,17 +87,33 @@ def link_problems(rel: str, text: str) -> list[str]:
     bad = []
     for no, line in enumerate(prose.splitlines(), 1):
         line = _CODE_SPAN.sub("", line)
-        targets = [m.group(1) for m in _MD_LINK.finditer(line)] + [m.group(1) for m in _MD_REF_DEF.finditer(line)]
+        targets = [m.group(1) for m in (*_MD_LINK.finditer(line), *_MD_REF_DEF.finditer(line))]
         for target in targets:
             if re.match(r"^[a-z][a-z0-9+.-]*:", target, re.I) or target.startswith("#"):
                 continue  # URL, mailto:, in-page anchor
-            path = target.split("#", 1)[0]
-            if path and not (ROOT / rel).parent.joinpath(path).exists():
+            path, _, anchor = target.partition("#")
+            dest = (ROOT / rel).parent.joinpath(path) if path else ROOT / rel
+            if not (dest.exists() and _inside(dest)):
                 bad.append(f"{rel}:{no}: link target {target!r} does not exist")
+            elif anchor and dest.suffix == ".md" and anchor not in heading_anchors(dest):
+                bad.append(f"{rel}:{no}: {target!r}: no heading with anchor #{anchor}")
     return bad
 
 
-# ---- the scanners themselves ---------------------------------------------------------------------------------
+def heading_anchors(path: Path) -> set[str]:
+    """GitHub-style anchors of the headings of ``path`` (lower case, punctuation dropped, spaces to -)."""
+    text = _FENCE.sub("", path.read_text(encoding="utf-8"))
+    seen: dict[str, int] = {}
+    out = set()
+    for m in re.finditer(r"^#{1,6}\s+(.+?)\s*#*\s*$", text, re.M):
+        slug = re.sub(r"[^\w\- ]", "", m.group(1).strip().lower().replace("`", "")).replace(" ", "-")
+        n = seen.get(slug, 0)
+        seen[slug] = n + 1
+        out.add(slug if n == 0 else f"{slug}-{n}")
+    return out
+
+
+# ---- the scanners themselves -------------------------------------------------------------------------------
 def test_reference_scanner_flags_outside_references_and_accepts_repo_files() -> None:
     bad = "\n".join([
         "see ../" + "shared/spec/model.md",
@@ -102,7 +124,8 @@ def test_reference_scanner_flags_outside_references_and_accepts_repo_files() -> 
     ])
     found = reference_problems("compactor_ros/model/seat.py", bad)
     assert any(":1:" in f and "outside the repository" in f for f in found)
-    assert any(":2:" in f and "section number" in f for f in found)
+    assert any(":2:" in f for f in found)
+    assert any("section number" in f for f in reference_problems("docs/x.md", "docs/model.md §7"))
     assert any(":3:" in f for f in found) and any(":4:" in f for f in found)
     assert len([f for f in found if ":5:" in f]) == 2
     ok = "docs/architecture.md (layers); README.md; config/compactor.yaml"
@@ -113,14 +136,36 @@ def test_reference_scanner_flags_outside_references_and_accepts_repo_files() -> 
 
 
 def test_link_scanner_flags_dangling_links_only() -> None:
-    text = ("[a](architecture.md) [b](../compactor_ros/model/seat.py) [c](https://example.org/x) [d](#top)\n"
-            "[e](nothere.md) `[f](not-a-link.md)`\n```\n[g](inside-code.md)\n```\n[h]: missing/ref.md\n")
+    text = ("[a](architecture.md#layers-what-may-import-what) [b](../compactor_ros/model/seat.py)\n"
+            "[c](https://example.org/x) [d](#top)\n"
+            "[e](nothere.md) `[f](not-a-link.md)` [i](architecture.md#no-such-heading)\n"
+            "```\n[g](inside-code.md)\n```\n[h]: missing/ref.md\n")
     found = link_problems("docs/architecture.md", text)
     assert [f.split(": ", 1)[1] for f in found] == [
-        "link target 'nothere.md' does not exist", "link target 'missing/ref.md' does not exist"]
+        "link target 'nothere.md' does not exist",
+        "'architecture.md#no-such-heading': no heading with anchor #no-such-heading",
+        "link target 'missing/ref.md' does not exist"]
 
 
-# ---- the repository ------------------------------------------------------------------------------------------
+# ---- the repository ----------------------------------------------------------------------------------------
+#: The one place allowed to quote the old citations: the table that maps them to this repository's docs.
+SECTION_MAP = ("docs/model.md", "## Old design-note section numbers")
+
+
+def _without_section_map(rel: str, text: str) -> str:
+    """``text`` with the lines of the old-citation map blanked (line numbers kept)."""
+    if rel != SECTION_MAP[0]:
+        return text
+    lines = text.split("\n")
+    inside = False
+    for i, line in enumerate(lines):
+        if line.startswith("#"):
+            inside = line.strip() == SECTION_MAP[1]
+        elif inside:
+            lines[i] = ""
+    return "\n".join(lines)
+
+
 def test_no_reference_leaves_the_repository() -> None:
     bad: list[str] = []
     for rel in tracked_files():
@@ -128,7 +173,7 @@ def test_no_reference_leaves_the_repository() -> None:
             continue
         text = _text(rel)
         if text is not None:
-            bad += reference_problems(rel, text)
+            bad += reference_problems(rel, _without_section_map(rel, text))
     assert not bad, f"{len(bad)} references outside the repository:\n" + "\n".join(bad)
 
 
@@ -177,7 +222,7 @@ def test_model_page_links_the_code_of_every_element_law() -> None:
     assert not missing, f"docs/model.md does not link {missing}"
 
 
-# ---- docs/parameters.md --------------------------------------------------------------------------------------
+# ---- docs/parameters.md ------------------------------------------------------------------------------------
 def test_parameters_page_is_fresh() -> None:
     page = ROOT / "docs" / "parameters.md"
     assert page.read_text(encoding="utf-8") == paramdoc.generate(), (
