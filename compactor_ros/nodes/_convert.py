@@ -8,7 +8,6 @@ in-process loop uses the same arithmetic, so both paths see bit-identical times)
 from __future__ import annotations
 
 import math
-import struct
 from collections.abc import Mapping
 from typing import Any
 
@@ -18,7 +17,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
 
-from compactor_ros.bag.simbag import diagnostic_value_text
+# the raw-CDR decoders of the nodes' raw subscriptions (one implementation, shared with the bag reader)
+from compactor_ros.bag.cdr import (
+    diagnostic_value_text,
+    imu_z_from_cdr,
+    joint_state_from_cdr,
+    stamp_from_cdr,
+)
 
 __all__ = [
     "ACK_NONE_NS",
@@ -32,6 +37,8 @@ __all__ = [
     "diagnostic_array",
     "diagnostic_values",
     "imu_acc_z",
+    "imu_z_from_cdr",
+    "joint_state_from_cdr",
     "ns_to_time",
     "stamp_from_cdr",
     "stamp_ns",
@@ -63,20 +70,6 @@ def ns_to_time(t_ns: int) -> Time:
 def stamp_ns(stamp: Time) -> int:
     """Nanoseconds of a builtin_interfaces/Time."""
     return stamp.sec * 1_000_000_000 + stamp.nanosec
-
-
-_LE = struct.Struct("<iI")
-_BE = struct.Struct(">iI")
-
-
-def stamp_from_cdr(data: bytes) -> int:
-    """Stamp [ns] of a CDR message whose first field is a Header or a Time (Imu, JointState, Clock, ...).
-
-    After the 4-byte encapsulation header (byte 1: 1 = little endian), ``int32 sec, uint32 nanosec``.
-    """
-    s = _LE if data[1] & 1 else _BE
-    sec, nsec = s.unpack_from(data, 4)
-    return sec * 1_000_000_000 + nsec
 
 
 def clock_msg(t_ns: int) -> Clock:
@@ -165,68 +158,6 @@ def diagnostic_values(msg: DiagnosticArray, index: int = 0) -> tuple[str, str, d
     """(name, message, {key: value}) of one status of a DiagnosticArray."""
     st = msg.status[index]
     return st.name, st.message, {kv.key: kv.value for kv in st.values}
-
-
-# --- raw CDR fast paths (XCDR1; spec/ros2.md §9: compare decoded fields, never raw bytes) -------------
-# Deserialising an Imu into a Python object costs ~25 µs; the graph needs two numbers from it. These parse
-# the serialized bytes of raw subscriptions directly (alignment relative to the end of the 4-byte
-# encapsulation header); the encoders live in compactor_ros.bag.simbag (no rclpy there).
-_D = struct.Struct("<d")
-_U = struct.Struct("<I")
-
-
-def _endian_ok(data: bytes) -> None:
-    if not data[1] & 1:
-        raise ValueError("big-endian CDR is not supported by the fast path")
-
-
-def _skip_header(data: bytes) -> int:
-    """Offset just after std_msgs/Header (stamp + frame_id string)."""
-    (n,) = _U.unpack_from(data, 12)
-    return 16 + n
-
-
-def _align(off: int, n: int) -> int:
-    return off + ((-(off - 4)) % n)
-
-
-def imu_z_from_cdr(data: bytes) -> tuple[int, float]:
-    """(stamp [ns], linear_acceleration.z [m/s²]) of a serialized sensor_msgs/Imu."""
-    _endian_ok(data)
-    off = _align(_skip_header(data), 8)
-    # orientation 4, orientation_covariance 9, angular_velocity 3, its covariance 9, linear_acceleration x, y
-    (z,) = _D.unpack_from(data, off + 27 * 8)
-    return stamp_from_cdr(data), z
-
-
-def _f64_seq(data: bytes, off: int) -> tuple[tuple[float, ...], int]:
-    off = _align(off, 4)
-    (n,) = _U.unpack_from(data, off)
-    off += 4
-    if n == 0:
-        return (), off
-    off = _align(off, 8)
-    vals = struct.unpack_from(f"<{n}d", data, off)
-    return vals, off + 8 * n
-
-
-def joint_state_from_cdr(data: bytes) -> tuple[int, list[str], tuple[float, ...], tuple[float, ...],
-                                                tuple[float, ...]]:
-    """(stamp [ns], name, position, velocity, effort) of a serialized sensor_msgs/JointState."""
-    _endian_ok(data)
-    off = _align(_skip_header(data), 4)
-    (n,) = _U.unpack_from(data, off)
-    off += 4
-    names = []
-    for _ in range(n):
-        off = _align(off, 4)
-        (ln,) = _U.unpack_from(data, off)
-        names.append(data[off + 4:off + 3 + ln].decode())
-        off += 4 + ln
-    pos, off = _f64_seq(data, off)
-    vel, off = _f64_seq(data, off)
-    eff, off = _f64_seq(data, off)
-    return stamp_from_cdr(data), names, pos, vel, eff
 
 
 class ImuCallbacks:
