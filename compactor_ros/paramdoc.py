@@ -94,6 +94,11 @@ def _bounds(p: Param) -> str:
     return "; ".join(parts)
 
 
+def _sibling(name: str) -> str:
+    """A link to the page ``docs/<name>.md`` from the generated page (which lives in docs/ too)."""
+    return f"[{name}.md]({name}.md)"
+
+
 def render(params: dict[str, Param], source: str = "config/compactor.yaml") -> str:
     """The Markdown page for the parameter records ``params`` (in their file order)."""
     out = [
@@ -108,7 +113,7 @@ def render(params: dict[str, Param], source: str = "config/compactor.yaml") -> s
         "rejected with one line naming the key. **range** is the plausible interval (used by sensitivity "
         "studies and calibration; "
         "enforced unless hard **limits** are given), **limits** are hard bounds. The equations these numbers "
-        "enter are in [model.md](model.md) and [comfort.md](comfort.md).",
+        f"enter are in {_sibling('model')} and {_sibling('comfort')}.",
         "",
         "Provenance tags:",
         "",
