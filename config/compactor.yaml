@@ -91,14 +91,17 @@ soil:
     k_phi: {value: 506000.0, unit: N/m^(n+2), tag: paper, check: nonnegative, why: "Bekker frictional modulus (printed k_theta), Table 5"}
     phi_deg: {value: 28.0, unit: deg, tag: paper, limits: [0.0, 60.0], why: "internal friction angle (printed theta), Table 5; traction only, unused by the vertical model"}
     cohesion: {value: 1300.0, unit: Pa, tag: paper, check: nonnegative, why: "Table 5; traction only, unused by the vertical model"}
+    contact: {value: series, tag: estimate, choices: [series, rigid, parallel], why: "wheel-ground reading (the paper prints no F_w law): series = tyre in series with Table 5's Bekker soil through a tread node; rigid = tyre on rigid ground (a single-drum roller's rear tyres run in the lane the drum has just compacted; Fig 1 and the symbol list put k_w, c_w directly on the road excitation q_w); parallel = tyre and Bekker soil sharing one compression (docs/model.md, wheel-ground)"}
 
 terrain:
   iso_class: {value: D, tag: paper, choices: [A, B, C, D, E, F, G, H], why: "'poor' surface (Fig 4) = ISO 8608 class D"}
   waviness: {value: 2.0, tag: standard, limits: [1.0, 3.0], why: "ISO 8608 w = 2"}
   n_min: {value: 0.011, unit: cycle/m, tag: standard, check: positive, why: "ISO 8608 lower spatial frequency"}
-  n_max: {value: 2.83, unit: cycle/m, tag: standard, check: positive, why: "ISO 8608 upper bound; extended to 1.1*f_max/v0 (model.md §6)"}
-  f_max_hz: {value: 10.0, unit: Hz, tag: estimate, limits: [3.0, 50.0], why: "temporal band the profile must cover at the run speed (model.md §6)"}
+  n_max: {value: 2.83, unit: cycle/m, tag: standard, check: positive, why: "ISO 8608 upper bound; extended to 1.1*f_max/v for v = min(v0, band_speed_kmh) (model.md §6)"}
+  f_max_hz: {value: 10.0, unit: Hz, tag: estimate, limits: [3.0, 50.0], why: "temporal band the profile must cover at the slowest speed it serves (terrain.band_speed_kmh; model.md §6)"}
   dx: {value: 0.01, unit: m, tag: design, limits: [0.001, 0.05], why: "profile grid (dx <= 0.01 m, model.md §6)"}
+  period_m: {value: 5000.0, unit: m, tag: design, limits: [10.0, 100000.0], why: "harmonic road synthesised once on this periodic length (spacing 1/period) from x = 0, so the same seed gives the same road for any run duration (a run takes the stretch it needs; longer runs see it repeat); 5 km = 75 min at 4 km/h (docs/model.md, terrain)"}
+  band_speed_kmh: {value: 1.0, unit: km/h, tag: design, limits: [0.5, 15.0], why: "the road band is fixed for the slowest speed it serves, n_max' = max(n_max, 1.1 f_max / v): one road in space for every speed >= this (the Fig 12b sweep starts at 1 km/h); slower runs extend the band (docs/model.md, terrain)"}
   method: {value: harmonic, tag: design, choices: [harmonic, filtered_noise], why: "ISO 8608 synthesis (model.md §6 a/b)"}
   tracks: {value: independent, tag: estimate, choices: [independent, identical], why: "two tracks at -+b4 (Pazooki et al. 2012); identical = no roll input"}
   envelope_length: {value: 0.3, unit: m, tag: estimate, range: [0.0, 0.4], why: "moving average over the contact patch (envelopment): the rigid drum's patch is 2*sqrt(D*s0) = 0.34 m at its static sinkage s0 = 20 mm (derived), tyre patches are longer; 0 = off (model.md §6 option)"}
@@ -107,6 +110,12 @@ seat:
   mass: {value: 85.0, unit: kg, tag: paper, limits: [30.0, 200.0], why: "m_s (driver + seat), Table 4; Fig 12a sweeps 60-110"}
   k_s: {value: 5800.0, unit: N/m, tag: paper, range: [3000.0, 15000.0], check: positive, why: "Table 7; used for the passive seat too [estimate]; fallback 15 kN/m (model.md §7); third calibration knob"}
   c_s: {value: 120.0, unit: N s/m, tag: paper, range: [100.0, 800.0], check: positive, why: "Table 7; fallback 600-800 N s/m (model.md §7)"}
+  passive:
+    k_s: {value: 15000.0, unit: N/m, tag: estimate, range: [5000.0, 25000.0], why: "the passive (production) seat's own spring, not Table 7's NSS-seat k_s: mechanical suspension seats of earth-moving machines resonate near 1.5-2.5 Hz with the driver (15 kN/m, 85 kg: 2.11 Hz), air seats down to about 1.2 Hz (5 kN/m); Table 7's 5.8 kN/m gives 1.31 Hz (docs/model.md, seat); used by seats passive and sac"}
+    c_s: {value: 700.0, unit: N s/m, tag: estimate, range: [100.0, 1500.0], why: "the passive seat's own damper: production seats are damped to a resonance transmissibility of about 1.5-2 (zeta 0.25-0.4); 700 N s/m gives zeta 0.31 at 15 kN/m, 85 kg; Table 7's 120 N s/m gives zeta 0.085 (x6 at resonance)"}
+  friction:
+    force: {value: 0.0, unit: N, tag: estimate, range: [0.0, 150.0], why: "Coulomb friction of the seat linkage (scissor pivots, guide bars, damper seals), smooth law F_c tanh(e'/v_eps) in every seat variant; the paper neglects it (assumption 3), real suspension seats show tens of newtons; 0 = off (docs/model.md, seat friction)"}
+    v_eps: {value: 0.01, unit: m/s, tag: design, limits: [0.0001, 0.1], why: "regularisation velocity of the friction law: below it friction acts as a damper F_c/v_eps, above it as a constant force (docs/model.md, seat friction)"}
   nss:
     a: {value: 0.286, unit: m, tag: paper, check: positive, why: "wall-to-seat distance, Table 7"}
     alpha: {value: 0.63, tag: paper, check: positive, why: "k_n/k_s, Table 7"}

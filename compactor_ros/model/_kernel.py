@@ -15,8 +15,8 @@ from numba import njit
 
 from compactor_ros.model._jitcache import depend_on
 from compactor_ros.model.seat import seat_force
-from compactor_ros.model.soil import bekker_force, drum_soil
-from compactor_ros.model.terrain import interp_track
+from compactor_ros.model.soil import bekker_force, drum_soil, wheel_ground_force
+from compactor_ros.model.terrain import interp_track, interp_track_slope
 
 # ---- layout of the packed scalar arrays (shared with plant.py) --------------------------------------------
 # fp (float64)
@@ -41,11 +41,11 @@ IP_FLOOR_K0 = 8  # first exchange of the sampled floor-motion window (seat rig)
 IP_LEN = 10
 # sp (float64): seat
 (SP_KS, SP_CS, SP_NSS, SP_ALPHA, SP_B1, SP_B2, SP_B, SP_UEQ, SP_P0MG, SP_CLR, SP_SK, SP_SC, SP_MS,
- SP_G) = range(14)
-SP_LEN = 14
+ SP_G, SP_FC, SP_VEPS) = range(16)
+SP_LEN = 16
 # element kinds (geometry.KIND_*) and parameter columns
-K_LIN, K_TYRE, K_SOIL, K_BEKKER = 0, 1, 2, 3
-EP_LEN = 10
+K_LIN, K_TYRE, K_SOIL, K_BEKKER, K_GROUND = 0, 1, 2, 3, 4
+EP_LEN = 12
 # stats (float64)
 ST_STEPS = 0  # substeps counted
 ST_DRUM_LOST = 1  # substeps with at least one drum-soil element out of contact
@@ -181,6 +181,21 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
                 if rec and fg < stats[ST_MIN_FG]:
                     stats[ST_MIN_FG] = fg
                 gf = fg
+            elif kind == K_GROUND:
+                # wheel on rigid ground / tyre ∥ Bekker soil (docs/model.md, wheel-ground):
+                # δ = s0 + q_w − z_w, δ̇ = v0 dq/dx − ż_w
+                xw = x_path + el_par[j, 4]
+                if el_par[j, 3] == 0.0:
+                    qw = interp_track(tr0, x0, dxg, xw)
+                    sw = interp_track_slope(tr0, x0, dxg, xw)
+                else:
+                    qw = interp_track(tr1, x0, dxg, xw)
+                    sw = interp_track_slope(tr1, x0, dxg, xw)
+                gf, ft = wheel_ground_force(el_par[j, 2] + qw - d, fp[FP_V0] * sw - dd, el_par[j, 0],
+                                            el_par[j, 1], el_par[j, 10], el_par[j, 5], el_par[j, 6],
+                                            el_par[j, 7], el_par[j, 8], el_par[j, 9])
+                if ft == 0.0:
+                    wheel_lost = 1
             else:
                 # Bekker soil under a tread node (model.md §5): s = s0 + q_w − z_t, F_B ≥ 0
                 if el_par[j, 6] == 0.0:
@@ -208,7 +223,8 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
         e = W[src, sd] - zcs
         ec = W[src, n + sd] - vcs
         fseat = seat_force(e, ec, sp[SP_KS], sp[SP_CS], sp[SP_NSS] != 0.0, sp[SP_ALPHA], sp[SP_B1],
-                           sp[SP_B2], sp[SP_B], sp[SP_UEQ], sp[SP_P0MG], sp[SP_CLR], sp[SP_SK], sp[SP_SC])
+                           sp[SP_B2], sp[SP_B], sp[SP_UEQ], sp[SP_P0MG], sp[SP_CLR], sp[SP_SK], sp[SP_SC],
+                           sp[SP_FC], sp[SP_VEPS])
         W[W_Q, sd] = fseat - u  # the seat's weight is inside fseat
         react = fseat + sp[SP_MS] * sp[SP_G] - u  # total upward suspension force on the seat
         for m in range(ip[IP_CSNNZ]):

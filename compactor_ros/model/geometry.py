@@ -44,6 +44,7 @@ from compactor_ros.errors import ConfigError
 
 __all__ = [
     "KIND_BEKKER",
+    "KIND_GROUND",
     "KIND_LIN",
     "KIND_SOIL",
     "KIND_TYRE",
@@ -60,6 +61,10 @@ KIND_LIN = 0  # k d + c ḋ + c_h ḋ|ḋ| (+ preload); cab mounts, drum isolato
 KIND_TYRE = 1  # linear spring-damper that can only push (unilateral on total force)
 KIND_SOIL = 2  # drum soil: plastic spring k_ps in series with a Kelvin-Voigt layer (model.md §3)
 KIND_BEKKER = 3  # rigid-wheel Bekker pressure-sinkage law under a tread node (model.md §5)
+KIND_GROUND = 4  # tyre on the ground: rigid ground, or tyre in parallel with the Bekker soil (wheel-ground)
+
+#: Wheel-ground readings (``soil.wheel.contact``), see :func:`build_vehicle` and docs/model.md (wheel-ground).
+WHEEL_CONTACTS = ("series", "rigid", "parallel")
 
 
 @dataclass
@@ -80,7 +85,8 @@ class Element:
     f0 : float
         Static tension [N] (compression negative), set by :func:`static_solve`.
     params : dict
-        Kind-specific numbers (soil: k_ps, k_es, c_es; Bekker: n, k_c, k_phi, width, diameter, gain) and,
+        Kind-specific numbers (soil: k_ps, k_es, c_es; Bekker and ground: n, k_c, k_phi, width, diameter,
+        gain = number of wheels the element lumps, for the ground kind 0 on rigid ground) and,
         for ground elements, ``track`` and ``x_off`` [m] (position behind the drum along the path), plus the
         static state from :func:`static_solve` (``s0``, ``delta_e0``, ``W``).
     """
@@ -182,6 +188,17 @@ def _g(cfg: Any, key: str) -> Any:
     return v
 
 
+def _seat_linear(cfg: Any, seat_k: float | None, seat_c: float | None) -> tuple[float, float]:
+    """Seat tangent stiffness and damper for the linear analyses: the mechanics ``run.seat`` uses."""
+    if seat_k is None or seat_c is None:
+        from compactor_ros.model.seat import SEAT_MECHANICS, seat_params
+
+        sp = seat_params(cfg, SEAT_MECHANICS.get(str(cfg.run.seat), "passive"))
+        seat_k = sp.k_tan if seat_k is None else seat_k
+        seat_c = sp.c_s if seat_c is None else seat_c
+    return float(seat_k), float(seat_c)
+
+
 def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = None,
                   seat_c: float | None = None) -> VehicleModel:
     """Assemble the vehicle model of model.md §1-§2 from the configuration (no static solve).
@@ -193,8 +210,8 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
     model : {'1d', '2d', '3d'}, optional
         Overrides ``run.model``.
     seat_k, seat_c : float, optional
-        Seat tangent stiffness [N/m] and damping [N s/m] for the linear analyses (default ``seat.k_s``,
-        ``seat.c_s``).
+        Seat tangent stiffness [N/m] and damping [N s/m] for the linear analyses (default: those of the
+        seat mechanics ``run.seat`` uses, :func:`compactor_ros.model.seat.seat_params`).
 
     Returns
     -------
@@ -224,13 +241,16 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
     sd = cfg.soil.drum
     sw = cfg.soil.wheel
     penalty = v.articulation.mode == "penalty"
-    seat_k = float(cfg.seat.k_s) if seat_k is None else float(seat_k)
-    seat_c = float(cfg.seat.c_s) if seat_c is None else float(seat_c)
+    seat_k, seat_c = _seat_linear(cfg, seat_k, seat_c)
     iso_k, iso_c = float(iso.k), float(iso.c)
     iso_n = 1.0 if iso.lumping_1d == "single" else 2.0  # 1-D/2-D lumping of the isolator pair
     bek = {"n": float(sw.n), "k_c": float(sw.k_c), "k_phi": float(sw.k_phi), "width": float(ty.width),
            "diameter": float(ty.diameter)}
     m_t = float(ty.tread_mass)
+    contact = str(sw.contact)
+    if contact not in WHEEL_CONTACTS:
+        raise ConfigError(f"soil.wheel.contact: {contact!r} is not one of {', '.join(WHEEL_CONTACTS)}")
+    gain_soil = 1.0 if contact == "parallel" else 0.0  # Bekker soil in parallel with the tyre, or none
 
     els: list[Element] = []
     bodies: dict[str, tuple[float, np.ndarray]] = {}
@@ -255,7 +275,8 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
         names += (["theta_rb", "theta_fb"] if three else [])
         names += ["z_fb"] if penalty else []
         names += ["z_d"] + (["theta_d"] if three else [])
-        names += ["z_t1", "z_t2"] if three else ["z_t"]
+        if contact == "series":  # tread nodes between tyre and soil (model.md §5)
+            names += ["z_t1", "z_t2"] if three else ["z_t"]
         D = _Dofs(names)
 
         def cab_pt(x: float, y: float) -> np.ndarray:  # x, y relative to the cab CG
@@ -321,20 +342,31 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
                 p.update(track=j, x_off=0.0)
                 els.append(Element(f"soil{j + 1}", KIND_SOIL, drum_pt(y), params=p))
             for j, y in enumerate([-b4, b5]):
-                zt = D.row(**{f"z_t{j + 1}": 1.0})
-                els.append(Element(f"tyre{j + 1}", KIND_TYRE, rear_pt(-l5, y) - zt, float(ty.k), float(ty.c)))
-                p = dict(bek, gain=1.0, track=j, x_off=-wheelbase)
-                els.append(Element(f"bekker{j + 1}", KIND_BEKKER, zt.copy(), params=p))
-                bodies[f"tread{j + 1}"] = (m_t, zt)
+                if contact == "series":
+                    zt = D.row(**{f"z_t{j + 1}": 1.0})
+                    els.append(Element(f"tyre{j + 1}", KIND_TYRE, rear_pt(-l5, y) - zt, float(ty.k),
+                                       float(ty.c)))
+                    p = dict(bek, gain=1.0, track=j, x_off=-wheelbase)
+                    els.append(Element(f"bekker{j + 1}", KIND_BEKKER, zt.copy(), params=p))
+                    bodies[f"tread{j + 1}"] = (m_t, zt)
+                else:
+                    p = dict(bek, gain=gain_soil, track=j, x_off=-wheelbase)
+                    els.append(Element(f"wheel{j + 1}", KIND_GROUND, rear_pt(-l5, y), float(ty.k),
+                                       float(ty.c), params=p))
         else:
             els.append(Element("isolator", KIND_LIN, front_pt(0.0) - drum_pt(0.0), iso_n * iso_k,
                                iso_n * iso_c))
             els.append(Element("soil", KIND_SOIL, drum_pt(0.0), params=dict(soil_p, track=0, x_off=0.0)))
-            zt = D.row(z_t=1.0)
-            els.append(Element("tyre", KIND_TYRE, rear_pt(-l5, 0.0) - zt, 2 * float(ty.k), 2 * float(ty.c)))
-            els.append(Element("bekker", KIND_BEKKER, zt.copy(),
-                               params=dict(bek, gain=2.0, track=0, x_off=-wheelbase)))
-            bodies["tread"] = (2 * m_t, zt)
+            if contact == "series":
+                zt = D.row(z_t=1.0)
+                els.append(Element("tyre", KIND_TYRE, rear_pt(-l5, 0.0) - zt, 2 * float(ty.k),
+                                   2 * float(ty.c)))
+                els.append(Element("bekker", KIND_BEKKER, zt.copy(),
+                                   params=dict(bek, gain=2.0, track=0, x_off=-wheelbase)))
+                bodies["tread"] = (2 * m_t, zt)
+            else:
+                els.append(Element("wheel", KIND_GROUND, rear_pt(-l5, 0.0), 2 * float(ty.k), 2 * float(ty.c),
+                                   params=dict(bek, gain=2.0 * gain_soil, track=0, x_off=-wheelbase)))
 
     n = len(D.names)
     M = np.zeros((n, n))
@@ -358,8 +390,8 @@ def build_rig(cfg: Any, seat_k: float | None = None, seat_c: float | None = None
     g = float(cfg.gravity)
     return VehicleModel(model="rig", dofs=["z_s"], M=np.array([[ms]]), gravity=np.array([-ms * g]),
                         elements=[], seat_dof=0, seat_base_row=np.zeros(1), exc_row=np.zeros(1),
-                        seat_mass=ms, seat_k_lin=float(cfg.seat.k_s) if seat_k is None else seat_k,
-                        seat_c_lin=float(cfg.seat.c_s) if seat_c is None else seat_c,
+                        seat_mass=ms, seat_k_lin=_seat_linear(cfg, seat_k, seat_c)[0],
+                        seat_c_lin=_seat_linear(cfg, seat_k, seat_c)[1],
                         wheelbase=0.0, g=g, bodies={"seat": (ms, np.ones(1))})
 
 
@@ -370,6 +402,8 @@ def _k_support(el: Element) -> float:
         return p["k_ps"] * p["k_es"] / (p["k_ps"] + p["k_es"])
     if el.kind == KIND_BEKKER:
         return 2.0e5 * el.params["gain"]
+    if el.kind == KIND_GROUND:
+        return el.k + 2.0e5 * el.params["gain"]
     return el.k
 
 
@@ -387,7 +421,7 @@ def static_solve(vm: VehicleModel) -> VehicleModel:
     ConfigError
         A support is in tension at rest (impossible geometry, e.g. the CG outside the wheelbase).
     """
-    from compactor_ros.model.soil import bekker_sinkage, drum_static
+    from compactor_ros.model.soil import bekker_sinkage, drum_static, ground_compression
 
     n = vm.n
     K = np.zeros((n, n))
@@ -403,7 +437,7 @@ def static_solve(vm: VehicleModel) -> VehicleModel:
         x = np.zeros(n)
     for el in vm.elements:
         el.f0 = float(_k_support(el) * (el.row @ x))  # tension
-        if el.kind in (KIND_SOIL, KIND_BEKKER, KIND_TYRE):
+        if el.kind in (KIND_SOIL, KIND_BEKKER, KIND_TYRE, KIND_GROUND):
             W = -el.f0
             if W <= 0.0:
                 raise ConfigError(f"vehicle.geometry: support '{el.name}' is not loaded at rest "
@@ -416,6 +450,10 @@ def static_solve(vm: VehicleModel) -> VehicleModel:
                 p = el.params
                 p["s0"] = float(bekker_sinkage(W / p["gain"], p["n"], p["k_c"], p["k_phi"], p["width"],
                                                p["diameter"]))
+            elif el.kind == KIND_GROUND:
+                p = el.params
+                p["s0"] = float(ground_compression(W, el.k, p["gain"], p["n"], p["k_c"], p["k_phi"],
+                                                   p["width"], p["diameter"]))
     return vm
 
 
@@ -436,9 +474,11 @@ def linear_matrices(vm: VehicleModel, soil: str = "kL", wheels: str = "tread",
         Drum-soil stiffness: loading stiffness ``ε k_es = k_ps k_es/(k_ps + k_es)`` (default), or k_ps alone
         (elastic layer frozen, what the simulation realises with c_es → ∞), or k_es.
     wheels : {'tread', 'series', 'rigid'}
-        'tread': tread nodes with the Bekker tangent stiffness (the simulated structure); 'series': massless
-        tread node (tyre in series with the Bekker tangent, static condensation); 'rigid': tyre on rigid
-        ground.
+        Only for the ``series`` wheel-ground reading (tread nodes): 'tread': tread nodes with the Bekker
+        tangent stiffness (the simulated structure); 'series': massless tread node (tyre in series with the
+        Bekker tangent, static condensation); 'rigid': tyre on rigid ground. The ``rigid`` and ``parallel``
+        readings (``soil.wheel.contact``) have no tread node: their ground elements contribute
+        ``k_w + gain·dF_B/ds(s0)`` and ``c_w`` as simulated.
     damping : bool
         Include the linear damping (mount c, isolator c, tyre c, seat c_s); c_h and the soil layer omitted.
 
@@ -464,6 +504,13 @@ def linear_matrices(vm: VehicleModel, soil: str = "kL", wheels: str = "tread",
             kb = p["gain"] * float(bekker_stiffness(p["s0"], p["n"], p["k_c"], p["k_phi"], p["width"],
                                                     p["diameter"]))
             K += (1e12 if wheels == "rigid" else kb) * rr
+        elif el.kind == KIND_GROUND:
+            # tyre on rigid ground (gain 0) or tyre ∥ Bekker soil at the common static compression s0
+            p = el.params
+            kb = p["gain"] * float(bekker_stiffness(p["s0"], p["n"], p["k_c"], p["k_phi"], p["width"],
+                                                    p["diameter"]))
+            K += (el.k + kb) * rr
+            C += el.c * rr
         else:
             K += el.k * rr
             C += el.c * rr

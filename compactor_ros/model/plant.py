@@ -23,6 +23,7 @@ from compactor_ros.errors import ConfigError, ModelError
 from compactor_ros.model import _kernel as kn
 from compactor_ros.model.geometry import (
     KIND_BEKKER,
+    KIND_GROUND,
     KIND_LIN,
     KIND_SOIL,
     KIND_TYRE,
@@ -31,12 +32,9 @@ from compactor_ros.model.geometry import (
     build_vehicle,
     static_solve,
 )
-from compactor_ros.model.seat import SeatParams, seat_params
+from compactor_ros.model.seat import SEAT_MECHANICS, SeatParams, seat_params
 
 __all__ = ["SEAT_MECHANICS", "Measurement", "Plant"]
-
-#: Seat variant → seat mechanics (the controller adds u_c on top).
-SEAT_MECHANICS = {"passive": "passive", "sac": "passive", "nss": "nss", "sac+nss": "nss"}
 
 
 @dataclass(frozen=True)
@@ -132,9 +130,9 @@ class Plant:
         self.model = "rig" if self.rig else str(run.model)
         if vehicle is None:
             if self.rig:
-                vehicle = build_rig(cfg, seat_k=self.seat.k_tan)
+                vehicle = build_rig(cfg, seat_k=self.seat.k_tan, seat_c=self.seat.c_s)
             else:
-                vehicle = build_vehicle(cfg, seat_k=self.seat.k_tan)
+                vehicle = build_vehicle(cfg, seat_k=self.seat.k_tan, seat_c=self.seat.c_s)
             static_solve(vehicle)
         self.vehicle = vehicle
         self.dt_ns = round(float(run.dt_exchange) * 1e9)
@@ -194,6 +192,9 @@ class Plant:
             elif e.kind == KIND_BEKKER:
                 par[j, :9] = (p["n"], p["k_c"], p["k_phi"], p["width"], p["diameter"], p["s0"], p["track"],
                               p["x_off"], p["gain"])
+            elif e.kind == KIND_GROUND:
+                par[j, :11] = (e.k, e.c, p["s0"], p["track"], p["x_off"], p["n"], p["k_c"], p["k_phi"],
+                               p["width"], p["diameter"], p["gain"])
         self._de0 = np.array(de0, dtype=np.float64)
         cs_nnz, cs_idx, cs_val = _pack_rows([vm.seat_base_row])
         grav = vm.gravity.copy()
@@ -203,7 +204,8 @@ class Plant:
         s = self.seat
         sp = np.zeros(kn.SP_LEN)
         sp[:] = (s.k_s, s.c_s, 1.0 if s.nss_on else 0.0, s.alpha, s.beta1, s.beta2, s.b, s.u_eq,
-                 s.p0_minus_mg, s.stop_clearance, s.stop_k, s.stop_c, s.mass, s.g)
+                 s.p0_minus_mg, s.stop_clearance, s.stop_k, s.stop_c, s.mass, s.g, s.friction_force,
+                 s.friction_v_eps)
         fp = np.zeros(kn.FP_LEN)
         fp[kn.FP_H] = self.dt / self.substeps
         fp[kn.FP_V0] = self.speed

@@ -9,12 +9,15 @@ Sign conventions (architecture.md "Signals and sign conventions")
   and for the weight-adjusted NSS seat).
 * Seat equation (model.md §7, eq. 18 with the NSS sign corrected)::
 
-      m_s z̈_s = P0 - m_s g - k_s u + F_N(u) - c_s u̇ - u_c - F_stop(e, ė)
+      m_s z̈_s = P0 - m_s g - k_s u + F_N(u) - c_s u̇ - u_c - F_stop(e, ė) - F_f(ė)
 
   ``F_N`` is the upward vertical component of the two pre-compressed horizontal springs acting through the
   guide bars (negative stiffness: it pushes the seat *away* from the bar-horizontal point), ``P0 = m_adj g``
   the spring preload set by the weight adjustment, ``u_c`` the controller command and ``F_stop`` the end-stop
-  restoring force (positive when e > clearance, so it pushes the seat down).
+  restoring force (positive when e > clearance, so it pushes the seat down), ``F_f`` the linkage friction
+  (:func:`friction_force`, smooth Coulomb; the paper neglects it, its assumption 3).
+* The passive seat (seats 'passive' and 'sac') has its own spring and damper, ``seat.passive.k_s/c_s``; the
+  NSS seat (seats 'nss' and 'sac+nss') uses Table 7's ``seat.k_s/c_s`` (docs/model.md, seat).
 
 All scalar laws are ``numba.njit(cache=True)`` functions of floats so the plant's jitted kernel can call them.
 """
@@ -26,16 +29,17 @@ from dataclasses import dataclass
 from typing import Any
 
 import numba
-from scipy.optimize import brentq
 
 from compactor_ros.errors import ConfigError, ModelError
 
 __all__ = [
     "SeatParams",
     "end_stop_force",
+    "friction_force",
     "nss_force",
     "nss_static_equilibrium",
     "nss_stiffness",
+    "seat_damping",
     "seat_force",
     "seat_params",
     "seat_tangent_stiffness",
@@ -139,6 +143,29 @@ def end_stop_force(u: float, udot: float, clearance: float, k: float, c: float) 
 
 
 @numba.njit(cache=True)
+def friction_force(udot: float, f_c: float, v_eps: float) -> float:
+    """Smooth Coulomb friction of the seat linkage, ``F_f = F_c tanh(u̇ / v_eps)`` [N] (docs/model.md).
+
+    It enters the seat equation with a minus sign, so its power on the relative motion is
+    ``-F_f u̇ = -F_c u̇ tanh(u̇/v_eps) <= 0`` for every u̇: it can only dissipate. ``v_eps`` is the velocity
+    over which the force builds up (a regularisation of the sign function: below it the law is a viscous
+    damper ``F_c/v_eps``, above it a constant force). ``F_c = 0`` gives exactly 0.
+
+    Parameters
+    ----------
+    udot : float
+        Relative seat velocity ė = u̇ [m/s].
+    f_c : float
+        Coulomb force level [N], ``>= 0``.
+    v_eps : float
+        Regularisation velocity [m/s], ``> 0``.
+    """
+    if f_c == 0.0:
+        return 0.0
+    return f_c * math.tanh(udot / v_eps)
+
+
+@numba.njit(cache=True)
 def seat_force(
     e: float,
     edot: float,
@@ -154,16 +181,18 @@ def seat_force(
     stop_clear: float,
     stop_k: float,
     stop_c: float,
+    fric_f: float = 0.0,
+    fric_v: float = 1.0,
 ) -> float:
     """Total suspension force on the seat mass, gravity included, controller command excluded.
 
     NSS (eq. 18, sign-corrected, ``u = u_eq + e``)::
 
-        F = (P0 - m_s g) - k_s u + F_N(u) - c_s ė - F_stop(e, ė)
+        F = (P0 - m_s g) - k_s u + F_N(u) - c_s ė - F_stop(e, ė) - F_f(ė)
 
     Passive (eq. 14, deviation coordinates: preload and gravity cancel)::
 
-        F = -k_s e - c_s ė - F_stop(e, ė)
+        F = -k_s e - c_s ė - F_stop(e, ė) - F_f(ė)
 
     The kernel computes ``m_s z̈_s = F - u_c``. At ``e = ė = 0`` the result is 0 up to rounding because
     ``u_eq`` solves ``k_s u_eq - F_N(u_eq) = P0 - m_s g`` (:func:`nss_static_equilibrium`).
@@ -186,6 +215,8 @@ def seat_force(
         ``P0 - m_s g = (m_adj - m_s) g`` [N]; ignored for the passive seat.
     stop_clear, stop_k, stop_c : float
         End-stop clearance [m], stiffness [N/m], damping [N s/m], acting on ``e``.
+    fric_f, fric_v : float
+        Linkage friction level F_c [N] and regularisation velocity [m/s] (:func:`friction_force`).
 
     Returns
     -------
@@ -195,8 +226,12 @@ def seat_force(
     f_stop = end_stop_force(e, edot, stop_clear, stop_k, stop_c)
     if nss_on:
         u = u_eq + e
-        return p0_minus_mg - k_s * u + nss_force(u, k_s, alpha, beta1, beta2, b) - c_s * edot - f_stop
-    return -k_s * e - c_s * edot - f_stop
+        f = p0_minus_mg - k_s * u + nss_force(u, k_s, alpha, beta1, beta2, b) - c_s * edot - f_stop
+    else:
+        f = -k_s * e - c_s * edot - f_stop
+    if fric_f != 0.0:
+        f -= friction_force(edot, fric_f, fric_v)
+    return f
 
 
 @numba.njit(cache=True)
@@ -260,6 +295,8 @@ def nss_static_equilibrium(
     rhs = (m_adj - mass) * g
     if rhs == 0.0:
         return 0.0
+    from scipy.optimize import brentq
+
     c = beta1 * b
 
     def resid(u: float) -> float:
@@ -300,6 +337,7 @@ class SeatParams:
     u_eq : static deflection from the bar-horizontal point [m] (0 for passive)
     stop_clearance, stop_k, stop_c : end-stops [m], [N/m], [N s/m]
     g : gravity [m/s²]
+    friction_force, friction_v_eps : linkage friction F_c [N] and its regularisation velocity [m/s]
     """
 
     mass: float
@@ -320,6 +358,8 @@ class SeatParams:
     stop_k: float
     stop_c: float
     g: float
+    friction_force: float = 0.0
+    friction_v_eps: float = 0.01
 
     @property
     def nss_on(self) -> bool:
@@ -343,7 +383,8 @@ class SeatParams:
         """Arguments 3.. of :func:`seat_force` in order: ``seat_force(e, edot, *p.force_args())``."""
         return (
             self.k_s, self.c_s, self.nss_on, self.alpha, self.beta1, self.beta2, self.b, self.u_eq,
-            self.p0_minus_mg, self.stop_clearance, self.stop_k, self.stop_c,
+            self.p0_minus_mg, self.stop_clearance, self.stop_k, self.stop_c, self.friction_force,
+            self.friction_v_eps,
         )
 
 
@@ -355,7 +396,8 @@ def seat_params(cfg: Any, kind: str) -> SeatParams:
     cfg
         Loaded configuration (``seat.*``, ``gravity``).
     kind : str
-        'passive' (used by seats 'passive' and 'sac') or 'nss' (seats 'nss' and 'sac+nss').
+        'passive' (used by seats 'passive' and 'sac'; spring and damper ``seat.passive.k_s/c_s``) or 'nss'
+        (seats 'nss' and 'sac+nss'; Table 7's ``seat.k_s/c_s``). Friction ``seat.friction.*`` acts in both.
 
     Returns
     -------
@@ -375,7 +417,11 @@ def seat_params(cfg: Any, kind: str) -> SeatParams:
         raise ConfigError(f"seat kind {kind!r} is not 'passive' or 'nss'")
     s = cfg.seat
     nss = s.nss
-    mass, k_s, c_s, g = float(s.mass), float(s.k_s), float(s.c_s), float(cfg.gravity)
+    mass, g = float(s.mass), float(cfg.gravity)
+    if kind == "nss":  # Table 7: the NSS seat's vertical spring and damper
+        k_s, c_s = float(s.k_s), float(s.c_s)
+    else:  # the passive seat's own spring and damper (production-seat estimate)
+        k_s, c_s = float(s.passive.k_s), float(s.passive.c_s)
     a, alpha, beta1, beta2 = float(nss.a), float(nss.alpha), float(nss.beta1), float(nss.beta2)
     b = a / beta2
     c = beta1 * b
@@ -401,5 +447,23 @@ def seat_params(cfg: Any, kind: str) -> SeatParams:
     return SeatParams(
         mass=mass, k_s=k_s, c_s=c_s, kind=kind, a=a, alpha=alpha, beta1=beta1, beta2=beta2, b=b, c=c,
         k_n=alpha * k_s, Z0=z0, m_adj=m_adj, u_eq=u_eq, stop_clearance=float(st.clearance),
-        stop_k=float(st.k), stop_c=float(st.c), g=g,
+        stop_k=float(st.k), stop_c=float(st.c), g=g, friction_force=float(s.friction.force),
+        friction_v_eps=float(s.friction.v_eps),
     )
+
+
+#: Seat variant (``run.seat``) → seat mechanics; the controller adds u_c on top.
+SEAT_MECHANICS = {"passive": "passive", "sac": "passive", "nss": "nss", "sac+nss": "nss"}
+
+
+def seat_damping(cfg: Any, seat: str | None = None) -> float:
+    """Viscous damper c_s [N s/m] of the mechanics that seat variant ``seat`` (default ``run.seat``) uses.
+
+    ``seat.passive.c_s`` for 'passive' and 'sac', Table 7's ``seat.c_s`` for 'nss' and 'sac+nss': what a
+    semi-active damper replaces (control: c_min = factor · c_s, u_c = F_D − c_s ė).
+    """
+    seat = str(cfg.run.seat) if seat is None else seat
+    if seat not in SEAT_MECHANICS:
+        raise ConfigError(f"run.seat: {seat!r} is not one of {', '.join(SEAT_MECHANICS)}")
+    s = cfg.seat
+    return float(s.passive.c_s) if SEAT_MECHANICS[seat] == "passive" else float(s.c_s)

@@ -24,6 +24,8 @@ __all__ = [
     "bekker_stiffness",
     "drum_soil",
     "drum_static",
+    "ground_compression",
+    "wheel_ground_force",
 ]
 
 
@@ -164,3 +166,66 @@ def bekker_sinkage(W: float, n: float, k_c: float, k_phi: float, width: float, d
         return 0.0
     c = float(bekker_coefficient(n, k_c, k_phi, width, diameter))
     return (W / c) ** (2.0 / (2.0 * n + 1.0))
+
+
+@numba.njit(cache=True)
+def wheel_ground_force(delta: float, ddelta: float, k: float, c: float, gain: float, n: float, k_c: float,
+                       k_phi: float, width: float, diameter: float) -> tuple[float, float]:
+    """Wheel on the ground without a tread node (``soil.wheel.contact`` rigid / parallel, docs/model.md).
+
+    The tyre (``k``, ``c``) and, for ``gain > 0``, the Bekker soil of ``gain`` wheels share the compression
+    ``delta = s0 + q_w - z_w`` (parallel springs have one deflection)::
+
+        F = max(0, k delta + c ddelta) [if k delta > 0, else 0]  +  gain F_B(delta)
+
+    ``gain = 0`` is the tyre on rigid ground (the lane the drum has just compacted). Both parts can only push.
+
+    Parameters
+    ----------
+    delta, ddelta : float
+        Total compression [m] (static included) and its rate [m/s] (terrain rate included).
+    k, c : float
+        Tyre stiffness [N/m] and damping [N s/m] of the element (2-D: the lumped pair).
+    gain : float
+        Number of wheels whose Bekker law acts in parallel (0 = rigid ground).
+    n, k_c, k_phi, width, diameter
+        Bekker law as in :func:`bekker_force`.
+
+    Returns
+    -------
+    F : float
+        Upward ground force on the wheel point [N], ``>= 0``.
+    F_tyre : float
+        Its tyre part [N] (0 when the tyre is unloaded).
+    """
+    ft = 0.0
+    fs = k * delta
+    if fs > 0.0:
+        ft = fs + c * ddelta
+        if ft < 0.0:
+            ft = 0.0
+    fb = 0.0
+    if gain > 0.0:
+        fb = gain * bekker_force(delta, n, k_c, k_phi, width, diameter)
+    return ft + fb, ft
+
+
+def ground_compression(W: float, k: float, gain: float, n: float, k_c: float, k_phi: float, width: float,
+                       diameter: float) -> float:
+    """Static compression ``s0`` of :func:`wheel_ground_force` under the load ``W`` [N].
+
+    Solves ``k s0 + gain F_B(s0) = W`` (monotonic in ``s0``; ``gain = 0`` gives ``W/k``) by Brent's method.
+    """
+    if W <= 0.0:
+        return 0.0
+    if gain == 0.0:
+        return W / k
+    from scipy.optimize import brentq
+
+    c = float(bekker_coefficient(n, k_c, k_phi, width, diameter))
+    m = (2.0 * n + 1.0) / 2.0
+
+    def resid(s: float) -> float:
+        return k * s + gain * c * s**m - W
+
+    return float(brentq(resid, 0.0, W / k, xtol=1e-15, rtol=1e-14))

@@ -8,10 +8,17 @@ Conventions
 * q [m] is the terrain height, z up. Track 0 is the right track (``y = -b4``), track 1 the left
   (``y = +b5``); the 1-D and 2-D models use track 0 (model.md §6: "track 1" in its 1-based numbering).
 * Spectra are one-sided displacement PSDs in the spatial frequency n [cycle/m]: ``G_d(n)`` [m³].
+* The road is a function of the seed and the terrain configuration only, not of the run: the harmonic road
+  is synthesised once on a fixed periodic length ``terrain.period_m`` (spacing Δn = 1/period) with a band
+  fixed for the slowest speed it serves (``terrain.band_speed_kmh``), with the grid anchored at x = 0; a run
+  takes the stretch [-L, v0 t_end] of it. So the same seed gives the same road for any duration and any
+  speed >= band_speed_kmh (docs/model.md, terrain). The filtered-noise road is generated sequentially from
+  x0, so a longer run extends it.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -19,9 +26,6 @@ from typing import Any
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import fft as sfft
-from scipy.ndimage import uniform_filter1d
-from scipy.signal import lfilter
 
 from compactor_ros.errors import ConfigError
 
@@ -31,6 +35,7 @@ __all__ = [
     "TerrainTracks",
     "band_variance",
     "interp_track",
+    "interp_track_slope",
     "make_tracks",
     "road_psd",
 ]
@@ -135,6 +140,21 @@ def interp_track(q_row: NDArray[np.float64], x0: float, dx: float, x: float) -> 
     return q_row[i] + f * (q_row[i + 1] - q_row[i])
 
 
+@numba.njit(cache=True)
+def interp_track_slope(q_row: NDArray[np.float64], x0: float, dx: float, x: float) -> float:
+    """Slope dq/dx of the linear interpolant of :func:`interp_track` at ``x`` [-] (0 where the end is held).
+
+    The wheel-ground damper needs the terrain rate under the wheel, ``q̇ = v0 dq/dx`` (docs/model.md,
+    wheel-ground); on the interpolant it is piecewise constant (segment ``[i, i+1)`` at a node).
+    """
+    n = q_row.shape[0]
+    r = (x - x0) / dx
+    if r <= 0.0 or r >= n - 1:
+        return 0.0
+    i = int(r)
+    return (q_row[i + 1] - q_row[i]) / dx
+
+
 @dataclass(frozen=True)
 class TerrainTracks:
     """Two terrain tracks on a uniform grid.
@@ -162,6 +182,10 @@ class TerrainTracks:
         ISO 8608 w.
     tracks : str
         'independent' or 'identical'.
+    period_q : ndarray or None
+        Harmonic road: one whole period of both tracks on the grid ``k dx``, k = 0 … N−1 (x = 0 at k = 0);
+        ``q`` is the stretch of it the run needs (``q[:, i] = period_q[:, (i0 + i) mod N]``). None for
+        filtered noise.
     """
 
     x0: float
@@ -175,6 +199,7 @@ class TerrainTracks:
     dn: float
     waviness: float
     tracks: str
+    period_q: NDArray[np.float64] | None = None
 
     @property
     def n_points(self) -> int:
@@ -204,6 +229,8 @@ def _harmonic(rng: np.random.Generator, n_fft: int, dx: float, n_lo: float, n_hi
     the exact band variance of its bin, A_k²/2 = ∫_{bin k ∩ band} G_d dn (bin edges (k ± ½)Δn), so
     Σ A_k²/2 = ∫_band G_d dn exactly; this is √(2 G_d(n_k) Δn) up to O(Δn²).
     """
+    from scipy import fft as sfft
+
     dn = 1.0 / (n_fft * dx)
     k_max = (n_fft - 1) // 2  # below Nyquist: every bin k has a conjugate partner
     k = np.arange(1, k_max + 1)
@@ -236,6 +263,8 @@ def _filtered_noise(rng: np.random.Generator, n_pts: int, dx: float, n00: float,
     variance is that of the one-sided-unit noise). q_0 ~ N(0, σ²): stationary from the first point.
     The sampled spectrum is the continuous one aliased about 1/(2 dx): +3 % at n = 0.1/dx for w = 2.
     """
+    from scipy.signal import lfilter
+
     a = 2.0 * math.pi * n00
     b = 2.0 * math.pi * N0 * math.sqrt(ISO8608_GD0[iso_class])
     var = b * b / (4.0 * a)
@@ -244,6 +273,25 @@ def _filtered_noise(rng: np.random.Generator, n_pts: int, dx: float, n00: float,
     drive = math.sqrt(var * (1.0 - phi * phi)) * eps
     drive[0] = math.sqrt(var) * eps[0]
     return lfilter([1.0], [1.0, -phi], drive)
+
+
+@functools.lru_cache(maxsize=6)
+def _periodic_road(seed: int, n_fft: int, dx: float, n_lo: float, n_hi: float, iso_class: str, w: float,
+                   tracks: str, m: int) -> NDArray[np.float64]:
+    """One period of both harmonic tracks (read-only; cached: many runs of a study share their seeds)."""
+    from scipy.ndimage import uniform_filter1d
+
+    children = np.random.default_rng(seed).spawn(2)
+    per = [_harmonic(children[j], n_fft, dx, n_lo, n_hi, iso_class, w) for j in range(2)]
+    if tracks == "identical":
+        per[1] = per[0].copy()
+    pq = np.vstack(per)
+    if m > 1:
+        # Envelopment: moving average over the contact length (model.md §6, optional), periodic
+        pq = uniform_filter1d(pq, size=m, axis=1, mode="wrap")
+    pq = np.ascontiguousarray(pq, dtype=np.float64)
+    pq.setflags(write=False)
+    return pq
 
 
 def make_tracks(cfg: Any, seed: int, length_m: float, speed_mps: float, wheelbase_m: float) -> TerrainTracks:
@@ -259,19 +307,28 @@ def make_tracks(cfg: Any, seed: int, length_m: float, speed_mps: float, wheelbas
     length_m : float
         Distance the drum travels in the run, ``v0 · t_total`` [m] (the grid covers ``[-L, length_m]``).
     speed_mps : float
-        Travel speed v0 [m/s]; sets the upper band edge ``max(n_max, 1.1 f_max / v0)``.
+        Travel speed v0 [m/s]. The band's upper edge is ``max(n_max, 1.1 f_max / v_b)`` with
+        ``v_b = min(v0, band_speed_kmh)``: one fixed band (one road) for every speed at or above
+        ``terrain.band_speed_kmh``; a slower run extends the band (and so gets a different road).
     wheelbase_m : float
-        Wheelbase L [m]; the grid starts at ``x0 = -L``.
+        Wheelbase L [m]; the grid starts at ``x0 = -ceil(L/dx) dx`` (a whole number of grid steps, so the
+        samples are those of the periodic road).
 
     Returns
     -------
     TerrainTracks
+        Harmonic: the stretch of the periodic road (period ``terrain.period_m`` rounded up to a fast FFT
+        length) the run needs; it is the same function of x for every length and speed (runs longer than
+        the period see the road repeat).
 
     Raises
     ------
     ConfigError
         Grid too coarse for the band (names ``terrain.dx``), filtered noise with w ≠ 2, bad lengths.
     """
+    from scipy import fft as sfft
+    from scipy.ndimage import uniform_filter1d
+
     t = cfg.terrain
     iso_class = str(t.iso_class)
     w = float(t.waviness)
@@ -283,43 +340,42 @@ def make_tracks(cfg: Any, seed: int, length_m: float, speed_mps: float, wheelbas
         raise ConfigError(
             f"terrain: track length {length_m} m and wheelbase {wheelbase_m} m must be positive"
         )
-    n_hi = max(float(t.n_max), 1.1 * float(t.f_max_hz) / speed_mps)
+    v_band = min(speed_mps, float(t.band_speed_kmh) / 3.6)
+    n_hi = max(float(t.n_max), 1.1 * float(t.f_max_hz) / v_band)
     if n_hi >= 0.5 / dx:
         raise ConfigError(
             f"terrain.dx: {dx} m resolves n < {0.5 / dx:.1f} cycle/m, but the band reaches "
-            f"{n_hi:.1f} cycle/m at {speed_mps * 3.6:.2f} km/h (terrain.f_max_hz = {t.f_max_hz}); "
-            f"use dx < {0.5 / n_hi:.4f} m"
+            f"{n_hi:.1f} cycle/m at {v_band * 3.6:.2f} km/h (terrain.f_max_hz = {t.f_max_hz}, "
+            f"terrain.band_speed_kmh = {t.band_speed_kmh}); use dx < {0.5 / n_hi:.4f} m"
         )
     if n_lo >= n_hi:
         raise ConfigError(f"terrain.n_min: {n_lo} cycle/m must be below the upper band edge {n_hi:.3f}")
-    span = length_m + wheelbase_m
-    n_pts = math.ceil(span / dx) + 3
-    rng = np.random.default_rng(seed)
-    children = rng.spawn(2)
+    i0 = -math.ceil(wheelbase_m / dx - 1e-9)  # first grid index (x0 = i0 dx <= -L)
+    n_pts = math.ceil((length_m - i0 * dx) / dx) + 3
     method = str(t.method)
+    m = round(float(t.envelope_length) / dx)
+    period_q = None
     if method == "harmonic":
-        n_fft = sfft.next_fast_len(n_pts, real=True)
-        gen = [_harmonic(children[j], n_fft, dx, n_lo, n_hi, iso_class, w) for j in range(2)]
+        n_fft = sfft.next_fast_len(math.ceil(float(t.period_m) / dx - 1e-9), real=True)
+        period_q = _periodic_road(int(seed), n_fft, dx, n_lo, n_hi, iso_class, w, str(t.tracks), m)
+        q = np.take(period_q, np.arange(i0, i0 + n_pts), axis=1, mode="wrap")
         dn = 1.0 / (n_fft * dx)
-        mode = "wrap"  # the synthesis is periodic over the grid
     elif method == "filtered_noise":
         if abs(w - 2.0) > 1e-12:
             raise ConfigError(f"terrain.waviness: filtered_noise synthesises w = 2 only, got {w}")
+        children = np.random.default_rng(seed).spawn(2)
         gen = [_filtered_noise(children[j], n_pts, dx, n_lo, iso_class) for j in range(2)]
         dn = 0.0
-        mode = "nearest"
+        if str(t.tracks) == "identical":
+            gen[1] = gen[0].copy()
+        q = np.vstack(gen)
+        if m > 1:
+            q = uniform_filter1d(q, size=m, axis=1, mode="nearest")
     else:
         raise ConfigError(f"terrain.method: unknown method {method!r}")
-    if str(t.tracks) == "identical":
-        gen[1] = gen[0].copy()
-    q = np.vstack(gen)
-    m = round(float(t.envelope_length) / dx)
-    if m > 1:
-        # Envelopment: moving average over the contact length (model.md §6, optional).
-        q = uniform_filter1d(q, size=m, axis=1, mode=mode)
     q = np.ascontiguousarray(q, dtype=np.float64)
     q.setflags(write=False)
     return TerrainTracks(
-        x0=-float(wheelbase_m), dx=dx, q=q, iso_class=iso_class, seed=int(seed), method=method, n_lo=n_lo,
-        n_hi=n_hi, dn=dn, waviness=w, tracks=str(t.tracks),
+        x0=i0 * dx, dx=dx, q=q, iso_class=iso_class, seed=int(seed), method=method, n_lo=n_lo,
+        n_hi=n_hi, dn=dn, waviness=w, tracks=str(t.tracks), period_q=period_q,
     )

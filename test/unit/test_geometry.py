@@ -26,9 +26,13 @@ from compactor_ros.model.geometry import (
 G = 9.81
 
 
+#: model.md §11's tables were computed with Table 7's seat spring and damper as the passive seat
+T7_PASSIVE = {"seat.passive.k_s": 5800.0, "seat.passive.c_s": 120.0}
+
+
 @pytest.fixture(scope="module")
 def cfg():
-    return load_config()
+    return load_config(overrides=T7_PASSIVE)
 
 
 def _vm(cfg, model, **ov):
@@ -161,7 +165,7 @@ def test_eigen_2d_matches_spec(cfg):
     vm = _vm(cfg, "2d")
     assert _freqs(vm, wheels="rigid") == pytest.approx([1.30, 2.04, 2.71, 3.60, 8.06, 10.96], abs=0.006)
     assert _freqs(vm, wheels="series") == pytest.approx([1.27, 1.54, 2.09, 3.55, 8.02, 10.96], abs=0.006)
-    f15 = _freqs(_vm(cfg, "2d", **{"seat.k_s": 15000.0}), wheels="series")
+    f15 = _freqs(_vm(cfg, "2d", **{"seat.passive.k_s": 15000.0}), wheels="series")
     assert f15[:4] == pytest.approx([1.47, 1.98, 2.26, 3.55], abs=0.006)
     vm800 = _vm(cfg, "2d")
     i = vm800.index("phi_c")
@@ -202,3 +206,73 @@ def test_penalty_articulation_reproduces_the_constraint(cfg):
         lc, lp = support_loads(_vm(cfg, model)), support_loads(_vm(cfg, model, **pen))
         for k, v in lc.items():
             assert lp[k] == pytest.approx(v, rel=1e-9, abs=1e-6)
+
+
+# ---- wheel-ground readings (soil.wheel.contact, docs/model.md wheel-ground) ------------------------------
+def _hand_bekker(n, k_c, k_phi, b, D):
+    """C of F_B = C s^((2n+1)/2) (Bekker 1969; Wong 2001 ch. 2), written out here."""
+    return (3.0 - n) / 3.0 * (k_c + b * k_phi) * D**0.5
+
+
+def _bisect(f, lo, hi):
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if f(mid) < 0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("contact", ["series", "rigid", "parallel"])
+def test_wheel_ground_stiffness_matches_hand_formula(cfg, contact):
+    # 2-D: the wheel pair adds k_g r rᵀ to K (r: the axle point's kinematic row); k_g by hand:
+    # series = 2k_w ‖ 2k_B (massless tread node), rigid = 2k_w, parallel = 2k_w + 2k_B at the common
+    # static compression s0 of k_w s0 + F_B(s0) = W/2 per wheel
+    c = cfg.with_overrides({"soil.wheel.contact": contact})
+    vm = _vm(c, "2d")
+    ty, sw = c.vehicle.tyre, c.soil.wheel
+    C = _hand_bekker(sw.n, sw.k_c, sw.k_phi, ty.width, ty.diameter)
+    m = (2 * sw.n + 1) / 2
+    W = support_loads(vm)["bekker" if contact == "series" else "wheel"] / 2  # per wheel (+ tread weight)
+    if contact == "series":
+        s = (W / C) ** (1 / m)
+        kb = m * C * s ** (m - 1)
+        k_g = 2 * ty.k * 2 * kb / (2 * ty.k + 2 * kb)
+    elif contact == "rigid":
+        k_g = 2 * ty.k
+    else:
+        s0 = _bisect(lambda s: ty.k * s + C * s**m - W, 0.0, W / ty.k)
+        k_g = 2 * ty.k + 2 * m * C * s0 ** (m - 1)
+    g = c.vehicle.geometry
+    dofs, M, K, _ = linear_matrices(vm, wheels="series")
+    r = np.zeros(len(dofs))
+    r[dofs.index("z_rb")], r[dofs.index("phi_rb")] = 1.0, g.l5  # axle at x = −l5: z − x φ
+    # everything but the wheels, assembled here: Σ k rowᵀrow (soil at k_L) + the seat spring
+    K_no = np.zeros((vm.n, vm.n))
+    for el in vm.elements:
+        if el.kind in (KIND_TYRE, KIND_BEKKER) or el.name.startswith("wheel"):
+            continue
+        p = el.params
+        k = p["k_ps"] * p["k_es"] / (p["k_ps"] + p["k_es"]) if el.kind == KIND_SOIL else el.k
+        K_no += k * np.outer(el.row, el.row)
+    sr = -vm.seat_base_row.copy()
+    sr[vm.seat_dof] += 1.0
+    K_no += vm.seat_k_lin * np.outer(sr, sr)
+    keep = [vm.dofs.index(d) for d in dofs]
+    np.testing.assert_allclose(K - K_no[np.ix_(keep, keep)], k_g * np.outer(r, r), rtol=1e-9, atol=1e-3)
+
+
+def _rear_bounce(vm):
+    """Frequency [Hz] of the mode with the largest share of rear-frame bounce kinetic energy."""
+    dofs, M, K, _ = linear_matrices(vm, wheels="series")
+    f, phi = eigenfrequencies(M, K)
+    i = dofs.index("z_rb")
+    share = (phi[i, :] ** 2 * M[i, i]) / np.einsum("ij,ik,kj->j", phi, M, phi)
+    return float(f[np.argmax(share)])
+
+
+def test_rear_bounce_rises_from_series_to_rigid_to_parallel(cfg):
+    # series puts the soft Bekker soil under the tyre, rigid removes it, parallel adds it: the rear bounce
+    # must order series < rigid < parallel in 2-D and 3-D alike
+    for model in ("2d", "3d"):
+        f = [_rear_bounce(_vm(cfg, model, **{"soil.wheel.contact": c})) for c in ("series", "rigid",
+                                                                               "parallel")]
+        assert f[0] < f[1] < f[2], (model, f)

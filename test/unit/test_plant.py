@@ -16,6 +16,7 @@ from compactor_ros.config import load_config
 from compactor_ros.errors import ModelError
 from compactor_ros.model.geometry import (
     KIND_BEKKER,
+    KIND_GROUND,
     KIND_LIN,
     KIND_SOIL,
     KIND_TYRE,
@@ -68,6 +69,12 @@ def _energy(p: Plant) -> float:
             C = (3 - pp["n"]) / 3 * (pp["k_c"] + pp["width"] * pp["k_phi"]) * np.sqrt(pp["diameter"])
             m = (2 * pp["n"] + 3) / 2
             E += pp["gain"] * C * ((pp["s0"] - d) ** m - pp["s0"] ** m) / m
+        elif el.kind == KIND_GROUND:  # tyre ½ k δ² (+ Bekker ∫ F_B ds in parallel), δ = s0 − d
+            s0 = pp["s0"]
+            E += 0.5 * el.k * ((s0 - d) ** 2 - s0**2)
+            C = (3 - pp["n"]) / 3 * (pp["k_c"] + pp["width"] * pp["k_phi"]) * np.sqrt(pp["diameter"])
+            m = (2 * pp["n"] + 3) / 2
+            E += pp["gain"] * C * ((s0 - d) ** m - s0**m) / m
     e = q[vm.seat_dof] - vm.seat_base_row @ q  # seat spring, preload m_s g (compression)
     E += -p.seat.mass * p.seat.g * e + 0.5 * p.seat.k_s * e * e
     return float(E)
@@ -95,7 +102,7 @@ def test_static_equilibrium_is_at_rest(model, seat):
 
 def test_rig_transmissibility_matches_1dof_formula():
     cfg0 = _cfg()
-    m, k, c = float(cfg0.seat.mass), float(cfg0.seat.k_s), float(cfg0.seat.c_s)
+    m, k, c = float(cfg0.seat.mass), float(cfg0.seat.passive.k_s), float(cfg0.seat.passive.c_s)
     fn = np.sqrt(k / m) / (2 * np.pi)
     for f in (0.5 * fn, fn, 2.0 * fn, 5.0):
         dur = round(max(4.0, 4.0 / f), 3)
@@ -114,9 +121,14 @@ def test_rig_transmissibility_matches_1dof_formula():
         assert p.stats()["end_stop_hits"] == 0
 
 
-@pytest.mark.parametrize("model", ["1d", "2d", "3d"])
-def test_free_vibration_frequencies_match_eigh(model):
-    cfg = _cfg(**QUIET, **{"run.model": model, "run.duration_s": 5.0, "run.warmup_s": 0.0})
+@pytest.mark.parametrize("model,contact", [("1d", "series"), ("2d", "series"), ("3d", "series"),
+                                           ("2d", "rigid"), ("3d", "rigid"), ("2d", "parallel"),
+                                           ("3d", "parallel")])
+def test_free_vibration_frequencies_match_eigh(model, contact):
+    # every wheel-ground reading (soil.wheel.contact): the simulated modes are the eigenvalues of the
+    # assembled M, K (the rear-frame bounce among them)
+    cfg = _cfg(**QUIET, **{"run.model": model, "run.duration_s": 5.0, "run.warmup_s": 0.0,
+                           "soil.wheel.contact": contact})
     p = Plant(cfg, vehicle=_undamped(cfg, model), terrain="flat", seat=_undamped_seat(cfg))
     _, M, K, _ = linear_matrices(p.vehicle, soil="kps")  # c_es → ∞: the soil acts through k_ps
     f, phi = eigenfrequencies(M, K)
@@ -133,11 +145,12 @@ def test_free_vibration_frequencies_match_eigh(model):
     assert f_sim == pytest.approx(f, rel=1e-4)
 
 
-def test_energy_conserved_to_integrator_order():
+@pytest.mark.parametrize("contact", ["series", "rigid", "parallel"])
+def test_energy_conserved_to_integrator_order(contact):
     errs = []
     for dt in (0.002, 0.001):
         cfg = _cfg(**QUIET, **{"run.model": "2d", "run.duration_s": 4.0, "run.warmup_s": 0.0,
-                               "run.substeps": 1, "run.dt_exchange": dt})
+                               "run.substeps": 1, "run.dt_exchange": dt, "soil.wheel.contact": contact})
         p = Plant(cfg, vehicle=_undamped(cfg, "2d"), terrain="flat", seat=_undamped_seat(cfg))
         _, M, K, _ = linear_matrices(p.vehicle, soil="kps")
         _, phi = eigenfrequencies(M, K)
@@ -352,3 +365,71 @@ def test_drum_35hz_amplitude_matches_linear_frequency_response(model):
     X = np.linalg.solve(Kd - w**2 * M + 1j * w * C, vm.exc_row * float(cfg.excitation.me_e) * w**2)
     assert amp == pytest.approx(abs(X[iz]), rel=0.015)
     assert amp == pytest.approx(0.95e-3, rel=0.03)
+
+
+# ---- seat friction (docs/model.md, seat friction) -------------------------------------------------------
+def test_friction_dissipates_energy_balance_in_free_decay():
+    # seat on a resting rig floor, released with a velocity: E = ½ m ż² + ½ k e² never grows, and what it
+    # loses equals ∫ (c ė² + F_c ė tanh(ė/v_eps)) dt (trapezoid on the 1 kHz samples; RK4 error far below)
+    f_c, v_eps = 40.0, 0.01
+    cfg = _cfg(**{"rig.kind": "sine", "rig.amp_ms2": 0.0, "run.seat": "passive", "run.warmup_s": 0.0,
+                  "run.duration_s": 4.0, "seat.friction.force": f_c, "seat.friction.v_eps": v_eps,
+                  "seat.end_stop.clearance": 0.08})
+    p = Plant(cfg)
+    k, c, m = p.seat.k_s, p.seat.c_s, p.seat.mass
+    meas = [p.set_state(qd=np.array([0.4]))]
+    for _ in range(p.n_record):
+        meas.append(p.step(0.0))
+    e = np.array([x.e for x in meas])
+    ed = np.array([x.ec for x in meas])
+    assert np.max(np.abs(e)) < 0.08  # no end-stop contact: only damper and friction dissipate
+    E = 0.5 * m * ed**2 + 0.5 * k * e**2
+    assert np.all(np.diff(E) <= 1e-9 * E[0])  # never adds energy
+    power = c * ed**2 + f_c * ed * np.tanh(ed / v_eps)
+    assert np.all(power >= 0.0)
+    diss = np.sum(0.5 * (power[1:] + power[:-1])) * p.dt
+    assert E[0] - E[-1] == pytest.approx(diss, rel=2e-3)
+    assert E[-1] < 0.01 * E[0]
+    # friction does part of the work: the run without it keeps more energy at the same time
+    p0 = Plant(cfg.with_overrides({"seat.friction.force": 0.0}))
+    p0.set_state(qd=np.array([0.4]))
+    for _ in range(300):
+        m0 = p0.step(0.0)
+    assert 0.5 * m * m0.ec**2 + 0.5 * k * m0.e**2 > E[300]
+
+
+@pytest.mark.parametrize("seat", ["passive", "nss"])
+def test_friction_opposes_relative_motion_at_every_sample_of_a_vehicle_run(seat):
+    # the friction force recovered from the recorded suspension force opposes ė at every sample
+    f_c = 50.0
+    cfg = _cfg(**{"run.model": "3d", "run.seat": seat, "run.duration_s": 4.0, "run.warmup_s": 1.0,
+                  "seat.friction.force": f_c})
+    p = Plant(cfg)
+    out = p.run_open()
+    s = p.seat
+    e, ed, force = out[3], out[4], out[6]
+    from compactor_ros.model.seat import seat_force
+
+    no_fric = dataclasses.replace(s, friction_force=0.0)
+    f_rest = np.array([seat_force(a, b, *no_fric.force_args()) for a, b in zip(e, ed, strict=True)])
+    f_fric = -(force - s.mass * s.g - f_rest)  # force = F_rest − F_f + m g  (u = 0)
+    assert np.all(f_fric * ed >= -1e-9)  # friction force on the seat, −F_f, has power ≤ 0
+    assert np.max(np.abs(f_fric)) <= f_c * (1 + 1e-9)
+    assert np.max(np.abs(f_fric)) > 0.5 * f_c  # and it is there
+
+
+# ---- the road does not depend on the run (docs/model.md, terrain) --------------------------------------
+def test_road_and_seat_signal_independent_of_duration():
+    # same seed: a 30 s run is the first 30 s of the 60 s run, to the last bit (road and seat signal)
+    base = {"run.model": "2d", "run.warmup_s": 2.0, "run.seed": 3}
+    short = Plant(_cfg(**base, **{"run.duration_s": 30.0}))
+    long = Plant(_cfg(**base, **{"run.duration_s": 60.0}))
+    n = short.tracks.q.shape[1]
+    assert np.array_equal(short.tracks.q, long.tracks.q[:, :n])
+    a, b = short.run_open(), long.run_open()
+    assert np.array_equal(a, b[:, : a.shape[1]])
+    # another speed: the same heights at the same places
+    fast = Plant(_cfg(**base, **{"run.duration_s": 30.0, "operation.speed_kmh": 6.0}))
+    x = np.linspace(-2.0, 30.0, 1001)
+    for j in (0, 1):
+        np.testing.assert_allclose(fast.tracks.height(j, x), long.tracks.height(j, x), rtol=0, atol=1e-15)

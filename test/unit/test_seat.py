@@ -152,9 +152,47 @@ def test_seat_force_small_deflection_is_linear_tangent() -> None:
 
 
 def test_passive_seat_force_is_hookean_inside_clearance() -> None:
-    p = seat_params(load_config(), "passive")
+    # the passive seat has its own spring and damper (seat.passive.*), the NSS seat Table 7's
+    k_p, c_p = 12345.0, 678.0
+    cfg = load_config(overrides={"seat.passive.k_s": k_p, "seat.passive.c_s": c_p})
+    p = seat_params(cfg, "passive")
     for e in (-0.05, -0.01, 0.02, 0.059):
-        assert seat_force(e, 0.0, *p.force_args()) == pytest.approx(-K_S * e, rel=1e-12)
+        assert seat_force(e, 0.0, *p.force_args()) == pytest.approx(-k_p * e, rel=1e-12)
+    assert seat_force(0.0, 0.2, *p.force_args()) == pytest.approx(-c_p * 0.2, rel=1e-12)
+    n = seat_params(cfg, "nss")
+    assert (n.k_s, n.c_s) == (K_S, 120.0)  # Table 7 for the NSS seat, whatever the passive seat is
+
+
+def test_seat_damping_follows_the_mechanics_of_the_variant() -> None:
+    from compactor_ros.model.seat import seat_damping
+
+    cfg = load_config(overrides={"seat.passive.c_s": 678.0})
+    assert seat_damping(cfg, "passive") == seat_damping(cfg, "sac") == 678.0
+    assert seat_damping(cfg, "nss") == seat_damping(cfg, "sac+nss") == 120.0  # Table 7
+    with pytest.raises(ConfigError, match=r"run\.seat"):
+        seat_damping(cfg, "hammock")
+
+
+@pytest.mark.parametrize("kind", ["passive", "nss"])
+def test_friction_never_adds_energy(kind: str) -> None:
+    # smooth Coulomb law F_c tanh(ė/v_eps) (docs/model.md, seat friction): the friction part of the seat
+    # force has power F·ė <= 0 at every velocity, is odd, bounded by F_c, and tends to ±F_c for |ė| >> v_eps
+    from compactor_ros.model.seat import friction_force
+
+    f_c, v_eps = 60.0, 0.01
+    cfg = load_config(overrides={"seat.friction.force": f_c, "seat.friction.v_eps": v_eps})
+    p = seat_params(cfg, kind)
+    p0 = seat_params(load_config(), kind)
+    rng = np.random.default_rng(1)
+    for e in rng.uniform(-0.05, 0.05, 50):
+        for ed in np.concatenate([rng.normal(0.0, 0.05, 40), [0.0, 1e-9, -1e-9, 2.0, -2.0]]):
+            ff = seat_force(e, ed, *p.force_args()) - seat_force(e, ed, *p0.force_args())
+            assert ff * ed <= 0.0
+            assert abs(ff) <= f_c * (1 + 1e-12)
+    assert friction_force(1.0, f_c, v_eps) == pytest.approx(f_c, rel=1e-12)
+    assert friction_force(-1.0, f_c, v_eps) == pytest.approx(-f_c, rel=1e-12)
+    assert friction_force(1e-6, f_c, v_eps) == pytest.approx(f_c / v_eps * 1e-6, rel=1e-6)  # viscous core
+    assert friction_force(0.3, 0.0, v_eps) == 0.0
 
 
 def test_end_stop_sign_slope_and_continuity() -> None:
@@ -213,4 +251,5 @@ def test_unstable_nss_geometry_is_rejected() -> None:
     with pytest.raises(ConfigError, match=r"seat\.nss\.alpha"):
         seat_params(load_config(overrides={"seat.nss.alpha": 0.7}), "nss")
     # the passive mechanics ignore the NSS geometry
-    assert seat_params(load_config(overrides={"seat.nss.alpha": 0.7}), "passive").k_tan == K_S
+    cfg = load_config(overrides={"seat.nss.alpha": 0.7, "seat.passive.k_s": 15000.0})
+    assert seat_params(cfg, "passive").k_tan == 15000.0

@@ -54,23 +54,24 @@ def _analytic_band_var(g0: float, n_lo: float, n_hi: float, w: float = 2.0) -> f
 
 @pytest.mark.parametrize("cls", ["A", "D", "H"])
 def test_profile_variance_equals_band_integral(cls: str) -> None:
-    tr = make_tracks(_cfg(iso_class=cls), 3, 80.0, V0, L)
-    assert tr.n_hi == pytest.approx(1.1 * 10.0 / V0)  # band extended to 1.1 f_max / v0 (model.md §6)
+    tr = make_tracks(_cfg(iso_class=cls, period_m=80.0), 3, 80.0, V0, L)
+    # band fixed for the slowest speed served, 1.1 f_max / v_band with v_band = 1 km/h (model.md §6)
+    assert tr.n_hi == pytest.approx(1.1 * 10.0 / (1.0 / 3.6))
     expected = _analytic_band_var(ISO8608_GD0[cls], 0.011, tr.n_hi)
-    # the grid holds whole periods of every harmonic, so the mean square is Σ A²/2 exactly (Parseval)
-    np.testing.assert_allclose(np.mean(tr.q**2, axis=1), expected, rtol=1e-9)
+    # one period holds whole periods of every harmonic, so the mean square is Σ A²/2 exactly (Parseval)
+    np.testing.assert_allclose(np.mean(tr.period_q**2, axis=1), expected, rtol=1e-9)
     if cls == "D":
         assert math.sqrt(expected) == pytest.approx(0.030, abs=0.001)  # model.md §6: r.m.s. ≈ 30 mm
 
 
 def test_harmonic_amplitudes_follow_sqrt_2_G_dn() -> None:
-    tr = make_tracks(_cfg(), 5, 200.0, V0, L)
-    n_pts = tr.n_points
-    spec = np.fft.rfft(tr.q[0])
+    tr = make_tracks(_cfg(period_m=300.0), 5, 200.0, V0, L)
+    n_pts = tr.period_q.shape[1]
+    spec = np.fft.rfft(tr.period_q[0])
     amp = 2.0 * np.abs(spec) / n_pts
     n = np.arange(spec.size) / (n_pts * tr.dx)
     assert tr.dn == pytest.approx(1.0 / (n_pts * tr.dx))
-    assert tr.dn <= 1.0 / (200.0 + L)  # model.md §6: Δn <= 1 / track length
+    assert tr.dn <= 1.0 / (200.0 + L)  # model.md §6: Δn <= 1 / track length (no repeat within the run)
     inner = (n > 0.011 + tr.dn) & (n < tr.n_hi - tr.dn)
     # each bin carries its band's variance: A²/2 = ∫_{n-Δn/2}^{n+Δn/2} G dn = G0 n0² [1/n_a - 1/n_b] (w = 2)
     na, nb = n[inner] - 0.5 * tr.dn, n[inner] + 0.5 * tr.dn
@@ -192,12 +193,12 @@ def test_interp_track_matches_numpy_interp() -> None:
 
 
 def test_envelope_moving_average_transfer() -> None:
-    base = make_tracks(_cfg(), 4, 100.0, V0, L)
-    env = make_tracks(_cfg(envelope_length=0.2), 4, 100.0, V0, L)
+    base = make_tracks(_cfg(period_m=100.0), 4, 100.0, V0, L)
+    env = make_tracks(_cfg(envelope_length=0.2, period_m=100.0), 4, 100.0, V0, L)
     m = 20  # 0.2 m / 0.01 m
-    n_pts = base.n_points
+    n_pts = base.period_q.shape[1]
     n = np.arange(n_pts // 2 + 1) / (n_pts * base.dx)
-    hb, he = np.fft.rfft(base.q[0]), np.fft.rfft(env.q[0])
+    hb, he = np.fft.rfft(base.period_q[0]), np.fft.rfft(env.period_q[0])
     sel = np.abs(hb) > 1e-9 * np.abs(hb).max()
     # circular moving average of m points: |H| = |sin(π n m dx) / (m sin(π n dx))|
     h_exact = np.abs(np.sin(np.pi * n * m * base.dx) / (m * np.sin(np.pi * n * base.dx) + 1e-300))
@@ -211,3 +212,34 @@ def test_bad_terrain_inputs() -> None:
         make_tracks(_cfg(method="filtered_noise", waviness=2.5), 0, 10.0, V0, L)
     tr = make_tracks(_cfg(dx=0.005), 0, 10.0, 0.5 / 3.6, L)
     assert isinstance(tr, TerrainTracks) and tr.dx == 0.005
+
+
+def test_road_is_independent_of_run_length_and_speed() -> None:
+    # the same seed gives the same road as a function of x: a longer run extends it, a faster run (at or
+    # above terrain.band_speed_kmh) samples the same heights at the same places (docs/model.md, terrain)
+    cfg = _cfg(envelope_length=0.3)
+    short = make_tracks(cfg, 8, V0 * 40.0, V0, L)
+    long = make_tracks(cfg, 8, V0 * 70.0, V0, L)
+    n = short.n_points
+    assert short.x0 == long.x0 and long.n_points > n
+    assert np.array_equal(short.q, long.q[:, :n])  # bit-for-bit
+    for kmh in (1.0, 2.5, 6.0):
+        other = make_tracks(cfg, 8, V0 * 70.0, kmh / 3.6, L)
+        m = min(other.n_points, long.n_points)
+        assert np.array_equal(other.q[:, :m], long.q[:, :m]), kmh
+    # the periodic road: x and x + period give the same height; the grid is anchored at x = 0, not at -L
+    per = long.period_q.shape[1] * long.dx
+    x = np.linspace(0.0, 50.0, 777)
+    np.testing.assert_allclose(long.height(0, x), np.interp(x + per, *_periodic(long, 0)), atol=1e-15)
+    other_l = make_tracks(cfg, 8, V0 * 70.0, V0, 3.5)
+    np.testing.assert_allclose(other_l.height(1, x), long.height(1, x), rtol=0, atol=1e-15)  # grid rounding
+    # filtered noise is generated sequentially: a longer run extends the same sequence
+    fs, fl = (make_tracks(_cfg(method="filtered_noise"), 8, V0 * d, V0, L) for d in (40.0, 70.0))
+    assert np.array_equal(fs.q[:, : fs.n_points - 30], fl.q[:, : fs.n_points - 30])
+
+
+def _periodic(tr: TerrainTracks, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """Two periods of track j as (x, q) on x in [0, 2 period)."""
+    n = tr.period_q.shape[1]
+    x = np.arange(2 * n) * tr.dx
+    return x, np.concatenate([tr.period_q[j], tr.period_q[j]])
