@@ -242,7 +242,7 @@ def test_wheel_ground_stiffness_matches_hand_formula(cfg, contact):
         s0 = _bisect(lambda s: ty.k * s + C * s**m - W, 0.0, W / ty.k)
         k_g = 2 * ty.k + 2 * m * C * s0 ** (m - 1)
     g = c.vehicle.geometry
-    dofs, M, K, _ = linear_matrices(vm, wheels="series")
+    dofs, _, K, _ = linear_matrices(vm, wheels="series")
     r = np.zeros(len(dofs))
     r[dofs.index("z_rb")], r[dofs.index("phi_rb")] = 1.0, g.l5  # axle at x = −l5: z − x φ
     # everything but the wheels, assembled here: Σ k rowᵀrow (soil at k_L) + the seat spring
