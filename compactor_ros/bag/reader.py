@@ -95,6 +95,7 @@ def _sniff(path: Path) -> tuple[str, bool]:
             if zstd_file:
                 import zstandard
 
+                fh.seek(0)
                 try:
                     head = zstandard.ZstdDecompressor().stream_reader(fh).read(16)
                 except zstandard.ZstdError as exc:

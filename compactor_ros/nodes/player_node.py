@@ -1,13 +1,13 @@
-"""Bag player: publish a rosbag2 MCAP's messages on their topics with their recorded timing (issue 7).
+"""Bag player: publish a rosbag2 bag's messages on their topics with their recorded timing.
 
-``ros2 bag play`` is not available to pip users (spec/ros2.md §1), so this node does its job for the
-product's topics: it reads raw CDR from the MCAP (no decoding, no re-serialisation), and publishes the
-bytes with rclpy publishers created for the explicitly imported message class of each topic
-(``Publisher.publish`` accepts ``bytes``). Messages go out in ``log_time`` order at
-``t_wall = t_start + (log_time − t_first)/rate``. With ``--clock`` a recorded ``/clock`` is not replayed;
-instead the player publishes ``rosgraph_msgs/Clock`` = the bag time (log_time) of each new message
-instant, before that instant's messages (the plant's order, spec/ros2.md §6), and at least every
-``1/clock_hz`` of bag time while waiting.
+``ros2 bag play`` is not available to pip users (no rosbag2 wheels), so this node does its job for the
+product's topics. The bag is read by ``compactor_ros.bag`` (MCAP or sqlite3, any compression the reader
+supports) as raw CDR (no decoding, no re-serialisation), and the bytes are published with rclpy
+publishers created for the explicitly imported message class of each topic (``Publisher.publish``
+accepts ``bytes``). Messages go out in ``log_time`` order at ``t_wall = t_start + (log_time − t_first)/rate``.
+With ``--clock`` a recorded ``/clock`` is not replayed; instead the player publishes
+``rosgraph_msgs/Clock`` = the bag time (log_time) of each new message instant, before that instant's
+messages (the plant's order, docs/graph.md), and at least every ``1/clock_hz`` of bag time while waiting.
 
 A bag whose recorder was killed (no summary, truncated last chunk) is played up to its last complete
 chunk with a warning.
@@ -16,12 +16,9 @@ chunk with a warning.
 from __future__ import annotations
 
 import argparse
-import heapq
 import sys
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -37,8 +34,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, String
 
-from compactor_ros.cli.play import PlayOptions, add_arguments, options_from_args
+from compactor_ros.bag.playback import PlaybackBag as Bag
+from compactor_ros.bag.playback import PlayOptions, RawMessage, add_arguments, open_bag, options_from_args
 from compactor_ros.errors import BagError, CompactorError
+from compactor_ros.nodes._typecheck import type_conflicts
 
 __all__ = ["MSG_TYPES", "Bag", "BagPlayer", "RawMessage", "main", "open_bag", "play"]
 
@@ -59,169 +58,6 @@ _CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
 #: Publisher depth floor, as the product's sensor QoS (bag/schema.py SENSOR_QOS): a reliable KEEP_LAST
 #: writer drops its oldest unacknowledged sample when a slow reader lets the history fill up.
 _MIN_DEPTH = 1000
-
-
-# ----------------------------------------------------------------------------- bag access (mcap only)
-@dataclass(frozen=True)
-class RawMessage:
-    """One recorded message: topic, log time [ns], raw CDR bytes."""
-
-    topic: str
-    log_time_ns: int
-    data: bytes
-
-
-@dataclass(frozen=True)
-class TopicInfo:
-    """A recorded topic: name, ``pkg/msg/Type``, offered QoS YAML (may be empty), count (-1: unknown)."""
-
-    name: str
-    msgtype: str
-    qos_yaml: str
-    count: int
-
-
-def _mcap_files(path: Path) -> list[Path]:
-    if not path.exists():
-        raise BagError(f"bag not found: {path}")
-    if path.is_file():
-        return [path]
-    meta = path / "metadata.yaml"
-    files: list[Path] = []
-    if meta.is_file():
-        try:
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-            files = [path / p for p in info.get("relative_file_paths", [])]
-        except (yaml.YAMLError, KeyError, TypeError):
-            files = []
-    files = [f for f in files if f.is_file()] or sorted(path.glob("*.mcap"))
-    if not files:
-        raise BagError(f"no .mcap file in bag directory {path}")
-    return files
-
-
-class _McapFile:
-    """Channels and messages of one MCAP file, via its summary or, if there is none, a linear scan."""
-
-    def __init__(self, path: Path) -> None:
-        from mcap.exceptions import McapError
-        from mcap.reader import SeekingReader
-
-        self.path = path
-        self.truncated = False
-        try:
-            with path.open("rb") as fh:
-                reader = SeekingReader(fh)
-                header = reader.get_header()
-                try:
-                    summary = reader.get_summary()
-                except Exception:  # no valid footer: the writer was killed; scan linearly
-                    summary = None
-        except (McapError, OSError, ValueError, EOFError) as exc:
-            raise BagError(f"{path}: not a readable MCAP file ({type(exc).__name__})") from None
-        if header.profile != "ros2":
-            raise BagError(f"{path}: MCAP profile {header.profile!r} is not 'ros2'")
-        self.topics: dict[str, TopicInfo] = {}
-        if summary is not None and summary.chunk_indexes:
-            counts = summary.statistics.channel_message_counts if summary.statistics else {}
-            self._indexed = True
-            for cid, ch in summary.channels.items():
-                schema = summary.schemas.get(ch.schema_id)
-                self._add_topic(ch.topic, schema.name if schema else "", ch.metadata,
-                                counts.get(cid, -1))
-        else:
-            self._indexed = False
-            for _ in self._scan(collect_only=True):
-                pass
-
-    def _add_topic(self, topic: str, msgtype: str, metadata: dict[str, str], count: int) -> None:
-        old = self.topics.get(topic)
-        if old is not None and old.msgtype != msgtype:
-            raise BagError(f"{self.path}: topic {topic} recorded with two types ({old.msgtype}, {msgtype})")
-        n = count if old is None else (old.count + count if old.count >= 0 and count >= 0 else -1)
-        self.topics[topic] = TopicInfo(topic, msgtype, metadata.get("offered_qos_profiles", ""), n)
-
-    def _scan(self, collect_only: bool = False, topics: set[str] | None = None) -> Iterator[RawMessage]:
-        """Linear read of every record; stops quietly at a truncated or corrupt tail."""
-        from mcap.records import Channel, Chunk, Message, Schema
-        from mcap.stream_reader import StreamReader, breakup_chunk
-
-        schemas: dict[int, str] = {}
-        channels: dict[int, str] = {}
-        with self.path.open("rb") as fh:
-            records = StreamReader(fh, skip_magic=False).records
-            while True:
-                try:
-                    rec = next(records)
-                except StopIteration:
-                    break
-                except Exception:  # EndOfFile, bad length, CRC: recorder killed mid-write
-                    self.truncated = True
-                    break
-                try:
-                    inner = breakup_chunk(rec) if isinstance(rec, Chunk) else [rec]
-                except Exception:
-                    self.truncated = True
-                    break
-                batch: list[RawMessage] = []
-                for r in inner:
-                    if isinstance(r, Schema):
-                        schemas[r.id] = r.name
-                    elif isinstance(r, Channel):
-                        channels[r.id] = r.topic
-                        if collect_only:
-                            self._add_topic(r.topic, schemas.get(r.schema_id, ""), r.metadata, -1)
-                    elif isinstance(r, Message) and not collect_only:
-                        topic = channels.get(r.channel_id)
-                        if topic is not None and (topics is None or topic in topics):
-                            batch.append(RawMessage(topic, r.log_time, bytes(r.data)))
-                batch.sort(key=lambda m: m.log_time_ns)  # a chunk is time-ordered by the writer
-                yield from batch
-
-    def messages(self, topics: set[str] | None) -> Iterator[RawMessage]:
-        if not self._indexed:
-            yield from self._scan(topics=topics)
-            return
-        from mcap.reader import SeekingReader
-
-        with self.path.open("rb") as fh:
-            reader = SeekingReader(fh)
-            for _schema, channel, msg in reader.iter_messages(
-                topics=sorted(topics) if topics is not None else None, log_time_order=True
-            ):
-                yield RawMessage(channel.topic, msg.log_time, bytes(msg.data))
-
-
-class Bag:
-    """A rosbag2 MCAP bag (a ``.mcap`` file or a bag directory) read as raw messages."""
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        self.files = [_McapFile(f) for f in _mcap_files(self.path)]
-        self.topics: dict[str, TopicInfo] = {}
-        for f in self.files:
-            for name, info in f.topics.items():
-                old = self.topics.get(name)
-                if old is not None and old.msgtype != info.msgtype:
-                    raise BagError(f"{self.path}: topic {name} has two types ({old.msgtype}, {info.msgtype})")
-                count = info.count if old is None else -1 if -1 in (old.count, info.count) \
-                    else old.count + info.count
-                self.topics[name] = TopicInfo(name, info.msgtype, info.qos_yaml, count)
-
-    @property
-    def truncated(self) -> bool:
-        """True if a file ended in a partial record (known after a full pass for unindexed files)."""
-        return any(f.truncated for f in self.files)
-
-    def messages(self, topics: set[str] | None = None) -> Iterator[RawMessage]:
-        """All messages of ``topics`` (None: all) in log-time order across files."""
-        its = [f.messages(topics) for f in self.files]
-        yield from heapq.merge(*its, key=lambda m: m.log_time_ns)
-
-
-def open_bag(path: str | Path) -> Bag:
-    """Open a bag for playback (BagError: missing, not MCAP, not the ros2 profile)."""
-    return Bag(path)
 
 
 def qos_from_metadata(qos_yaml: str) -> QoSProfile:
@@ -275,7 +111,8 @@ class BagPlayer(Node):
         if options.clock:
             wanted.discard(CLOCK_TOPIC)  # replaced by the player's own clock
         unknown = sorted(f"{t} ({self.bag.topics[t].msgtype or 'no schema'})" for t in wanted
-                         if self.bag.topics[t].msgtype not in MSG_TYPES)
+                         if self.bag.topics[t].msgtype not in MSG_TYPES
+                         or self.bag.topics[t].encoding != "cdr")
         if unknown:
             raise BagError(f"{self.bag.path}: cannot play message type of {', '.join(unknown)}; "
                            f"supported: {', '.join(MSG_TYPES)} (select topics with --topics)")
@@ -342,21 +179,12 @@ class BagPlayer(Node):
     def type_conflicts(self) -> list[str]:
         """Played topics that the graph already knows with another type (e.g. a wrong remapping).
 
-        Best effort: only endpoints discovered so far are seen. Each entry names the topic, the bag's
-        type and the graph's types.
+        Best effort: only endpoints discovered so far are seen (``nodes/_typecheck.type_conflicts``).
         """
-        known = dict(self.get_topic_names_and_types())
-        out = []
-        pubs = dict(self._pubs)
+        ends = [(pub.topic_name, self.bag.topics[t].msgtype) for t, pub in self._pubs.items()]
         if self._clock_pub is not None:
-            pubs[CLOCK_TOPIC] = self._clock_pub
-        for topic, pub in pubs.items():
-            name = pub.topic_name  # after remapping
-            want = "rosgraph_msgs/msg/Clock" if topic == CLOCK_TOPIC else self.bag.topics[topic].msgtype
-            others = [t for t in known.get(name, []) if t != want]
-            if others:
-                out.append(f"{name} ({want} in the bag, {', '.join(others)} in the graph)")
-        return out
+            ends.append((self._clock_pub.topic_name, "rosgraph_msgs/msg/Clock"))
+        return type_conflicts(self, ends)
 
     def _publish_clock(self, t_ns: int) -> None:
         if self._clock_pub is None:
@@ -467,7 +295,8 @@ def main(args: Sequence[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     from rclpy.utilities import remove_ros_args
 
-    parser = argparse.ArgumentParser(prog="player", description="Play a rosbag2 MCAP bag (ros2 bag play).")
+    parser = argparse.ArgumentParser(prog="player",
+                                     description="Play a rosbag2 bag, MCAP or sqlite3 (ros2 bag play).")
     add_arguments(parser)
     ns = parser.parse_args(remove_ros_args(argv)[1:])
     rclpy.init(args=argv)

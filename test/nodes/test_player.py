@@ -66,12 +66,13 @@ def _diag(k: int, ns: int) -> DiagnosticArray:
     return m
 
 
-def make_bag(path: Path, *, with_clock: bool = True, extra: tuple[str, str] | None = None) -> dict:
-    """Write a rosbag2 MCAP with rosbags (independent writer); returns {topic: [(log_ns, msg), ...]}."""
+def make_bag(path: Path, *, with_clock: bool = True, extra: tuple[str, str] | None = None,
+             storage: StoragePlugin = StoragePlugin.MCAP) -> dict:
+    """Write a rosbag2 bag with rosbags (independent writer); returns {topic: [(log_ns, msg), ...]}."""
     truth: dict[str, list] = {"/seat/imu": [], "/seat/suspension": [], "/metrics": [], "/note": []}
     if with_clock:
         truth["/clock"] = []
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+    with Writer(path, version=9, storage_plugin=storage) as w:
         conns = {
             "/seat/imu": w.add_connection("/seat/imu", "sensor_msgs/msg/Imu", typestore=TYPESTORE),
             "/seat/suspension": w.add_connection("/seat/suspension", "sensor_msgs/msg/JointState",
@@ -104,6 +105,13 @@ def make_bag(path: Path, *, with_clock: bool = True, extra: tuple[str, str] | No
 def bag(tmp_path_factory) -> tuple[Path, dict]:
     p = tmp_path_factory.mktemp("bags") / "rec"
     return p, make_bag(p)
+
+
+@pytest.fixture(scope="module")
+def sqlite_bag(tmp_path_factory) -> tuple[Path, dict]:
+    """The same messages in sqlite3 storage (the default of Humble and Iron)."""
+    p = tmp_path_factory.mktemp("bags") / "rec_db3"
+    return p, make_bag(p, storage=StoragePlugin.SQLITE3)
 
 
 #: Every topic name of this module gets a per-run prefix through global remapping rules of the context,
@@ -182,8 +190,9 @@ def _same(a, b) -> None:
     assert a == b  # rclpy messages compare field by field
 
 
-def test_every_message_arrives_in_order_with_identical_fields(ctx, bag):
-    path, truth = bag
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_every_message_arrives_in_order_with_identical_fields(ctx, bag, sqlite_bag, storage):
+    path, truth = bag if storage == "mcap" else sqlite_bag
     topics = ["/seat/imu", "/seat/suspension", "/metrics", "/note", "/clock"]
     n_expect = sum(len(truth[t]) for t in topics)
     sink, player = play_into(ctx, PlayOptions(bag=str(path), rate=2.0), topics, n_expect)
@@ -301,7 +310,7 @@ def test_truncated_bag_plays_up_to_last_complete_chunk(ctx, tmp_path):
 
 def test_errors_name_the_problem(ctx, tmp_path, bag):
     path, _ = bag
-    with pytest.raises(BagError, match="bag not found"):
+    with pytest.raises(BagError, match=r"nope\.mcap: no such file or directory"):
         open_bag(tmp_path / "nope.mcap")
     (tmp_path / "junk.mcap").write_bytes(b"not an mcap at all")
     with pytest.raises(BagError, match=r"junk\.mcap"):
@@ -320,10 +329,66 @@ def test_errors_name_the_problem(ctx, tmp_path, bag):
     node.destroy_node()
 
 
+@pytest.mark.parametrize("meta", [
+    "rosbag2_bagfile_information: [unclosed\n",          # not YAML
+    "just a string\n",                                     # YAML, not rosbag2 metadata
+    "rosbag2_bagfile_information:\n  storage_identifier: rosbag_v2\n  relative_file_paths: []\n",
+])
+def test_bad_metadata_same_error_as_the_reader(ctx, bag, tmp_path, meta):
+    """The player opens bags with the analysis reader: a broken metadata.yaml is the same one-line error."""
+    import shutil
+
+    from compactor_ros.bag import list_topics, read_imu
+
+    src, _ = bag
+    broken = tmp_path / "broken"
+    shutil.copytree(src, broken)
+    (broken / "metadata.yaml").write_text(meta)
+    with pytest.raises(BagError) as e_reader:
+        read_imu(broken, "/seat/imu")
+    with pytest.raises(BagError) as e_topics:
+        list_topics(broken)
+    with pytest.raises(BagError) as e_player:
+        BagPlayer(PlayOptions(bag=str(broken)), context=ctx)
+    assert str(e_player.value) == str(e_reader.value) == str(e_topics.value)
+    assert str(broken) in str(e_player.value) and "\n" not in str(e_player.value)
+
+
+def test_zstd_chunked_and_file_compressed_bags_play(ctx, bag, tmp_path):
+    """An MCAP with zstd chunks (mcap's writer) and a zstd-compressed .mcap.zstd play like the original."""
+    import zstandard
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapWriter
+
+    path, truth = bag
+    src = next(path.glob("*.mcap"))
+    chunked = tmp_path / "zstd_chunks.mcap"
+    with src.open("rb") as fi, chunked.open("wb") as fo:
+        r = make_reader(fi)
+        w = McapWriter(fo, compression=CompressionType.ZSTD, chunk_size=4096)
+        w.start(profile="ros2", library="test")
+        summary = r.get_summary()
+        sids = {sid: w.register_schema(sc.name, sc.encoding, sc.data) for sid, sc in summary.schemas.items()}
+        ids = {cid: w.register_channel(ch.topic, ch.message_encoding, sids[ch.schema_id], ch.metadata)
+               for cid, ch in summary.channels.items()}
+        for _sc, ch, m in r.iter_messages(log_time_order=False):
+            w.add_message(ids[ch.id], m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+    whole = tmp_path / "whole.mcap.zstd"
+    whole.write_bytes(zstandard.ZstdCompressor().compress(src.read_bytes()))
+    for p in (chunked, whole):
+        sink, _ = play_into(ctx, PlayOptions(bag=str(p), rate=8.0, topics=("/note", "/seat/imu")),
+                                 ["/note", "/seat/imu"], len(truth["/note"]) + len(truth["/seat/imu"]))
+        for t in ("/note", "/seat/imu"):
+            assert [m for _, m in sink.got[t]] == [m for _, m in truth[t]], (p.name, t)
+
+
 def test_cli_one_line_errors(tmp_path, capsys):
     assert cli_main(["play", str(tmp_path / "missing.mcap")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "bag not found" in err[0] and err[0].startswith("compactor play: error:")
+    assert len(err) == 1 and "missing.mcap: no such file" in err[0]
+    assert err[0].startswith("compactor play: error:")
     with pytest.raises(SystemExit) as exc:
         cli_main(["play", str(tmp_path / "x.mcap"), "--rate", "-2"])
     assert exc.value.code == 2
@@ -379,9 +444,8 @@ def test_playback_into_metrics_node_matches_analyze(ctx, tmp_path, capsys):
     from rclpy.parameter import Parameter
 
     from compactor_ros.config import load_config
+    from compactor_ros.nodes import metrics_node
     from compactor_ros.sim import simulate
-
-    metrics_node = pytest.importorskip("compactor_ros.nodes.metrics_node")
     ov = ["run.model=1d", "run.duration_s=3", "run.warmup_s=1"]
     cfg = load_config(overrides=ov)
     res = simulate(cfg)
