@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+__all__ = ["BagError", "CompactorError", "ConfigError", "ModelError", "error_line"]
+
 
 class CompactorError(Exception):
     """Base class; the CLI prints ``str(err)`` on one line and exits with ``exit_code``."""
@@ -19,3 +21,16 @@ class ModelError(CompactorError):
 
 class BagError(CompactorError):
     """A bag cannot be read or written: not MCAP, corrupt, missing topic, wrong type."""
+
+
+def error_line(prog: str, message: BaseException | str) -> str:
+    """The one user-error line of every command and node: ``PROG: error: MESSAGE``.
+
+    ``prog`` is ``compactor CMD`` for the CLI (argparse's own format) or the node's name. Only the first
+    line of the message is kept, and a message that already starts with ``PROG: `` is not prefixed twice.
+    """
+    msg = str(message).strip()
+    msg = msg.splitlines()[0] if msg else type(message).__name__
+    if msg.startswith(f"{prog}: "):
+        msg = msg[len(prog) + 2:]
+    return f"{prog}: error: {msg}"

@@ -20,11 +20,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from compactor_ros.bag.reader import read_imu
-from compactor_ros.comfort import evaluate
-from compactor_ros.config import load_config
+from compactor_ros.cli._args import add_config_args, load_cli_config
 from compactor_ros.errors import BagError
 
 __all__ = ["add_parser", "analyze_bag", "main", "reduction_pct"]
@@ -52,9 +48,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--exposure-hours", type=float, metavar="H", help="daily exposure for A(8) [h]")
     p.add_argument("--skip", type=float, default=0.0, metavar="SECONDS",
                    help="drop this much from the start (warm-up); the filter then starts from rest there")
-    p.add_argument("--config", metavar="FILE", help="user YAML over config/compactor.yaml")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one parameter (repeatable), e.g. gravity=9.806")
+    add_config_args(p, set_example="gravity=9.806")
     p.add_argument("--json", action="store_true", help="print a JSON list of per-bag results on stdout")
     p.add_argument("--plot", metavar="DIR", help="write PNGs: time histories, PSD overlay, running r.m.s.")
     p.set_defaults(func=main)
@@ -100,7 +94,15 @@ def analyze_bag(path: str | Path, *, topic: str = DEFAULT_TOPIC, floor_topic: st
         Daily exposure for A(8) [h]; None uses ``comfort.exposure_hours``.
     skip
         Seconds dropped at the start [s].
+    cfg
+        Configuration (``gravity``, ``comfort.*``); None loads the packaged defaults.
     """
+    import numpy as np
+
+    from compactor_ros.bag.reader import read_imu
+    from compactor_ros.comfort import evaluate
+    from compactor_ros.config import load_config
+
     cfg = cfg if cfg is not None else load_config()
     if skip < 0:
         raise BagError(f"--skip must be >= 0 s, got {skip}")
@@ -240,7 +242,7 @@ def _plots(out: Path, recs: list[dict[str, Any]]) -> list[Path]:
 
 def main(args: argparse.Namespace) -> int:
     """Run ``compactor analyze``; errors are BagError/ConfigError (one line, exit 2 at the root)."""
-    cfg = load_config(args.config, args.sets or None)
+    cfg = load_cli_config(args)
     want_arrays = bool(args.plot)
     kw = {"topic": args.topic, "floor_topic": args.floor_topic, "exposure_hours": args.exposure_hours,
           "skip": args.skip, "cfg": cfg, "keep_arrays": want_arrays}

@@ -1,4 +1,10 @@
-"""``compactor`` root: one subparser per command; CompactorError → one line on stderr, exit 2."""
+"""``compactor`` root: one subparser per command; CompactorError → one line on stderr, exit 2.
+
+Building the parser imports every ``compactor_ros.cli.<command>`` module, so those modules import only
+argparse-level things at module level (no scipy, numba, rclpy, matplotlib, dask): the numerics load inside
+the command function that runs. The error line is ``compactor CMD: error: MESSAGE`` (argparse's own
+format, :func:`compactor_ros.errors.error_line`), exit 2.
+"""
 
 from __future__ import annotations
 
@@ -7,17 +13,17 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from compactor_ros.errors import CompactorError
+from compactor_ros.errors import CompactorError, error_line
 
 #: Subcommand modules in ``compactor_ros.cli``; each defines ``add_parser(subparsers)`` that
 #: registers its parser with ``set_defaults(func=...)``, ``func(args) -> int``.
-COMMANDS = ("sim", "run", "analyze", "sweep", "reproduce", "play")
+COMMANDS = ("sim", "run", "analyze", "sweep", "reproduce", "calibrate", "play")
 
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's exit code is 2 as well
         self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, error_line(self.prog, message) + "\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,13 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
-        try:
-            mod = importlib.import_module(f"compactor_ros.cli.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"compactor_ros.cli.{name}":
-                continue  # command not built yet
-            raise
-        mod.add_parser(sub)
+        importlib.import_module(f"compactor_ros.cli.{name}").add_parser(sub)
     return parser
 
 
@@ -46,7 +46,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except CompactorError as err:
-        print(f"compactor {args.command}: error: {err}", file=sys.stderr)
+        print(error_line(f"compactor {args.command}", err), file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt:
         print(f"compactor {args.command}: interrupted", file=sys.stderr)

@@ -13,12 +13,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from compactor_ros.config import load_config
+from compactor_ros.cli._args import add_config_args, cli_overrides, load_cli_config
 from compactor_ros.errors import BagError, ConfigError
 
-__all__ = ["OPTION_KEYS", "add_parser", "build_overrides", "run_sim"]
+__all__ = ["OPTION_KEYS", "add_parser", "build_overrides", "named_options", "run_sim"]
 
 #: CLI option (argparse dest) → configuration key.
 OPTION_KEYS = {
@@ -50,9 +48,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, metavar="KMH", help="forward speed [km/h] (operation.speed_kmh)")
     p.add_argument("--seat-mass", type=float, metavar="KG", help="seat + driver mass [kg] (seat.mass)")
     p.add_argument("--seed", type=int, metavar="N", help="terrain seed (run.seed)")
-    p.add_argument("--config", metavar="FILE", help="YAML file with parameter values")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any parameter (repeatable), e.g. --set seat.k_s=15000")
+    add_config_args(p)
     p.add_argument("--rig", choices=["sine", "sweep", "samples"], help="seat rig mode (rig.kind)")
     p.add_argument("--rig-freq", type=float, metavar="HZ", help="rig sine frequency [Hz] (rig.freq_hz)")
     p.add_argument("--rig-amp", type=float, metavar="MS2",
@@ -67,11 +63,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def build_overrides(args: argparse.Namespace) -> list[str] | dict[str, Any]:
-    """``--set`` items then the named options, as one override mapping (later entries win)."""
-    from compactor_ros.config import parse_overrides
-
-    ov: dict[str, Any] = dict(parse_overrides(list(args.set or [])))
+def named_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The named options given on the command line, as configuration key → value (:data:`OPTION_KEYS`)."""
+    ov: dict[str, Any] = {}
     for dest, key in OPTION_KEYS.items():
         val = getattr(args, dest, None)
         if val is not None:
@@ -79,6 +73,11 @@ def build_overrides(args: argparse.Namespace) -> list[str] | dict[str, Any]:
                 raise ConfigError(f"{key}: must be finite, got {val!r}")
             ov[key] = val
     return ov
+
+
+def build_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """``--set`` items then the named options, as one override mapping (later entries win)."""
+    return cli_overrides(args, named_options(args))
 
 
 def _progress_printer() -> Any:
@@ -94,6 +93,8 @@ def _progress_printer() -> Any:
 
 
 def _write_csv(path: str, res: Any) -> None:
+    import numpy as np
+
     cols = np.column_stack([res.t, res.seat_acc, res.floor_acc, res.e, res.ec, res.u, res.seat_vel,
                             res.force])
     try:
@@ -141,7 +142,7 @@ def run_sim(args: argparse.Namespace) -> int:
     """Entry of ``compactor sim``; returns the exit code."""
     from compactor_ros.sim import simulate
 
-    cfg = load_config(args.config, build_overrides(args))
+    cfg = load_cli_config(args, named_options(args))
     if args.bag:
         try:
             from compactor_ros.bag.simbag import write_sim_bag

@@ -1,8 +1,9 @@
-"""ISO 2631-1 clause 6 metrics: offline ``evaluate`` (FFT, exact analog weighting) and ``ComfortAccumulator``.
+"""ISO 2631-1 clause 6 metrics: offline ``evaluate`` (FFT, exact analog weighting) and the result type.
 
-Both paths reduce the signal to the same running sums (Σa², Σa_w², Σa_w⁴, max|a_w|, MTVV, Welch PSD)
-and share one finishing step, so ``ComfortAccumulator.result()`` and ``evaluate()`` of the same samples
-differ only by the digital filter's deviation from the analog response (< 1 % to 80 Hz at 1 kHz, §4).
+The streaming path, ``ComfortAccumulator``, is in comfort/accumulator.py. Both paths reduce the signal to
+the same running sums (Σa², Σa_w², Σa_w⁴, max|a_w|, MTVV, Welch PSD) and share one finishing step, so
+``ComfortAccumulator.result()`` and ``evaluate()`` of the same samples differ only by the digital filter's
+deviation from the analog response (< 1 % to 80 Hz at 1 kHz, §4).
 
 Conventions (decided here, reported in every result):
 
@@ -28,17 +29,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import fft as sfft
-from scipy import signal
 
-from compactor_ros.comfort.psd import PsdResult, StreamingWelch, peak, peak_below, welch_runs
+from compactor_ros.comfort.dsp import exp_smooth, next_fast_len_real
+from compactor_ros.comfort.psd import PsdResult, peak, peak_below, welch_runs
+from compactor_ros.comfort.settings import ComfortSettings, comfort_settings
 from compactor_ros.comfort.weightings import Weighting, weighting
 from compactor_ros.errors import ConfigError
+from compactor_ros.jsonutil import json_safe
 
 __all__ = [
     "COMFORT_CLASSES",
     "COMFORT_CONVENTION",
-    "ComfortAccumulator",
     "ComfortResult",
     "a8",
     "comfort_class",
@@ -87,14 +88,6 @@ EU_SOURCE = "EU 2002/44/EC exposure action/limit value (regulation, not ISO)"
 MIN_PAD_S = 10.0
 
 
-def _cfg(cfg: Any) -> Any:
-    if cfg is None:
-        from compactor_ros.config import load_config
-
-        cfg = load_config()
-    return cfg
-
-
 # --- building blocks ---------------------------------------------------------------------------------------
 def comfort_class(a_v: float) -> str:
     """Annex C reaction for a vibration total value ``a_v`` [m/s²] (product convention, iso2631.md §7)."""
@@ -141,10 +134,10 @@ def weight_signal(x: np.ndarray, fs: float, w: Weighting | str = "Wk") -> np.nda
     x = np.asarray(x, dtype=float)
     corners = [c for c in (w.f1, w.f4, w.f5, w.f6) if math.isfinite(c)]
     pad_s = max(MIN_PAD_S, 5.0 / min(corners)) if corners else MIN_PAD_S
-    n = sfft.next_fast_len(x.size + math.ceil(pad_s * fs), real=True)
-    X = sfft.rfft(x, n)
-    H = w.response(sfft.rfftfreq(n, 1.0 / fs))
-    return sfft.irfft(X * H, n)[: x.size]
+    n = next_fast_len_real(x.size + math.ceil(pad_s * fs))
+    X = np.fft.rfft(x, n)
+    H = w.response(np.fft.rfftfreq(n, 1.0 / fs))
+    return np.fft.irfft(X * H, n)[: x.size]
 
 
 def running_rms(aw: np.ndarray, fs: float, tau: float = 1.0, method: str = "linear") -> np.ndarray:
@@ -163,7 +156,7 @@ def running_rms(aw: np.ndarray, fs: float, tau: float = 1.0, method: str = "line
         return np.sqrt(np.maximum(s, 0.0) / ntau)
     if method == "exponential":
         alpha = math.exp(-dt / tau)
-        return np.sqrt(signal.lfilter([dt / tau], [1.0, -alpha], sq))
+        return np.sqrt(exp_smooth(sq, dt / tau, alpha))
     raise ConfigError(f"comfort.running_method: unknown method {method!r} (linear | exponential)")
 
 
@@ -332,7 +325,7 @@ class ComfortResult:
         if self.a_wx is not None or self.a_wy is not None:
             d.update({"a_wx": self.a_wx, "a_wy": self.a_wy, "a_v_health": self.a_v_health,
                       "k_comfort": list(K_COMFORT), "k_health": list(K_HEALTH)})
-        return {k: _clean(v) for k, v in d.items()}
+        return json_safe(d)
 
 
 def _total(k: tuple[float, float, float], ax: float | None, ay: float | None, az: float) -> float:
@@ -340,21 +333,8 @@ def _total(k: tuple[float, float, float], ax: float | None, ay: float | None, az
     return math.sqrt((k[0] * (ax or 0.0)) ** 2 + (k[1] * (ay or 0.0)) ** 2 + (k[2] * az) ** 2)
 
 
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
-    if isinstance(v, np.generic):
-        return _clean(v.item())
-    return v
-
-
-def _finish(cfg: Any, fs: float, w: Weighting, s: _Sums, psd: PsdResult, exposure_hours: float | None,
-            floor: _Sums | None = None, **extra: Any) -> ComfortResult:
-    c = cfg.comfort
+def _finish(c: ComfortSettings, fs: float, w: Weighting, s: _Sums, psd: PsdResult,
+            exposure_hours: float | None, floor: _Sums | None = None, **extra: Any) -> ComfortResult:
     dt = 1.0 / fs
     T = s.n * dt
     a_w = math.sqrt(s.sum_aw2 * dt / T)          # eq. 1
@@ -380,10 +360,10 @@ def _finish(cfg: Any, fs: float, w: Weighting, s: _Sums, psd: PsdResult, exposur
         mtvv_method=method,
         mtvv_linear=s.mtvv_linear,
         mtvv_exponential=s.mtvv_exponential,
-        running_tau_s=float(c.running_tau_s),
+        running_tau_s=c.running_tau_s,
         crest_factor=s.max_abs_aw / a_w if a_w > 0 else math.nan,
         psd=psd,
-        low_band_hz=float(c.low_band_hz),
+        low_band_hz=c.low_band_hz,
         exposure_hours=hours,
         zone_bounds={"lower": c.health_zone_lower, "upper": c.health_zone_upper,
                      "vdv_lower": c.vdv_zone_lower, "vdv_upper": c.vdv_zone_upper},
@@ -496,7 +476,9 @@ def evaluate(
     x, y
         Horizontal seat accelerations [m/s²] (Wd); give the vibration total value a_v (eq. 10).
     cfg
-        A :class:`compactor_ros.config.Config` (its ``comfort`` section); None loads the defaults.
+        The evaluation settings: a :class:`~compactor_ros.comfort.settings.ComfortSettings`, or a
+        :class:`compactor_ros.config.Config` (its ``comfort`` section and ``gravity``); None uses the
+        standard defaults of ``ComfortSettings()``.
     exposure_hours
         Daily exposure for A(8) [h]; None uses ``comfort.exposure_hours``.
     settle_s
@@ -513,8 +495,7 @@ def evaluate(
     ComfortResult
         All clause-6 quantities, PSD, A(8) with the guidance zone, comfort class, SEAT.
     """
-    cfg = _cfg(cfg)
-    c = cfg.comfort
+    c = comfort_settings(cfg)
     if not fs > 0 or not math.isfinite(fs):
         raise ConfigError(f"sample rate must be a positive number [Hz], got {fs!r}")
     n_all = int(np.asarray(acc).size) if np.asarray(acc).ndim == 1 else None
@@ -527,12 +508,12 @@ def evaluate(
     sel[:n0] = False
     if int(sel.sum()) < 2:
         raise ConfigError(f"need at least 2 valid samples to evaluate, got {int(sel.sum())}")
-    if abs(float(np.mean(a[sel]))) > 0.5 * float(cfg.gravity):
+    if abs(float(np.mean(a[sel]))) > 0.5 * c.gravity:
         log.warning("seat acceleration has a mean of %.3f m/s^2: is gravity still included?",
                     float(np.mean(a[sel])))
     w = weighting(c.weighting)
     aw_all = weight_signal(a, fs, w)   # held input over excluded stretches: the filter never restarts
-    tau = float(c.running_tau_s)
+    tau = c.running_tau_s
     lin = np.zeros(a.size)
     ex = np.zeros(a.size)
     for r0, r1 in _runs(np.ones(a.size, bool) if mask is None else mask):
@@ -542,7 +523,7 @@ def evaluate(
     lin, ex = lin[sel], ex[sel]
     aw = aw_all[sel]
     sums = _offline_sums(a[sel], aw, lin, ex)
-    psd = welch_runs(a, fs, _runs(sel), segment_s=float(c.psd_segment_s), overlap=float(c.psd_overlap))
+    psd = welch_runs(a, fs, _runs(sel), segment_s=c.psd_segment_s, overlap=c.psd_overlap)
     floor_sums = None
     if floor is not None:
         fl = _masked_signal(floor, "floor acceleration", aw_all.size, mask)
@@ -558,224 +539,7 @@ def evaluate(
             extra[name] = float(np.sqrt(np.mean(h * h)))
     if mask is not None:
         extra.update(_exclusion(int(a.size - mask.sum()), fs, int(sel.sum())))
-    res = _finish(cfg, fs, w, sums, psd, exposure_hours, floor_sums, **extra)
+    res = _finish(c, fs, w, sums, psd, exposure_hours, floor_sums, **extra)
     res.weighted = aw
     res.running = lin if res.mtvv_method == "linear" else ex
     return res
-
-
-# --- streaming -----------------------------------------------------------------------------------------
-class _Channel:
-    """Biquad cascade + running sums of one weighted channel (O(1) per sample)."""
-
-    def __init__(self, w: Weighting, fs: float, tau: float) -> None:
-        self.biquads = [st.biquad for st in w.stages(fs)]
-        self.ntau = max(1, round(tau * fs))
-        self.ring = [0.0] * self.ntau       # a_w² of the last n_τ samples (linear running r.m.s.)
-        self.pos = 0
-        self.win = 0.0                      # Σ ring
-        self.alpha = math.exp(-1.0 / (fs * tau))
-        self.gain = 1.0 / (fs * tau)
-        self.expo = 0.0                     # exponential running mean square (eq. 3)
-        self.n = 0
-        self.sum2 = 0.0
-        self.sum4 = 0.0
-        self.max_abs = 0.0
-        self.mtvv2_lin = 0.0
-        self.mtvv2_exp = 0.0
-
-    def filter(self, u: float) -> float:
-        """Advance the weighting filter only (an excluded sample fed with the held input)."""
-        for bq in self.biquads:             # transposed direct form II, inlined
-            y = bq.b0 * u + bq.z1
-            bq.z1 = bq.b1 * u - bq.a1 * y + bq.z2
-            bq.z2 = bq.b2 * u - bq.a2 * y
-            u = y
-        return u
-
-    def restart_window(self) -> None:
-        """Restart the running r.m.s. (linear ring and exponential mean) after an excluded stretch."""
-        self.ring = [0.0] * self.ntau
-        self.pos = 0
-        self.win = 0.0
-        self.expo = 0.0
-
-    def add(self, u: float) -> float:
-        u = self.filter(u)
-        sq = u * u
-        self.n += 1
-        self.sum2 += sq
-        self.sum4 += sq * sq
-        if abs(u) > self.max_abs:
-            self.max_abs = abs(u)
-        p = self.pos
-        self.win += sq - self.ring[p]
-        self.ring[p] = sq
-        p += 1
-        if p == self.ntau:
-            p = 0
-            self.win = math.fsum(self.ring)  # cancel round-off drift once per window
-        self.pos = p
-        m = self.win / self.ntau
-        if m > self.mtvv2_lin:
-            self.mtvv2_lin = m
-        self.expo = self.alpha * self.expo + self.gain * sq
-        if self.expo > self.mtvv2_exp:
-            self.mtvv2_exp = self.expo
-        return u
-
-    def running(self, method: str) -> float:
-        return math.sqrt(max(self.win / self.ntau, 0.0) if method == "linear" else self.expo)
-
-
-class ComfortAccumulator:
-    """Streaming ISO 2631-1 evaluation, one sample at a time (for the metrics node and ``compactor sim``).
-
-    The weighting is the prewarped biquad cascade of :meth:`Weighting.sos`, started from rest. Memory is
-    O(1) in the record length except the Welch PSD (one segment plus the averaged periodogram) and the
-    linear running r.m.s. ring (τ·fs values). ``result()`` equals :func:`evaluate` of the same samples within
-    0.5 % (the digital/analog difference, iso2631.md §4).
-
-    Parameters
-    ----------
-    fs
-        Sample rate [Hz].
-    cfg
-        Config (``comfort`` section); None loads the defaults.
-    with_floor
-        Also weight a cab-floor signal passed to :meth:`add` (SEAT value).
-    """
-
-    _FLUSH = 2048
-
-    def __init__(self, fs: float, *, cfg: Any = None, with_floor: bool = False) -> None:
-        if not fs > 0 or not math.isfinite(fs):
-            raise ConfigError(f"sample rate must be a positive number [Hz], got {fs!r}")
-        self.cfg = _cfg(cfg)
-        c = self.cfg.comfort
-        self.fs = float(fs)
-        self.weighting = weighting(c.weighting)
-        self.tau = float(c.running_tau_s)
-        self.method = str(c.running_method)
-        self.with_floor = with_floor
-        self._seat = _Channel(self.weighting, self.fs, self.tau)
-        self._floor = _Channel(self.weighting, self.fs, self.tau) if with_floor else None
-        self._welch = StreamingWelch(self.fs, segment_s=float(c.psd_segment_s), overlap=float(c.psd_overlap))
-        self._pending: list[float] = []
-        self._sum_a = 0.0
-        self._sum_a2 = 0.0
-        self._last_a = 0.0          # last valid inputs: fed to the filter over an excluded stretch
-        self._last_f = 0.0
-        self._in_gap = False
-        self._excluded = 0
-
-    @property
-    def samples(self) -> int:
-        """Samples added so far."""
-        return self._seat.n
-
-    @property
-    def excluded_samples(self) -> int:
-        """Samples added with ``valid=False`` so far."""
-        return self._excluded
-
-    def add(self, a: float, floor: float | None = None, valid: bool = True) -> float:
-        """Add one seat sample ``a`` [m/s², gravity excluded] (and a floor sample); returns a_w(t) [m/s²].
-
-        ``valid=False`` excludes the sample (it may be NaN): the filter is fed the last valid input, no
-        metric sees it, and the running r.m.s. and the Welch segmentation restart at the next valid sample.
-        """
-        if not valid:
-            self._excluded += 1
-            if not self._in_gap:
-                self._in_gap = True
-                self._flush()
-                self._welch.gap()
-            if self._floor is not None:
-                self._floor.filter(self._last_f)
-            return self._seat.filter(self._last_a)
-        a = float(a)
-        if not math.isfinite(a):
-            raise ConfigError(f"seat acceleration sample is not finite: {a!r}")
-        if self._floor is not None:
-            if floor is None:
-                raise ConfigError("ComfortAccumulator(with_floor=True).add() needs a floor sample")
-            f = float(floor)
-            if not math.isfinite(f):
-                raise ConfigError(f"floor acceleration sample is not finite: {f!r}")
-        if self._in_gap:
-            self._in_gap = False
-            self._seat.restart_window()
-            if self._floor is not None:
-                self._floor.restart_window()
-        self._last_a = a
-        self._sum_a += a
-        self._sum_a2 += a * a
-        self._pending.append(a)
-        if len(self._pending) >= self._FLUSH:
-            self._flush()
-        if self._floor is not None:
-            self._last_f = f
-            self._floor.add(f)
-        return self._seat.add(a)
-
-    def add_block(self, a: Sequence[float] | np.ndarray,
-                  floor: Sequence[float] | np.ndarray | None = None,
-                  valid: Sequence[bool] | np.ndarray | None = None) -> None:
-        """Add many samples; same result as calling :meth:`add` for each."""
-        fl = None if floor is None else np.asarray(floor, float)
-        ok = None if valid is None else np.asarray(valid, bool)
-        for i, v in enumerate(np.asarray(a, float)):
-            self.add(v, None if fl is None else fl[i], True if ok is None else bool(ok[i]))
-
-    def _flush(self) -> None:
-        if self._pending:
-            self._welch.add_block(np.asarray(self._pending))
-            self._pending.clear()
-
-    def reset(self) -> None:
-        """Forget everything; the filter returns to rest."""
-        self.__init__(self.fs, cfg=self.cfg, with_floor=self.with_floor)  # type: ignore[misc]
-
-    def snapshot(self) -> dict[str, Any]:
-        """Running values so far (cheap, for 1 Hz publishing): a_w, VDV, MTVV, crest factor, running r.m.s."""
-        ch = self._seat
-        n = ch.n
-        dt = 1.0 / self.fs
-        if n == 0:
-            return {"samples": 0, "duration_s": 0.0, "a_w": None, "vdv": None, "mtvv": None,
-                    "crest_factor": None, "running_rms": None, "a_rms": None, "seat_value": None}
-        a_w = math.sqrt(ch.sum2 / n)
-        mtvv2 = ch.mtvv2_lin if self.method == "linear" else ch.mtvv2_exp
-        out: dict[str, Any] = {
-            "samples": n,
-            "duration_s": n * dt,
-            "a_rms": math.sqrt(self._sum_a2 / n),
-            "a_w": a_w,
-            "vdv": (ch.sum4 * dt) ** 0.25,
-            "mtvv": math.sqrt(mtvv2),
-            "mtvv_method": self.method,
-            "crest_factor": ch.max_abs / a_w if a_w > 0 else None,
-            "running_rms": ch.running(self.method),
-            "seat_value": None,
-        }
-        if self._floor is not None and self._floor.n:
-            fa = math.sqrt(self._floor.sum2 / self._floor.n)
-            out["seat_value"] = 100.0 * a_w / fa if fa > 0 else None
-        return out
-
-    def result(self, exposure_hours: float | None = None) -> ComfortResult:
-        """Full :class:`ComfortResult` of the samples so far (needs ≥ 2 samples)."""
-        ch = self._seat
-        if ch.n < 2:
-            raise ConfigError(f"need at least 2 samples to evaluate, got {ch.n}")
-        self._flush()
-        s = _Sums(ch.n, self._sum_a, self._sum_a2, ch.sum2, ch.sum4, ch.max_abs,
-                  math.sqrt(ch.mtvv2_lin), math.sqrt(ch.mtvv2_exp))
-        fl = None
-        if self._floor is not None:
-            f = self._floor
-            fl = _Sums(f.n, 0.0, 0.0, f.sum2, f.sum4, f.max_abs, 0.0, 0.0)
-        return _finish(self.cfg, self.fs, self.weighting, s, self._welch.result(), exposure_hours, fl,
-                       evaluation="streaming biquad cascade (bilinear, prewarped)",
-                       **_exclusion(self._excluded, self.fs, ch.n))

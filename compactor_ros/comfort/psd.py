@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
+from compactor_ros.comfort.dsp import welch_density
 from compactor_ros.errors import ConfigError
 
 __all__ = ["PsdResult", "StreamingWelch", "peak", "peak_below", "welch_psd", "welch_runs"]
@@ -82,19 +81,13 @@ def welch_psd(x: np.ndarray, fs: float, *, segment_s: float = 10.0, overlap: flo
     if x.size < 2:
         raise ConfigError(f"PSD needs at least 2 samples, got {x.size}")
     nperseg, noverlap = segment_lengths(fs, segment_s, overlap, x.size)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        f, G = signal.welch(x, fs, window="hann", nperseg=nperseg, noverlap=noverlap,
-                            detrend="constant", scaling="density")
+    G = welch_density(x, fs, nperseg, noverlap)
     averages = (x.size - noverlap) // (nperseg - noverlap)
-    return PsdResult(f, G, float(fs), nperseg, noverlap, int(averages))
+    return PsdResult(np.fft.rfftfreq(nperseg, 1.0 / fs), G, float(fs), nperseg, noverlap, int(averages))
 
 
 def _periodogram(seg: np.ndarray, fs: float) -> np.ndarray:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        _, p = signal.periodogram(seg, fs, window="hann", detrend="constant", scaling="density")
-    return p
+    return welch_density(seg, fs, seg.size, 0)
 
 
 def welch_runs(x: np.ndarray, fs: float, runs: list[tuple[int, int]], *, segment_s: float = 10.0,

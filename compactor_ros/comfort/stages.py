@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
+
+from compactor_ros.comfort.dsp import bilinear
 
 __all__ = [
     "AVTransition",
@@ -57,7 +58,7 @@ class Biquad:
 
     @property
     def sos(self) -> np.ndarray:
-        """The section as one row of a scipy ``sos`` array: [b0, b1, b2, 1, a1, a2]."""
+        """The section as one row of a second-order-sections array: [b0, b1, b2, 1, a1, a2]."""
         return np.array([self.b0, self.b1, self.b2, 1.0, self.a1, self.a2])
 
 
@@ -98,7 +99,7 @@ class Stage:
             fs_eff = wp / (2.0 * math.tan(wp / (2.0 * fs)))
         bs = np.trim_zeros(np.asarray(self.b_s, float), "f")
         as_ = np.trim_zeros(np.asarray(self.a_s, float), "f")
-        b, a = signal.bilinear(bs, as_, fs=fs_eff)
+        b, a = bilinear(bs, as_, fs_eff)
         # polynomials in z^-1: trailing zeros leave them unchanged
         return np.pad(np.asarray(b, float), (0, 3 - len(b))), np.pad(np.asarray(a, float), (0, 3 - len(a)))
 
