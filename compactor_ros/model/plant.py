@@ -100,6 +100,9 @@ class Plant:
         Terrain override; default ``make_tracks(cfg, run.seed, ...)``.
     seat : SeatParams, optional
         Seat mechanics override (tests); default ``seat_params(cfg, ...)`` for ``run.seat``.
+    floor : (t, a), optional
+        Recorded floor motion [s, m/s², gravity excluded] of a seat rig with ``rig.kind`` 'samples'
+        (required then; ``compactor_ros.bag.rig_samples.load_rig_samples(cfg)`` reads it).
 
     Attributes
     ----------
@@ -119,7 +122,7 @@ class Plant:
     FLOOR_WINDOW = 10_000
 
     def __init__(self, cfg: Any, vehicle: VehicleModel | None = None, terrain: Any = None,
-                 seat: SeatParams | None = None) -> None:
+                 seat: SeatParams | None = None, floor: tuple[Any, Any] | None = None) -> None:
         self.cfg = cfg
         run = cfg.run
         self.seat_kind = str(run.seat)
@@ -164,7 +167,7 @@ class Plant:
                 from compactor_ros.model.rig import make_floor_motion
             except ImportError as exc:  # pragma: no cover - depends on the elements engineer's module
                 raise ConfigError(f"rig.kind: seat rig needs compactor_ros.model.rig ({exc})") from None
-            self._floor_motion = make_floor_motion(cfg, t_end)
+            self._floor_motion = make_floor_motion(cfg, t_end, floor)
             floor = np.zeros((3, 2 * self.substeps * self.FLOOR_WINDOW + 1))
         else:
             floor = np.zeros((3, 1))

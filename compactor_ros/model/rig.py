@@ -19,27 +19,24 @@ Kinds (``rig.kind``)
   internal grid (>= 64 nodes per period at f1). The displacement is its integral (trapezoid with the
   Euler-Maclaurin end correction, O(h⁴)) minus its mean. Between nodes z and ż are cubic Hermite
   interpolants of (z, ż) and (ż, z̈) (relative error ≈ (2π/64)⁴/384 = 2e-7); z̈ is exact.
-* ``samples``: a CSV file of (t, a) rows (optional header, ``#`` comments, comma or whitespace separated),
-  time shifted to start at 0. ``a`` is taken piecewise linear in t and integrated exactly (v piecewise
+* ``samples``: recorded (t, a) arrays (read from ``rig.samples_file``, a CSV file or a recorded bag, by
+  :func:`compactor_ros.bag.rig_samples.load_rig_samples`; this module does no file I/O), time shifted
+  to start at 0. ``a`` is taken piecewise linear in t and integrated exactly (v piecewise
   quadratic, z piecewise cubic), then baseline-corrected: the least-squares quadratic ``p(t)`` of z is removed
   from z, ``p'`` from v and ``p''`` from a (removes an acceleration offset such as a gravity or bias term and
   the unknown initial velocity, keeping ``a = v̇``, ``v = ż`` exact). An optional zero-phase high-pass
-  (``rig.highpass_hz`` if the config has it, else off) is applied to a before integrating. A path ending in
-  ``.mcap`` or a bag directory is read as a recorded bag: the ``/cab_floor/imu`` topic, ``a = z - g``.
+  (``rig.highpass_hz`` if the config has it, else off) is applied to a before integrating.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import special
-from scipy.signal import butter, sosfiltfilt
 
 from compactor_ros.errors import ConfigError
 
@@ -47,8 +44,6 @@ __all__ = [
     "FloorMotion",
     "floor_sine",
     "make_floor_motion",
-    "read_samples_bag",
-    "read_samples_csv",
 ]
 
 _F64 = NDArray[np.float64]
@@ -173,6 +168,8 @@ class FloorMotion:
         beta = self._beta
         k = 2.0 * np.pi * self.f0 / beta
         s = k * np.exp(beta * t)
+        from scipy import special  # here: the sine and sweep paths need no scipy.special at import
+
         si_s, ci_s = special.sici(s)
         si_k, ci_k = special.sici(k)
         return self.amp / beta * (np.cos(k) * (si_s - si_k) - np.sin(k) * (ci_s - ci_k))
@@ -240,6 +237,8 @@ def _make_samples(t: _F64, a: _F64, t_end: float, highpass_hz: float, key: str) 
             raise ConfigError(
                 f"rig.highpass_hz: {highpass_hz} Hz is not below half the sample rate {fs / 2} Hz"
             )
+        from scipy.signal import butter, sosfiltfilt
+
         sos = butter(2, highpass_hz, btype="highpass", fs=fs, output="sos")
         a = sosfiltfilt(sos, a)
     # Exact integrals of piecewise-linear a.
@@ -254,100 +253,8 @@ def _make_samples(t: _F64, a: _F64, t_end: float, highpass_hz: float, key: str) 
                        _poly=(float(c0), float(c1), float(c2)))
 
 
-def read_samples_csv(path: str | Path, key: str = "rig.samples_file") -> tuple[_F64, _F64]:
-    """Read ``(t, a)`` columns from a CSV/whitespace text file.
-
-    Parameters
-    ----------
-    path : str or Path
-        File with rows ``t, a`` [s, m/s²]; a non-numeric first line is a header; ``#`` starts a comment;
-        further columns are ignored.
-    key : str
-        Config key named in error messages.
-
-    Returns
-    -------
-    t, a : ndarray
-
-    Raises
-    ------
-    ConfigError
-        Missing or unreadable file, fewer than two numeric columns, or malformed rows.
-    """
-    p = Path(path)
-    if not str(path):
-        raise ConfigError(f"{key}: empty path (rig.kind 'samples' needs a CSV file of t, a)")
-    try:
-        text = p.read_text()
-    except FileNotFoundError:
-        raise ConfigError(f"{key}: file not found: {p}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{key}: cannot read {p}: {exc}") from None
-    rows: list[tuple[float, float]] = []
-    first = True
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split("#", 1)[0].strip()
-        if not line:
-            continue
-        parts = [s for s in line.replace(",", " ").replace(";", " ").split() if s]
-        try:
-            vals = [float(s) for s in parts[:2]]
-        except ValueError:
-            if first:
-                first = False
-                continue  # header
-            raise ConfigError(f"{key}: {p}:{lineno}: not a number row: {raw.strip()!r}") from None
-        first = False
-        if len(vals) < 2:
-            raise ConfigError(f"{key}: {p}:{lineno}: expected two columns t, a")
-        rows.append((vals[0], vals[1]))
-    if not rows:
-        raise ConfigError(f"{key}: {p}: no numeric rows")
-    arr = np.asarray(rows, dtype=float)
-    return arr[:, 0].copy(), arr[:, 1].copy()
-
-
-#: Topic of the cab-floor IMU in recorded bags (architecture.md "bag/").
-FLOOR_IMU_TOPIC = "/cab_floor/imu"
-
-
-def read_samples_bag(path: str | Path, gravity: float, topic: str = FLOOR_IMU_TOPIC,
-                     key: str = "rig.samples_file") -> tuple[_F64, _F64]:
-    """Floor acceleration samples from a recorded rosbag2 (MCAP file or bag directory).
-
-    Parameters
-    ----------
-    path : str or Path
-        Bag written by ``compactor run`` / the recorder (``/cab_floor/imu``, sensor_msgs/msg/Imu).
-    gravity : float
-        g [m/s²]; REP-145 IMUs read ``linear_acceleration.z = z̈ + g``, so ``a = z - g``.
-    topic : str
-        IMU topic.
-    key : str
-        Config key named in error messages.
-
-    Returns
-    -------
-    t, a : ndarray
-        Stamps from the first message [s] and vertical acceleration without gravity [m/s²].
-
-    Raises
-    ------
-    ConfigError
-        The bag cannot be read or lacks the topic (the reader's message, prefixed with the key).
-    """
-    # Lazy: the bag reader (mcap, rosbags) is only needed for this input kind.
-    from compactor_ros.bag.reader import read_imu
-    from compactor_ros.errors import CompactorError
-
-    try:
-        series = read_imu(path, topic)
-    except CompactorError as exc:
-        raise ConfigError(f"{key}: {exc}") from None
-    return np.asarray(series.t, dtype=float), np.asarray(series.az, dtype=float) - gravity
-
-
-def make_floor_motion(cfg: Any, t_end: float) -> FloorMotion:
+def make_floor_motion(cfg: Any, t_end: float, samples: tuple[ArrayLike, ArrayLike] | None = None
+                      ) -> FloorMotion:
     """Build the rig's floor motion from ``cfg.rig`` for a run of ``t_end`` seconds (warm-up included).
 
     Parameters
@@ -357,6 +264,9 @@ def make_floor_motion(cfg: Any, t_end: float) -> FloorMotion:
         ``rig.sweep_f1_hz``, ``rig.samples_file``).
     t_end : float
         Total simulated time [s]; the sweep spans ``[0, t_end]``, samples must cover it.
+    samples : (t, a), optional
+        Recorded floor motion [s, m/s², gravity excluded] for ``rig.kind`` 'samples' (required then), e.g.
+        :func:`compactor_ros.bag.rig_samples.load_rig_samples`.
 
     Returns
     -------
@@ -365,8 +275,8 @@ def make_floor_motion(cfg: Any, t_end: float) -> FloorMotion:
     Raises
     ------
     ConfigError
-        ``rig.kind`` 'none', ``sweep_f1_hz <= sweep_f0_hz``, missing/unreadable/short samples file (each
-        message names the key).
+        ``rig.kind`` 'none', ``sweep_f1_hz <= sweep_f0_hz``, missing or short samples (each message names
+        the key).
     """
     r = cfg.rig
     kind = str(r.kind)
@@ -385,14 +295,13 @@ def make_floor_motion(cfg: Any, t_end: float) -> FloorMotion:
             raise ConfigError(f"rig.sweep_f1_hz: {f1} Hz must be above rig.sweep_f0_hz = {f0} Hz")
         return _make_sweep(float(r.amp_ms2), f0, f1, float(t_end))
     if kind == "samples":
-        path = str(r.samples_file)
-        if not path:
-            raise ConfigError("rig.samples_file: rig.kind 'samples' needs a CSV file of t, a")
-        p = Path(path)
-        if p.is_dir() or p.suffix.lower() == ".mcap":
-            t, a = read_samples_bag(p, float(cfg.gravity))
-        else:
-            t, a = read_samples_csv(p)
+        if samples is None:
+            raise ConfigError("rig.samples_file: rig.kind 'samples' needs the recorded (t, a) samples "
+                              "(compactor_ros.bag.rig_samples.load_rig_samples(cfg))")
+        t, a = (np.asarray(x, dtype=float) for x in samples)
+        if t.shape != a.shape or t.ndim != 1:
+            raise ConfigError(f"rig.samples_file: t and a must be 1-D of one length, got {t.shape} and "
+                              f"{a.shape}")
         hp = float(cfg.get("rig.highpass_hz", 0.0) or 0.0)
         return _make_samples(t, a, float(t_end), hp, "rig.samples_file")
     raise ConfigError(f"rig.kind: {kind!r} has no floor motion (choose sine, sweep or samples)")

@@ -54,7 +54,7 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
     progress : callable, optional
         Called with the completed fraction in [0, 1] about a hundred times per run.
     plant : Plant, optional
-        A pre-built plant for ``cfg`` (tests); default ``Plant(cfg)``.
+        A pre-built plant for ``cfg`` (tests); default ``Plant(cfg, floor=load_rig_samples(cfg))``.
     controller : object, optional
         Anything with ``reset()``, ``update(t, e, ec, seat_vel) -> u`` and ``stats()``; default
         ``make_controller(cfg)`` for seats sac / sac+nss, none for passive / nss.
@@ -64,7 +64,10 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
     SimResult
     """
     ctrl = controller if controller is not None else make_seat_controller(cfg)
-    plant = plant if plant is not None else Plant(cfg)
+    if plant is None:
+        from compactor_ros.bag.rig_samples import load_rig_samples  # a seat rig's recorded floor (file I/O)
+
+        plant = Plant(cfg, floor=load_rig_samples(cfg))
     n_w, n_r = plant.n_warmup, plant.n_record
     n_tot = n_w + n_r
     if n_r < 2:

@@ -10,14 +10,44 @@ import numpy as np
 import pytest
 from scipy.integrate import cumulative_simpson
 
+from compactor_ros.bag.rig_samples import load_rig_samples, read_samples_csv
 from compactor_ros.config import load_config
 from compactor_ros.errors import ConfigError
-from compactor_ros.model.rig import FloorMotion, floor_sine, make_floor_motion, read_samples_csv
+from compactor_ros.model.rig import FloorMotion, floor_sine, make_floor_motion
 from compactor_ros.model.seat import seat_force, seat_params
 
 
 def _rig(**over: object):
     return load_config(overrides={f"rig.{k}": v for k, v in over.items()})
+
+
+def _floor(cfg, t_end: float) -> FloorMotion:
+    """The floor motion as the simulation builds it: recorded samples read by bag/, arrays into model/."""
+    return make_floor_motion(cfg, t_end, load_rig_samples(cfg))
+
+
+def test_model_rig_does_no_file_io(tmp_path: Path) -> None:
+    """model/ takes arrays: without the samples the 'samples' kind is a one-line error naming the key."""
+    import ast
+
+    import compactor_ros.model.rig as rig
+
+    tree = ast.parse(Path(rig.__file__).read_text())
+    names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    attrs = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    mods |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert "open" not in names and not attrs & {"read_text", "read_bytes", "open", "loadtxt"}
+    assert not {m for m in mods if m and (m.startswith("compactor_ros.bag") or m in ("pathlib", "io"))}
+    p = tmp_path / "floor.csv"
+    p.write_text("0 0\n0.5 1\n1 0\n")
+    cfg = _rig(kind="samples", samples_file=str(p))
+    with pytest.raises(ConfigError, match=r"rig\.samples_file: .*load_rig_samples"):
+        make_floor_motion(cfg, 1.0)
+    t, a = load_rig_samples(cfg)
+    fm = make_floor_motion(cfg, 1.0, (t, a))
+    assert fm.kind == "samples" and np.array_equal(t, [0.0, 0.5, 1.0]) and np.array_equal(a, [0.0, 1.0, 0.0])
+    assert load_rig_samples(_rig(kind="sine")) is None
 
 
 def _fd_check(fm: FloorMotion, t_end: float, h: float, f_max: float, h_samples: float = 0.0) -> None:
@@ -38,7 +68,7 @@ def _fd_check(fm: FloorMotion, t_end: float, h: float, f_max: float, h_samples: 
 @pytest.mark.parametrize("f", [0.5, 2.0, 8.0])
 def test_sine_kinematics(f: float) -> None:
     A = 1.5
-    fm = make_floor_motion(_rig(kind="sine", freq_hz=f, amp_ms2=A), 10.0)
+    fm = _floor(_rig(kind="sine", freq_hz=f, amp_ms2=A), 10.0)
     w = 2 * math.pi * f
     t = np.linspace(0.0, 10.0, 10001)
     z, v, a = fm.sample(t)
@@ -53,7 +83,7 @@ def test_sine_kinematics(f: float) -> None:
 
 def test_sweep_instantaneous_frequency_and_amplitude() -> None:
     f0, f1, T, A = 0.5, 20.0, 60.0, 1.0
-    fm = make_floor_motion(_rig(kind="sweep", sweep_f0_hz=f0, sweep_f1_hz=f1, amp_ms2=A), T)
+    fm = _floor(_rig(kind="sweep", sweep_f0_hz=f0, sweep_f1_hz=f1, amp_ms2=A), T)
     assert fm.instantaneous_frequency(0.0) == pytest.approx(f0)
     assert fm.instantaneous_frequency(T) == pytest.approx(f1)
     h = 2e-4
@@ -73,7 +103,7 @@ def test_sweep_instantaneous_frequency_and_amplitude() -> None:
 
 def test_sweep_kinematics_consistent_and_drift_free() -> None:
     f0, f1, T = 0.5, 20.0, 40.0
-    fm = make_floor_motion(_rig(kind="sweep", sweep_f0_hz=f0, sweep_f1_hz=f1, amp_ms2=2.0), T)
+    fm = _floor(_rig(kind="sweep", sweep_f0_hz=f0, sweep_f1_hz=f1, amp_ms2=2.0), T)
     _fd_check(fm, T, 1e-4, f1)
     h = 1e-4
     t = np.arange(0.0, T + 0.5 * h, h)
@@ -106,7 +136,7 @@ def test_samples_round_trip_sine_with_offset(tmp_path: Path) -> None:
     tt, aa = read_samples_csv(p)
     np.testing.assert_array_equal(tt, t)
     np.testing.assert_array_equal(aa, a)
-    fm = make_floor_motion(_rig(kind="samples", samples_file=str(p)), T)
+    fm = _floor(_rig(kind="samples", samples_file=str(p)), T)
     tg = np.arange(0.0, T, 1e-4)  # a finer grid than the file's
     z, v, acc = fm.sample(tg)
     # the offset is removed by the baseline correction; the sine comes back
@@ -124,7 +154,7 @@ def test_samples_nonuniform_whitespace_and_comments(tmp_path: Path) -> None:
     p = tmp_path / "floor.txt"
     rows = (f"{ti:.9f} {ai:.9f}  # c" for ti, ai in zip(t, a, strict=True))
     p.write_text("# recorded floor\n" + "\n".join(rows))
-    fm = make_floor_motion(_rig(kind="samples", samples_file=str(p)), float(t[-1] - t[0]))
+    fm = _floor(_rig(kind="samples", samples_file=str(p)), float(t[-1] - t[0]))
     _fd_check(fm, float(t[-1] - t[0]), 1e-4, 1.0, h_samples=1.5e-3)
     # node values of a are reproduced (minus the constant baseline term)
     _, _, acc = fm.sample(t - t[0])
@@ -133,37 +163,37 @@ def test_samples_nonuniform_whitespace_and_comments(tmp_path: Path) -> None:
 
 def test_bad_rig_inputs(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=r"rig\.sweep_f1_hz"):
-        make_floor_motion(_rig(kind="sweep", sweep_f0_hz=5.0, sweep_f1_hz=5.0), 10.0)
+        _floor(_rig(kind="sweep", sweep_f0_hz=5.0, sweep_f1_hz=5.0), 10.0)
     with pytest.raises(ConfigError, match=r"rig\.sweep_f1_hz"):
-        make_floor_motion(_rig(kind="sweep", sweep_f0_hz=5.0, sweep_f1_hz=1.0), 10.0)
+        _floor(_rig(kind="sweep", sweep_f0_hz=5.0, sweep_f1_hz=1.0), 10.0)
     with pytest.raises(ConfigError, match=r"rig\.kind"):
-        make_floor_motion(_rig(kind="none"), 10.0)
+        _floor(_rig(kind="none"), 10.0)
     with pytest.raises(ConfigError, match=r"rig\.samples_file"):
-        make_floor_motion(_rig(kind="samples"), 10.0)
+        _floor(_rig(kind="samples"), 10.0)
     with pytest.raises(ConfigError, match=r"rig\.samples_file.*not found"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(tmp_path / "missing.csv")), 10.0)
+        _floor(_rig(kind="samples", samples_file=str(tmp_path / "missing.csv")), 10.0)
     bad = tmp_path / "bad.csv"
     bad.write_text("t,a\n0,1\n0.1,x\n")
     with pytest.raises(ConfigError, match=r"rig\.samples_file.*bad\.csv:3"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(bad)), 0.1)
+        _floor(_rig(kind="samples", samples_file=str(bad)), 0.1)
     binary = tmp_path / "bin.csv"
     binary.write_bytes(b"\xff\xfe\x00\x81")
     with pytest.raises(ConfigError, match=r"rig\.samples_file"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(binary)), 0.1)
+        _floor(_rig(kind="samples", samples_file=str(binary)), 0.1)
     one_col = tmp_path / "one.csv"
     one_col.write_text("0\n1\n2\n")
     with pytest.raises(ConfigError, match="two columns"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(one_col)), 1.0)
+        _floor(_rig(kind="samples", samples_file=str(one_col)), 1.0)
     short = tmp_path / "short.csv"
     _write_csv(short, np.arange(0.0, 1.0, 0.01), np.zeros(100))
     with pytest.raises(ConfigError, match="cover"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(short)), 5.0)
+        _floor(_rig(kind="samples", samples_file=str(short)), 5.0)
     back = tmp_path / "back.csv"
     _write_csv(back, np.array([0.0, 0.2, 0.1, 0.3]), np.zeros(4))
     with pytest.raises(ConfigError, match="increasing"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(back)), 0.1)
+        _floor(_rig(kind="samples", samples_file=str(back)), 0.1)
     with pytest.raises(ConfigError, match=r"rig\.samples_file"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(tmp_path)), 1.0)  # a directory, not a bag
+        _floor(_rig(kind="samples", samples_file=str(tmp_path)), 1.0)  # a directory, not a bag
 
 
 @numba.njit(cache=True)
@@ -200,7 +230,7 @@ def test_rig_transmissibility_of_seat_laws_matches_1dof(kind: str, f: float) -> 
     cfg = _rig(kind="sine", freq_hz=f, amp_ms2=amp)
     p = seat_params(cfg, kind)
     t_end, dt = 40.0, 1e-3
-    fm = make_floor_motion(cfg, t_end)
+    fm = _floor(cfg, t_end)
     z, v, a = fm.sample(np.arange(int(t_end / dt) * 2 + 3) * (dt / 2))
     got, floor = _seat_on_rig(z, v, a, dt, p.mass, p.force_args(), 25.0)
     w = 2 * math.pi * f
@@ -242,7 +272,7 @@ def test_samples_from_recorded_bag(tmp_path: Path) -> None:
     bag = tmp_path / "run"
     _write_imu_bag(bag, t, A * np.sin(w * (t - t[0])) + g)  # REP-145: z̈ + g
     cfg = _rig(kind="samples", samples_file=str(bag))
-    fm = make_floor_motion(cfg, T)
+    fm = _floor(cfg, T)
     tg = np.arange(0.0, T, 1e-3)
     z, _, acc = fm.sample(tg)
     np.testing.assert_allclose(acc, A * np.sin(w * tg), atol=5e-3 * A)
@@ -252,4 +282,4 @@ def test_samples_from_recorded_bag(tmp_path: Path) -> None:
     other = tmp_path / "other"
     _write_imu_bag(other, t[:10], np.zeros(10), topic="/seat/imu")
     with pytest.raises(ConfigError, match=r"rig\.samples_file.*cab_floor"):
-        make_floor_motion(_rig(kind="samples", samples_file=str(other)), 0.01)
+        _floor(_rig(kind="samples", samples_file=str(other)), 0.01)
