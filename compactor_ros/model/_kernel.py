@@ -4,7 +4,7 @@ Everything here is ``@njit(cache=True)`` on packed arrays built by :class:`compa
 (layout: the index constants below). The state is ``y = [q (n), q̇ (n), δ_e (n_soil)]``: mechanical DOF
 deviations from static equilibrium, their rates, and the elastic-layer compression of each drum-soil element
 (total value, static value δ_e0). Forces are computed as totals (static preload + dynamic part) with explicit
-gravity, so every unilateral contact is tested on its total force (model.md §1).
+gravity, so every unilateral contact is tested on its total force (docs/model.md (conventions)).
 """
 
 from __future__ import annotations
@@ -133,8 +133,9 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
             dst = W_K4
         # ---------------- right-hand side: W[dst] = f(t, W[src], u) ----------------
         x_path = fp[FP_V0] * t
-        # F_e = m_e e ω² sin ωt (section 2.3, model.md §4); sin(ω(t_k + τ)) by angle addition with the
-        # tabulated cos ωτ, sin ωτ of the half-substep offsets τ = j h/2 (two libm calls per exchange)
+        # F_e = m_e e ω² sin ωt (section 2.3, docs/model.md (drum excitation)); sin(ω(t_k + τ)) by angle
+        # addition with the tabulated cos ωτ, sin ωτ of the half-substep offsets τ = j h/2 (two libm calls
+        # per exchange)
         jt = fi - 2 * k * ns
         fe = fp[FP_F0] * (sw0 * trig[0, jt] + cw0 * trig[1, jt])
         for m in range(n):
@@ -154,7 +155,8 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
                 f = el_par[j, 3] + el_par[j, 0] * d + el_par[j, 1] * dd + el_par[j, 2] * dd * abs(dd)
                 gf = -f
             elif kind == K_TYRE:
-                # tyre: compression force F_t = −(f0 + k d) − c ḋ while compressed and pushing (model.md §5)
+                # tyre (docs/model.md, wheel-ground): compression force F_t = −(f0 + k d) − c ḋ while
+                # compressed and pushing
                 fs = -(el_par[j, 2] + el_par[j, 0] * d)
                 if fs > 0.0:
                     ft = fs - el_par[j, 1] * dd
@@ -166,8 +168,8 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
                     wheel_lost = 1
                 gf = ft
             elif kind == K_SOIL:
-                # drum soil (model.md §3): δ = s0 + q_d − z_point, series k_ps + Kelvin-Voigt layer,
-                # unilateral on the total force
+                # drum soil (docs/model.md (drum on soil)): δ = s0 + q_d − z_point, series k_ps + Kelvin-Voigt
+                # layer, unilateral on the total force
                 if el_par[j, 4] == 0.0:
                     qd = interp_track(tr0, x0, dxg, x_path + el_par[j, 5])
                 else:
@@ -197,7 +199,7 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
                 if ft == 0.0:
                     wheel_lost = 1
             else:
-                # Bekker soil under a tread node (model.md §5): s = s0 + q_w − z_t, F_B ≥ 0
+                # Bekker soil under a tread node (docs/model.md (wheel-ground)): s = s0 + q_w − z_t, F_B ≥ 0
                 if el_par[j, 6] == 0.0:
                     qw = interp_track(tr0, x0, dxg, x_path + el_par[j, 7])
                 else:
@@ -210,7 +212,7 @@ def advance(k, u, nsub, y, mi_nnz, mi_idx, mi_val, grav, exc, el_kind, el_nnz, e
             # generalized force of an upward force gf on the row's A point (and −gf on B)
             for m in range(el_nnz[j]):
                 W[W_Q, el_idx[j, m]] += el_val[j, m] * gf
-        # seat suspension (eq 18 sign-corrected, model.md §7): e = z_s − z_cs − u_eq, m_s z̈_s = F − u_c
+        # seat suspension (eq 18, docs/model.md (seat)): e = z_s − z_cs − u_eq, m_s z̈_s = F − u_c
         zcs = 0.0
         vcs = 0.0
         for m in range(ip[IP_CSNNZ]):

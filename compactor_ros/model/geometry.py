@@ -1,6 +1,6 @@
-"""Vehicle geometry and assembly: DOFs, element kinematics, M, K, C and the static solve (model.md §1-§5).
+"""Vehicle geometry and assembly: DOFs, element kinematics, M, K, C and the static solve (docs/model.md).
 
-Conventions (model.md §1)
+Conventions (docs/model.md (conventions))
 -------------------------
 * x toward the drum, y left, z up; small angles, pitch φ about +y, roll θ about +x. A point at body
   coordinates (x_P, y_P) moves by ``z_P = z − x_P φ + y_P θ``; a vertical force F at P gives
@@ -14,7 +14,7 @@ Conventions (model.md §1)
   of the body point; their compression is ``δ = s0 + q_terrain − row · q``.
 * States are deviations from static equilibrium; :func:`static_solve` gives every element its preload.
 
-Point coordinates (model.md §1 table; j = 1 right (y = −b4), j = 2 left (y = +b5)):
+Point coordinates (docs/model.md (geometry); j = 1 right (y = −b4), j = 2 left (y = +b5)):
 
 ========================  =============================================  =============================
 point                     on body (x, y) [m]                             other end
@@ -27,10 +27,11 @@ cab mounts 1, 2 / 3, 4    cab (+l2 / −l3, y = −b2 (1, 3), +b3 (2, 4))    rea
 seat base                 cab (seat_x_sign·l1, seat_y_sign·b1)           seat
 ========================  =============================================  =============================
 
-The articulation is pitch-rigid and roll-free (model.md §2): by default z_fb = z_rb − (l6 + l8) φ_rb is
-eliminated (J = [1, −(l6 + l8)]), optionally a stiff vertical penalty spring between z_fb and the rear-frame
-point at x = l6 + l8. In 1-D and 2-D each left/right pair is lumped into one element with summed k, c, c_h
-(exact for parallel pairs); ``vehicle.drum_isolator.lumping_1d = single`` uses one isolator's values instead.
+The articulation is pitch-rigid and roll-free (docs/model.md (frames and articulation)): by default
+z_fb = z_rb − (l6 + l8) φ_rb is eliminated (J = [1, −(l6 + l8)]), optionally a stiff vertical penalty spring
+between z_fb and the rear-frame point at x = l6 + l8. In 1-D and 2-D each left/right pair is lumped into one
+element with summed k, c, c_h (exact for parallel pairs); ``vehicle.drum_isolator.lumping_1d = single`` uses
+one isolator's values instead (docs/model.md (models and lumping)).
 """
 
 from __future__ import annotations
@@ -59,8 +60,8 @@ __all__ = [
 #: Element kinds (codes used by the integration kernel).
 KIND_LIN = 0  # k d + c ḋ + c_h ḋ|ḋ| (+ preload); cab mounts, drum isolators, articulation penalty
 KIND_TYRE = 1  # linear spring-damper that can only push (unilateral on total force)
-KIND_SOIL = 2  # drum soil: plastic spring k_ps in series with a Kelvin-Voigt layer (model.md §3)
-KIND_BEKKER = 3  # rigid-wheel Bekker pressure-sinkage law under a tread node (model.md §5)
+KIND_SOIL = 2  # drum soil: plastic spring k_ps in series with a Kelvin-Voigt layer (docs/model.md)
+KIND_BEKKER = 3  # rigid-wheel Bekker pressure-sinkage law under a tread node (docs/model.md)
 KIND_GROUND = 4  # tyre on the ground: rigid ground, or tyre in parallel with the Bekker soil (wheel-ground)
 
 #: Wheel-ground readings (``soil.wheel.contact``), see :func:`build_vehicle` and docs/model.md (wheel-ground).
@@ -201,7 +202,7 @@ def _seat_linear(cfg: Any, seat_k: float | None, seat_c: float | None) -> tuple[
 
 def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = None,
                   seat_c: float | None = None) -> VehicleModel:
-    """Assemble the vehicle model of model.md §1-§2 from the configuration (no static solve).
+    """Assemble the vehicle model of docs/model.md from the configuration (no static solve).
 
     Parameters
     ----------
@@ -232,7 +233,7 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
     b1, b2, b3, b4, b5 = float(gm.b1), float(gm.b2), float(gm.b3), float(gm.b4), float(gm.b5)
     sx, sy = float(gm.seat_x_sign), float(gm.seat_y_sign)
     cab_y = float(gm.cab_cg_y)
-    x_cab = l3 + l4  # cab CG on the rear frame (model.md §1)
+    x_cab = l3 + l4  # cab CG on the rear frame (docs/model.md (geometry))
     x_front = l6 + l8  # front-frame CG = drum axis on the rear frame (M_y = l8 F)
     wheelbase = l5 + l6 + l8
     cm = v.cab_mount
@@ -275,7 +276,7 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
         names += (["theta_rb", "theta_fb"] if three else [])
         names += ["z_fb"] if penalty else []
         names += ["z_d"] + (["theta_d"] if three else [])
-        if contact == "series":  # tread nodes between tyre and soil (model.md §5)
+        if contact == "series":  # tread nodes between tyre and soil (docs/model.md (wheel-ground))
             names += ["z_t1", "z_t2"] if three else ["z_t"]
         D = _Dofs(names)
 
@@ -337,7 +338,7 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
             for j, y in enumerate([-b4, b5]):
                 els.append(Element(f"isolator{j + 1}", KIND_LIN, front_pt(y) - drum_pt(y), iso_k, iso_c))
             for j, y in enumerate([-b4, b5]):
-                # one soil element per drum end, half of Table 5 each (model.md §3)
+                # one soil element per drum end, half of Table 5 each (docs/model.md (drum on soil))
                 p = {k: 0.5 * val for k, val in soil_p.items()}
                 p.update(track=j, x_off=0.0)
                 els.append(Element(f"soil{j + 1}", KIND_SOIL, drum_pt(y), params=p))
@@ -464,7 +465,7 @@ def support_loads(vm: VehicleModel) -> dict[str, float]:
 
 def linear_matrices(vm: VehicleModel, soil: str = "kL", wheels: str = "tread",
                     damping: bool = True) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
-    """Linearised M, K, C about static equilibrium (model.md §11).
+    """Linearised M, K, C about static equilibrium (docs/model.md (linear analysis)).
 
     Parameters
     ----------

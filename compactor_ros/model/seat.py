@@ -1,4 +1,4 @@
-"""Seat suspension element laws: passive spring-damper, sign-corrected NSS (model.md §7), end-stops.
+"""Seat suspension element laws: passive spring-damper, sign-corrected NSS, end-stops (docs/model.md, seat).
 
 Sign conventions (architecture.md "Signals and sign conventions")
 ------------------------------------------------------------------
@@ -7,7 +7,7 @@ Sign conventions (architecture.md "Signals and sign conventions")
   NSS bar-horizontal point (eq. 18: ``z_s - z_cs = Z0 - Z``), positive when the seat is *above* that point.
 * ``e = u - u_eq`` is the deviation from the static equilibrium ``u_eq`` (``u_eq = 0`` for the passive seat
   and for the weight-adjusted NSS seat).
-* Seat equation (model.md §7, eq. 18 with the NSS sign corrected)::
+* Seat equation (docs/model.md (seat), eq. 18 with the NSS sign corrected)::
 
       m_s z̈_s = P0 - m_s g - k_s u + F_N(u) - c_s u̇ - u_c - F_stop(e, ė) - F_f(ė)
 
@@ -50,7 +50,7 @@ __all__ = [
 def nss_force(u: float, k_s: float, alpha: float, beta1: float, beta2: float, b: float) -> float:
     """Vertical force of the negative-stiffness structure on the seat (sign-corrected eq. 17-18).
 
-    ``F_N(u) = 2 alpha k_s u [1 + (1 - beta2) / sqrt(beta1² - u²/b²)]`` (model.md §7). This is
+    ``F_N(u) = 2 alpha k_s u [1 + (1 - beta2) / sqrt(beta1² - u²/b²)]`` (docs/model.md (NSS seat)). This is
     ``2 k_n (b - x) u / (a - x)`` of eq. 15 with ``x = a - sqrt(c² - u²)`` (eq. 16) rewritten with
     ``k_n = alpha k_s``, ``a = beta2 b``, ``c = beta1 b``.
 
@@ -87,7 +87,8 @@ def nss_stiffness(u: float, k_s: float, alpha: float, beta1: float, beta2: float
     """Tangent stiffness of the NSS seat springs, ``d(k_s u - F_N(u))/du`` [N/m].
 
     Analytic: ``dF_N/du = 2 alpha k_s [1 + (1 - beta2) beta1² / (beta1² - u²/b²)^(3/2)]``, so at ``u = 0``
-    the stiffness is ``k_s [1 - 2 alpha (1 - (beta2 - 1)/beta1)]`` (model.md §7: 194 N/m for Table 7).
+    the stiffness is ``k_s [1 - 2 alpha (1 - (beta2 - 1)/beta1)]`` (docs/model.md (NSS seat): 194 N/m for
+    Table 7).
 
     Parameters
     ----------
@@ -108,7 +109,7 @@ def nss_stiffness(u: float, k_s: float, alpha: float, beta1: float, beta2: float
 
 @numba.njit(cache=True)
 def end_stop_force(u: float, udot: float, clearance: float, k: float, c: float) -> float:
-    """Rubber end-stop (bump-stop) restoring force (model.md §7).
+    """Rubber end-stop (bump-stop) restoring force (docs/model.md (end-stops and validity)).
 
     ``0`` for ``|u| <= clearance``; for ``u > clearance``: ``k (u - clearance) + c udot``; for
     ``u < -clearance``: ``k (u + clearance) + c udot``. A rubber stop can push but not pull, so the engaged
@@ -266,7 +267,7 @@ def seat_tangent_stiffness(
 def nss_static_equilibrium(
     mass: float, m_adj: float, g: float, k_s: float, alpha: float, beta1: float, beta2: float, b: float
 ) -> float:
-    """Static deflection ``u_eq`` of the NSS seat for a driver mass (model.md §7).
+    """Static deflection ``u_eq`` of the NSS seat for a driver mass (docs/model.md, static equilibrium).
 
     Solves ``k_s u - F_N(u) = (m_adj - mass) g`` for ``u`` in ``(-c, c)``, ``c = beta1 b``, with Brent's
     bracketed method. The left side is odd in ``u``.
@@ -440,8 +441,8 @@ def seat_params(cfg: Any, kind: str) -> SeatParams:
         if not k_tan > 0.0:
             raise ConfigError(
                 f"seat.nss.alpha: the NSS seat's tangent stiffness at its static equilibrium is "
-                f"{k_tan:.1f} N/m (unstable; model.md §7 expects about +194 N/m at the design point): "
-                "reduce alpha or beta2"
+                f"{k_tan:.1f} N/m (unstable; docs/model.md (NSS seat) expects about +194 N/m at the design "
+                "point): reduce alpha or beta2"
             )
     st = s.end_stop
     return SeatParams(

@@ -1,4 +1,4 @@
-"""Soil contact laws: drum on elastoplastic soil (model.md §3, eq. 7) and rigid-wheel Bekker law (§5).
+"""Soil contact laws: drum on elastoplastic soil (eq. 7) and rigid-wheel Bekker law (docs/model.md).
 
 Sign conventions
 ----------------
@@ -33,7 +33,7 @@ __all__ = [
 def drum_soil(delta: float, delta_e: float, k_ps: float, k_es: float, c_es: float) -> tuple[float, float]:
     """Drum-soil element: plastic spring ``k_ps`` in series with a Kelvin-Voigt layer ``k_es || c_es``.
 
-    Contact (model.md §3), while ``k_ps (delta - delta_e) > 0``::
+    Contact (docs/model.md (drum on soil)), while ``k_ps (delta - delta_e) > 0``::
 
         F_g = k_ps (delta - delta_e) = k_es delta_e + c_es d(delta_e)/dt
         d(delta_e)/dt = (F_g - k_es delta_e) / c_es        (time constant c_es / (k_es + k_ps))
@@ -69,7 +69,7 @@ def drum_soil(delta: float, delta_e: float, k_ps: float, k_es: float, c_es: floa
 
 
 def drum_static(W: float, k_ps: float, k_es: float) -> tuple[float, float]:
-    """Static compression of the drum's soil element under a load (model.md §3).
+    """Static compression of the drum's soil element under a load (docs/model.md (drum on soil)).
 
     Parameters
     ----------
@@ -103,7 +103,7 @@ def bekker_coefficient(n: float, k_c: float, k_phi: float, width: float, diamete
 
 @numba.njit(cache=True)
 def bekker_force(s: float, n: float, k_c: float, k_phi: float, width: float, diameter: float) -> float:
-    """Upward soil force on a rigid wheel (tread node) at sinkage ``s`` (model.md §5).
+    """Upward soil force on a rigid wheel (tread node) at sinkage ``s`` (docs/model.md (wheel-ground)).
 
     ``F_B(s) = (3 - n)/3 (k_c + b k_phi) sqrt(D) s^((2n+1)/2)`` for ``s > 0``, else 0 (loss of contact);
     unloading follows the loading curve.

@@ -1,4 +1,4 @@
-"""ISO 8608 road-profile tracks from a seed (model.md §6).
+"""ISO 8608 road-profile tracks from a seed (docs/model.md (terrain)).
 
 Conventions
 -----------
@@ -6,7 +6,8 @@ Conventions
   rear wheels at ``x = v0 t - L`` (wheelbase L), so the wheels see the drum's track delayed by ``L/v0``.
   The grid starts at ``x0 = -L`` so that the wheels have input from ``t = 0``.
 * q [m] is the terrain height, z up. Track 0 is the right track (``y = -b4``), track 1 the left
-  (``y = +b5``); the 1-D and 2-D models use track 0 (model.md §6: "track 1" in its 1-based numbering).
+  (``y = +b5``); the 1-D and 2-D models use track 0 (docs/model.md (terrain): "track 1" in its 1-based
+  numbering).
 * Spectra are one-sided displacement PSDs in the spatial frequency n [cycle/m]: ``G_d(n)`` [m³].
 * The road is a function of the seed and the terrain configuration only, not of the run: the harmonic road
   is synthesised once on a fixed periodic length ``terrain.period_m`` (spacing Δn = 1/period) with a band
@@ -45,7 +46,7 @@ N0 = 0.1
 
 #: ISO 8608 (= GB/T 7031) class → G_d(n0) [m³], the geometric mean of each class's limits
 #: (A < 32e-6, B 32-128e-6, C 128-512e-6, D 512-2048e-6, ... H > 131072e-6; each class spans a factor 4).
-#: Values as in ISO 8608:1995 Table 1 / wanglongqi/RoadProfile ``roadprofile.py`` (model.md §6).
+#: Values as in ISO 8608:1995 Table 1 / wanglongqi/RoadProfile ``roadprofile.py`` (docs/model.md (terrain)).
 ISO8608_GD0: dict[str, float] = {
     "A": 16e-6,
     "B": 64e-6,
@@ -223,7 +224,7 @@ class TerrainTracks:
 
 def _harmonic(rng: np.random.Generator, n_fft: int, dx: float, n_lo: float, n_hi: float, iso_class: str,
               waviness: float) -> NDArray[np.float64]:
-    """One track by harmonic superposition (model.md §6 a) evaluated by an inverse real FFT.
+    """One track by harmonic superposition (docs/model.md (terrain)) evaluated by an inverse real FFT.
 
     q(x_m) = Σ_k A_k cos(2π n_k x_m + ψ_k), n_k = k Δn, Δn = 1/(N dx), ψ_k ~ U(0, 2π). Each harmonic carries
     the exact band variance of its bin, A_k²/2 = ∫_{bin k ∩ band} G_d dn (bin edges (k ± ½)Δn), so
@@ -254,12 +255,12 @@ def _harmonic(rng: np.random.Generator, n_fft: int, dx: float, n_lo: float, n_hi
 
 def _filtered_noise(rng: np.random.Generator, n_pts: int, dx: float, n00: float, iso_class: str
                     ) -> NDArray[np.float64]:
-    """One track by first-order filtered white noise (model.md §6 b), in the spatial domain.
+    """One track by first-order filtered white noise (docs/model.md (terrain)), in the spatial domain.
 
     dq/dx = -2π n00 q + 2π n0 √G_d(n0) w(x), w with one-sided unit PSD (two-sided 1/2), whose spectrum is
     G(n) = G_d(n0) n0² / (n² + n00²) ≈ G_d(n0)(n/n0)^-2 for n ≫ n00. Discretised exactly (Ornstein-Uhlenbeck):
     q_{k+1} = φ q_k + σ_d ε_k, φ = e^{-2π n00 dx}, σ_d² = σ²(1 - φ²), stationary σ² = b²/(4a) with
-    a = 2π n00, b = 2π n0 √G_d(n0) (the √2 pitfall of model.md §6 b is avoided by construction: the
+    a = 2π n00, b = 2π n0 √G_d(n0) (the √2 pitfall of docs/model.md (terrain) is avoided by construction: the
     variance is that of the one-sided-unit noise). q_0 ~ N(0, σ²): stationary from the first point.
     The sampled spectrum is the continuous one aliased about 1/(2 dx): +3 % at n = 0.1/dx for w = 2.
     """
@@ -287,7 +288,7 @@ def _periodic_road(seed: int, n_fft: int, dx: float, n_lo: float, n_hi: float, i
         per[1] = per[0].copy()
     pq = np.vstack(per)
     if m > 1:
-        # Envelopment: moving average over the contact length (model.md §6, optional), periodic
+        # Envelopment: moving average over the contact length (docs/model.md (terrain), optional), periodic
         pq = uniform_filter1d(pq, size=m, axis=1, mode="wrap")
     pq = np.ascontiguousarray(pq, dtype=np.float64)
     pq.setflags(write=False)
@@ -295,7 +296,7 @@ def _periodic_road(seed: int, n_fft: int, dx: float, n_lo: float, n_hi: float, i
 
 
 def make_tracks(cfg: Any, seed: int, length_m: float, speed_mps: float, wheelbase_m: float) -> TerrainTracks:
-    """Generate the two terrain tracks of a run (model.md §6).
+    """Generate the two terrain tracks of a run (docs/model.md (terrain)).
 
     Parameters
     ----------
