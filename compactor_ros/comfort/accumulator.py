@@ -91,7 +91,7 @@ class ComfortAccumulator:
     The weighting is the prewarped biquad cascade of :meth:`Weighting.sos`, started from rest. Memory is
     O(1) in the record length except the Welch PSD (one segment plus the averaged periodogram) and the
     linear running r.m.s. ring (τ·fs values). ``result()`` equals :func:`evaluate` of the same samples within
-    0.5 % (the digital/analog difference, iso2631.md §4).
+    0.5 % (the digital/analog difference, docs/comfort.md (digital realisation)).
 
     Parameters
     ----------

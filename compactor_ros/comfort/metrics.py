@@ -13,7 +13,7 @@ Conventions (decided here, reported in every result):
   discarded unless the caller skips a warm-up.
 - MTVV uses the running r.m.s. method of ``comfort.running_method`` (default linear, eq. 2) with
   τ = ``comfort.running_tau_s``; both MTVVs are reported.
-- Excluded samples (``valid`` false, e.g. a sensor-fault interval, issue 7): the weighting filter is fed the
+- Excluded samples (``valid`` false, e.g. a sensor-fault interval): the weighting filter is fed the
   last valid input instead (0 before the first), so NaN never enters it and it does not restart; the
   samples are left out of every metric (a_w, VDV, crest peak, mean, r.m.s.), T counts valid samples only,
   the running r.m.s. window (MTVV) restarts after each excluded stretch, and no Welch segment straddles
@@ -68,7 +68,7 @@ HORIZONTAL_WEIGHTING = "Wd"
 EU_VDV_ACTION = 9.1
 EU_VDV_LIMIT = 21.0
 #: Annex C reactions, product convention: half-open classes [lower, upper) on the upper bounds of the
-#: printed (overlapping) ranges (iso2631.md §7) [m/s²].
+#: printed (overlapping) ranges (docs/comfort.md (comfort classes)) [m/s²].
 COMFORT_CLASSES: tuple[tuple[float, str], ...] = (
     (0.315, "not uncomfortable"),
     (0.63, "a little uncomfortable"),
@@ -84,13 +84,14 @@ COMFORT_CONVENTION = (
 HEALTH_ZONE_SOURCE = ("ISO 2631-1 Annex B health guidance caution zone (Fig. B.1, eq. B.1; "
                       "guidance, not a limit)")
 EU_SOURCE = "EU 2002/44/EC exposure action/limit value (regulation, not ISO)"
-#: Zero padding after the record for the FFT weighting: more than the filter memory (iso2631.md §4) [s].
+#: Zero padding after the record for the FFT weighting: more than the filter memory (docs/comfort.md (digital
+#: realisation)) [s].
 MIN_PAD_S = 10.0
 
 
 # --- building blocks ---------------------------------------------------------------------------------------
 def comfort_class(a_v: float) -> str:
-    """Annex C reaction for a vibration total value ``a_v`` [m/s²] (product convention, iso2631.md §7)."""
+    """Annex C reaction for a vibration total value ``a_v`` [m/s²] (docs/comfort.md, comfort classes)."""
     if not math.isfinite(a_v):
         return "undefined"
     for upper, text in COMFORT_CLASSES:
@@ -119,7 +120,7 @@ def weight_signal(x: np.ndarray, fs: float, w: Weighting | str = "Wk") -> np.nda
     """Frequency-weighted signal via the rFFT and the exact analog H(j2πf), filter started from rest.
 
     The record is zero-padded by more than the filter memory (≥ 10 s, ≥ 5 periods of the lowest corner)
-    so the circular convolution equals the linear one (iso2631.md §4).
+    so the circular convolution equals the linear one (docs/comfort.md (digital realisation)).
 
     Parameters
     ----------
@@ -253,7 +254,7 @@ class ComfortResult:
 
     @property
     def seat_value(self) -> float | None:
-        """SEAT = a_w,seat / a_w,floor [%] (ISO 10326-1; iso2631.md §8), None without a floor signal."""
+        """SEAT = a_w,seat / a_w,floor [%] (ISO 10326-1; docs/comfort.md), None without a floor signal."""
         if self.floor_a_w is None:
             return None
         return 100.0 * self.a_w / self.floor_a_w if self.floor_a_w > 0 else math.nan
@@ -443,7 +444,7 @@ def _offline_sums(x: np.ndarray, aw: np.ndarray, lin: np.ndarray, ex: np.ndarray
         sum_a2=float(np.sum(x * x)),
         sum_aw2=float(np.sum(aw2)),
         sum_aw4=float(np.sum(aw2 * aw2)),
-        max_abs_aw=float(np.max(np.abs(aw))),   # crest factor on |a_w| (iso2631.md §5)
+        max_abs_aw=float(np.max(np.abs(aw))),   # crest factor on |a_w| (docs/comfort.md (metrics))
         mtvv_linear=float(np.max(lin)),
         mtvv_exponential=float(np.max(ex)),
     )
@@ -484,7 +485,7 @@ def evaluate(
     settle_s
         0 (default): the filter starts from rest at the first sample and every sample counts. > 0: the
         weighting filter runs over the first ``settle_s`` [s] but those samples are left out of every
-        metric and the PSD (evaluation "from steady state", iso2631.md §4).
+        metric and the PSD (evaluation "from steady state", docs/comfort.md (digital realisation)).
     valid
         Boolean mask, one per sample (None: all valid). Invalid samples (may be NaN) are excluded: the
         filter is fed the last valid input, the metrics and the PSD use valid samples only, T = valid

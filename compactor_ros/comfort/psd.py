@@ -1,4 +1,4 @@
-"""Welch power spectral density of ride acceleration, its peak and the maximum below 4 Hz (iso2631.md §9)."""
+"""Welch PSD of ride acceleration, its peak and its maximum below 4 Hz (docs/comfort.md, Welch PSD)."""
 
 from __future__ import annotations
 
@@ -59,7 +59,8 @@ def segment_lengths(fs: float, segment_s: float, overlap: float, n: int | None =
 
 
 def welch_psd(x: np.ndarray, fs: float, *, segment_s: float = 10.0, overlap: float = 0.5) -> PsdResult:
-    """Welch PSD with a Hann window, constant detrend per segment, density scaling (iso2631.md §9).
+    """Welch PSD with a Hann window, constant detrend per segment, density scaling (docs/comfort.md (Welch
+    PSD)).
 
     Parameters
     ----------
@@ -143,7 +144,7 @@ def peak(f: np.ndarray, G: np.ndarray) -> tuple[float, float]:
 
 
 def peak_below(f: np.ndarray, G: np.ndarray, f_max: float = 4.0) -> tuple[float, float]:
-    """Maximum of the PSD below ``f_max`` [Hz]: (f_peak [Hz], G_max [m² s⁻³]) (iso2631.md §9).
+    """Maximum of the PSD below ``f_max`` [Hz]: (f_peak [Hz], G_max [m² s⁻³]) (docs/comfort.md (Welch PSD)).
 
     Uses the integer bins k = 1 … ⌈f_max/Δf⌉ − 1: DC and f_max itself are excluded, with no floating-point
     edge effects. f_peak = k_max·Δf, resolution ±Δf/2. NaN when no bin lies below ``f_max``.

@@ -5,7 +5,7 @@ descending powers of s), its exact analog frequency response, and a digital real
 bilinear transform, optionally prewarped at one frequency of the stage's choosing. ``filter`` maps one sample
 to one sample (transposed direct form II), so a cascade of stages is an O(1)-per-sample streaming filter.
 The shape follows Chrono's ``ChButterworthHighpass`` / ``ChISO2631_1_AVTransition`` /
-``ChISO2631_1_UpwardStep`` (spec/style.md), with the transfer functions written out (spec/iso2631.md §2).
+``ChISO2631_1_UpwardStep``, with the transfer functions written out (docs/comfort.md (weightings)).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """ISO 2631-1 frequency weightings Wk, Wd, Wf, Wc, We, Wj: parameter table, exact analog H(f), digital SOS.
 
-Each weighting is the cascade H = H_h·H_l·H_t·H_s of the four Annex A stages (spec/iso2631.md §2); a corner
-at infinity removes its stage. ``Weighting.response(f)`` is the exact analog response used offline (FFT);
-``Weighting.sos(fs)`` is the streaming realisation as scipy second-order sections (bilinear transform,
+Each weighting is the cascade H = H_h·H_l·H_t·H_s of the four Annex A stages (docs/comfort.md (weightings)); a
+corner at infinity removes its stage. ``Weighting.response(f)`` is the exact analog response used offline
+(FFT); ``Weighting.sos(fs)`` is the streaming realisation as scipy second-order sections (bilinear transform,
 each section prewarped, see :data:`PREWARP_AV_LP_HZ`); ``Weighting.stages(fs)`` gives configured stages.
 """
 
@@ -41,14 +41,14 @@ USES: dict[str, str] = {
     "Wj": "head, recumbent",
 }
 
-#: Prewarp frequencies [Hz] of the streaming cascade (design choice, iso2631.md §4), used when the
-#: weighting has an acceleration–velocity transition with f3 < ∞ (Wk, Wd, Wc, We): (a-v transition, low-pass).
-#: The a-v transition falls as 1/f above f4, so its bilinear error grows towards the top of the band; the
-#: pair was chosen by a minimax search of the whole cascade's |H| error against the analog response over
-#: 0.5–80 Hz at fs = 1 kHz (prewarping the low-pass above its corner offsets the a-v stage's error).
-#: Measured max |error| to 80 Hz (test/unit/test_weightings.py): 1 kHz 0.16 %, 2 kHz 0.04 %, 500 Hz 0.98 %,
-#: 400 Hz 2.2 % (plain bilinear: 3.4 %, 0.8 %, 13.9 %, 22 %). Below 400 Hz the pair scales with fs
-#: (PREWARP_LOW_RATE × fs): 200 Hz gives 1.05 % to 16 Hz and 7.1 % to 31.5 Hz (200 Hz cannot carry Wk).
+#: Prewarp frequencies [Hz] of the streaming cascade (design choice, docs/comfort.md (digital realisation)),
+#: used when the weighting has an acceleration–velocity transition with f3 < ∞ (Wk, Wd, Wc, We): (a-v
+#: transition, low-pass). The a-v transition falls as 1/f above f4, so its bilinear error grows towards the
+#: top of the band; the pair was chosen by a minimax search of the whole cascade's |H| error against the
+#: analog response over 0.5–80 Hz at fs = 1 kHz (prewarping the low-pass above its corner offsets the a-v
+#: stage's error). Measured max |error| to 80 Hz (test/unit/test_weightings.py): 1 kHz 0.16 %, 2 kHz 0.04 %,
+#: 500 Hz 0.98 %, 400 Hz 2.2 % (plain bilinear: 3.4 %, 0.8 %, 13.9 %, 22 %). Below 400 Hz the pair scales with
+#: fs (PREWARP_LOW_RATE × fs): 200 Hz gives 1.05 % to 16 Hz and 7.1 % to 31.5 Hz (200 Hz cannot carry Wk).
 #: The high-pass and upward step are prewarped at their corners (geometric mean f5·f6 for the step), and so is
 #: the low-pass of a weighting without an a-v transition (Wj: 0.71 % to 80 Hz at 1 kHz).
 PREWARP_AV_LP_HZ = (22.0, 130.0)

@@ -6,8 +6,8 @@
     ctrl.reset()
     u_c = ctrl.update(t, e, ec, seat_vel)
 
-**What u_c means.** The plant's seat equation is m_s z''_s = ... - c_s ec - u_c (eq. 18 sign, model.md §8) and
-the plant always keeps its passive damper c_s ec. Hence
+**What u_c means.** The plant's seat equation is m_s z''_s = ... - c_s ec - u_c (eq. 18 sign, docs/model.md
+(controlled seat)) and the plant always keeps its passive damper c_s ec. Hence
 
 * ``controller.actuator = ideal``: u_c is the law's force (fuzzy-pid: eq. 22; skyhook: c_sky z'_s), any sign.
 * ``controller.actuator = semi-active``: one controllable damper replaces c_s plus the actuator. The law gives

@@ -1,10 +1,12 @@
-"""Mamdani fuzzy gain scheduler of the Fuzzy-PID seat controller (paper §3.2, Tables 2-3; model.md §8).
+"""Mamdani fuzzy gain scheduler of the Fuzzy-PID seat controller (paper §3.2, Tables 2-3; docs/model.md
+(controlled seat)).
 
 Inputs e [m] and ec [m/s] each have five triangular sets NB, NS, Z, PS, PB centred at
 (-x_max, -x_max/2, 0, x_max/2, x_max) (Table 2: e_max = 0.012 m, ec_max = 0.22 m/s), feet at the
 neighbouring centres, so the memberships of an input always sum to 1. **Outside the universe an input
 saturates to the end value**: NB and PB act as shoulders (membership 1 beyond +-x_max). This is the product
-choice of model.md §8 (the paper is silent) and what scikit-fuzzy does with ``clip_to_bounds=True``.
+choice of docs/model.md, controlled seat (the paper is silent) and what scikit-fuzzy does with
+``clip_to_bounds=True``.
 
 Outputs K_p, K_i, K_d each have five symmetric triangles S, MS, M, MB, B centred at 0.2 ... 1.0 (Table 2) with
 half-width 0.2, untruncated (S spans 0-0.4, B spans 0.8-1.2), so K is in [0.2, 1].
@@ -56,13 +58,13 @@ __all__ = [
 INPUT_SETS: tuple[str, ...] = ("NB", "NS", "Z", "PS", "PB")
 OUTPUT_SETS: tuple[str, ...] = ("S", "MS", "M", "MB", "B")
 OUTPUTS: tuple[str, ...] = ("K_p", "K_i", "K_d")
-# Output set centres, Table 2; half-width = spacing (model.md §8: feet at the neighbouring centres,
-# untruncated).
+# Output set centres, Table 2; half-width = spacing (docs/model.md (controlled seat): feet at the neighbouring
+# centres, untruncated).
 OUTPUT_CENTRES: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0)
 OUTPUT_HALF_WIDTH: float = 0.2
 
 # Table 3 [paper], laid out exactly as printed: rows e = PB, PS, Z, NS, NB; columns ec = PB, PS, Z, NS, NB.
-# Not symmetric (GA-optimised rules of Nguyen et al. 2019): do not "repair" (model.md §8).
+# Not symmetric (GA-optimised rules of Nguyen et al. 2019): do not "repair" (docs/model.md (controlled seat)).
 TABLE3: dict[str, tuple[tuple[str, ...], ...]] = {
     "K_p": (
         ("MB", "B", "M", "MS", "S"),

@@ -2,8 +2,8 @@
 
 k_nu = k_nu_min + (k_nu_max - k_nu_min) K_nu (eqs. 20-21: k_p = 1000 + 2500 K_p, k_i = 1 + 199 K_i,
 k_d = 0.1 + 19.9 K_d) and u = k_p e + k_i int(e) + k_d ec (eq. 19/22). The command enters the seat equation as
-m_s z''_s = ... - c_s ec - u (eq. 18 sign, model.md §8), so k_p acts as an added spring and k_d as added
-damping.
+m_s z''_s = ... - c_s ec - u (eq. 18 sign, docs/model.md (controlled seat)), so k_p acts as an added spring
+and k_d as added damping.
 """
 
 from __future__ import annotations

@@ -5,9 +5,9 @@ ec = de/dt directly (the seat suspension's relative velocity), so no numerical d
 
 Integral: trapezoidal rule between successive samples, I_k = I_k-1 + (e_k-1 + e_k) dt_k / 2, clamped to
 |I| <= integral_limit. The first step after :meth:`PID.reset` has no previous sample and adds nothing:
-eq. 19's integral starts at 0 at t = 0, the first measurement (model.md §8). Anti-windup is conditional
-integration: the caller that finds the actuator clipped calls :meth:`PID.freeze_last`, which undoes the
-last increment, so the integral stays frozen for as long as the output is clipped.
+eq. 19's integral starts at 0 at t = 0, the first measurement (docs/model.md (controlled seat)). Anti-windup
+is conditional integration: the caller that finds the actuator clipped calls :meth:`PID.freeze_last`, which
+undoes the last increment, so the integral stays frozen for as long as the output is clipped.
 """
 
 from __future__ import annotations

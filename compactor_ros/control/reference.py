@@ -1,9 +1,10 @@
 """scikit-fuzzy reference of the Fuzzy-PID gain scheduler (independent check of control/fuzzy.py).
 
-Built with ``skfuzzy.control`` from the description of model.md §8 only: triangles from ``skfuzzy.trimf`` on
-sampled universes, Mamdani rules, default min / max operators, centroid. It imports nothing from the fast path
-and takes the rule table as an argument (tests type Table 3 in themselves). skfuzzy is a test/reference
-dependency and is imported lazily; the simulation never needs it. Cost: ~15 ms per ``compute()``.
+Built with ``skfuzzy.control`` from the description of docs/model.md (controlled seat) only: triangles from
+``skfuzzy.trimf`` on sampled universes, Mamdani rules, default min / max operators, centroid. It imports
+nothing from the fast path and takes the rule table as an argument (tests type Table 3 in themselves). skfuzzy
+is a test/reference dependency and is imported lazily; the simulation never needs it. Cost: ~15 ms per
+``compute()``.
 
 Out-of-range inputs are clipped to the universe (``clip_to_bounds=True``), which is the saturation the fast
 path documents.
@@ -36,7 +37,7 @@ class SkfuzzyReference:
     n_in
         Samples of each input universe (a multiple of 4 plus 1 puts every set corner on the grid).
     n_out
-        Samples of the output universe [0, 1.2] (model.md §8: >= 1201).
+        Samples of the output universe [0, 1.2] (docs/model.md (controlled seat): >= 1201).
     """
 
     def __init__(

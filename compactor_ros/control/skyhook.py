@@ -4,10 +4,10 @@ The ideal skyhook force on the seat is -c_sky z'_s (a damper to an inertial "sky
 m_s z''_s = ... - c_s ec - u_c (eq. 18 sign), the demanded damper force is F* = c_sky z'_s:
 
 * ``ideal`` actuator: u_c = c_sky z'_s, added to the passive damper c_s ec the plant keeps.
-* ``semi-active``: the realisable damper force follows from F* by the dissipativity rule of model.md §8
-  (control/actuator.py): if z'_s ec > 0 (F* opposes the relative motion) the damper gives F* within
-  [c_min |ec|, max(F_max, c_min |ec|)]; otherwise it goes to its off state c_min ec. This is the continuous
-  ("clipped") Karnopp skyhook, not the two-state on-off variant.
+* ``semi-active``: the realisable damper force follows from F* by the dissipativity rule (docs/model.md,
+  controlled seat; control/actuator.py): if z'_s ec > 0 (F* opposes the relative motion) the damper gives F*
+  within [c_min |ec|, max(F_max, c_min |ec|)]; otherwise it goes to its off state c_min ec. This is the
+  continuous ("clipped") Karnopp skyhook, not the two-state on-off variant.
 """
 
 from __future__ import annotations
