@@ -1,7 +1,7 @@
 """Cost of the Fuzzy-PID gain scheduler and controller update, with scikit-fuzzy's compute() for comparison.
 
 Usage: ``.venv/bin/python benchmarks/bench_fuzzy.py [--n 200000]``. Prints microseconds per call.
-Target (issue 3): <= 3 us per evaluation of all three gains; the 1 kHz loop calls update() once per exchange.
+Target: <= 3 us per evaluation of all three gains; the 1 kHz loop calls update() once per exchange.
 """
 
 from __future__ import annotations

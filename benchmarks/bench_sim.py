@@ -1,4 +1,4 @@
-"""Wall time and real-time factor of in-process runs (issue 2 performance target: ≥ 100× real time).
+"""Wall time and real-time factor of in-process runs (performance target: ≥ 100× real time).
 
 Measures, for the 3-D model with the NSS seat (60 s recorded + 10 s warm-up, the paper's base case) and a few
 other cases (controlled seats: the fused closed loop of sim/_fused.py, and once the per-step path the node

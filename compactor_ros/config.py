@@ -398,7 +398,7 @@ def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _cross_checks(cfg: Config) -> None:
-    """Relations between parameters that no single range can express (spec/model.md §3, §7)."""
+    """Relations between parameters that no single range can express (docs/model.md)."""
     g = cfg.get
     soil = "soil.drum"
     if g(f"{soil}.k_es") is not None:
@@ -406,7 +406,7 @@ def _cross_checks(cfg: Config) -> None:
         if abs(eps - g(f"{soil}.epsilon")) > 0.005:
             raise ConfigError(
                 f"{soil}.epsilon: {g(f'{soil}.epsilon')} is inconsistent with "
-                f"k_ps/(k_es + k_ps) = {eps:.3f} (model.md §3: epsilon is not independent)"
+                f"k_ps/(k_es + k_ps) = {eps:.3f} (docs/model.md, drum on soil: epsilon is not independent)"
             )
     if g("seat.nss.a") is not None:
         a, b1, b2 = g("seat.nss.a"), g("seat.nss.beta1"), g("seat.nss.beta2")

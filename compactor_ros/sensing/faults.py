@@ -5,7 +5,7 @@ Pure (no rclpy, no messages, no files). A node feeds every message of one stream
 is usable, whether the controller must be passive (``safe()``), and returns a :class:`FaultEvent` exactly
 once when an episode starts and once when it ends, which the node logs and puts on its diagnostics.
 
-Fault kinds (issue 7): non-finite values (NaN/Inf), a stale stream (no message for ``stale_after_s`` of
+Fault kinds: non-finite values (NaN/Inf), a stale stream (no message for ``stale_after_s`` of
 receive time), out-of-order or repeated ``header.stamp``, saturation (``|x| >= saturation``) and a stuck
 sensor (the same value ``stuck_n`` times in a row). An episode opens at the first bad sample and closes after
 ``recover_after_n`` consecutive good samples; the whole episode, recovery samples included, is recorded in
@@ -263,7 +263,7 @@ def valid_segments(mask: Sequence[bool] | np.ndarray, min_len: int = 1) -> list[
 
 
 class SensorMonitor:
-    """Supervise one sensor stream (issue 7): detect faults, keep episodes, decide the safe state.
+    """Supervise one sensor stream: detect faults, keep episodes, decide the safe state.
 
     Parameters
     ----------

@@ -4,7 +4,7 @@ streaming resampler that brings such a stream back onto a uniform grid for the I
 Pure functions over numpy arrays; every random draw comes from a ``numpy.random.Generator``
 (``np.random.default_rng(seed)``), so a seed reproduces a stream exactly. Use it to turn a simulated,
 perfectly sampled acceleration into what a MEMS accelerometer on a seat would deliver, and feed that to
-the controller/metrics in wall-clock mode (issue 7).
+the controller/metrics in wall-clock mode (docs/sensors.md).
 """
 
 from __future__ import annotations
