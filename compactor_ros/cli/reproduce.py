@@ -13,8 +13,8 @@ from typing import Any
 
 from compactor_ros.config import load_config
 from compactor_ros.errors import ConfigError
+from compactor_ros.jsonutil import json_safe
 from compactor_ros.study.cases import Plan, with_plan_overrides
-from compactor_ros.study.report import json_safe
 from compactor_ros.study.reproduce import reproduce
 from compactor_ros.study.runner import default_workers
 

@@ -1,404 +1,448 @@
-"""Diagnosis and admissible calibration of the estimated parameters (model.md §7, §10, §11; issue 6).
+"""``compactor calibrate``: fit ``estimate`` parameters inside their documented ranges.
 
-Two parts:
+Two modes share one fitting engine (:func:`compactor_ros.study.fit.fit`: differential evolution over the
+ranges, then a bounded trust-region polish, identifiability from the Jacobian at the optimum):
 
-* **Diagnosis** — why the 2-D/3-D passive seat is rough and peaks near 1.5 Hz: the linear modes of the
-  assembled model (:func:`modal_table`: frequency, damping ratio, the DOFs that carry the kinetic energy, the
-  seat's share), and a set of diagnostic runs (:func:`diagnose`) that vary one suspect at a time (terrain
-  class and envelopment, seat damping, end-stops) and report the seat and cab-floor r.m.s., the PSD peaks,
-  the end-stop statistics and the part of the seat response a *linear* seat would give for the simulated
-  floor motion (the 1-DOF base-excitation transmissibility, a textbook result) — the excess is what the
-  end-stop impacts add.
-* **Calibration** (:func:`calibrate`) — moves only ``estimate`` values inside their config ranges, in the
-  order of model.md §10: I_cy (``vehicle.inertia.cab_pitch``), then Bekker n (``soil.wheel.n``), then the
-  passive-seat k_s, and finally the §7 seat fallback (k_s ≈ 15 kN/m with c_s = 600–800 N s/m; c_s is tagged
-  ``paper`` in config but §7 offers it as the fallback and its config range reaches 800). The target is the
-  paper's PSD peak *frequency* of the passive seat on the 2-D and 3-D models (Table 6: 1.899 Hz), never an
-  amplitude; a stage stops the search when the peak sits within half a PSD bin of the target.
+* **targets** (:func:`calibrate_targets`) — metrics of named cases (vehicle model, seat, overrides) against
+  target values with weights (:mod:`compactor_ros.study.targets`); every evaluation simulates every fitted
+  case over the terrain seeds through :func:`compactor_ros.study.runner.run_configs` (process pool or
+  Dask). Targets with weight 0 are held out: reported at the start and the end, never fitted.
+* **system identification** (:func:`calibrate_bag`) — a recorded bag with seat and cab-floor IMUs: the
+  recorded floor acceleration drives the seat rig (``rig.kind = samples``), and the seat parameters are
+  fitted to the recorded seat acceleration sample by sample (:mod:`compactor_ros.study.sysid`).
 
-Numbers come from runs of :func:`compactor_ros.study.runner.run_tasks`; the paper's values are read from
-:mod:`compactor_ros.study.paper` and used as the target frequency only.
+Bounds are the parameters' ``range`` in config/compactor.yaml; only keys tagged ``estimate`` with a range
+can be fitted (docs/calibration.md).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from compactor_ros.config import Config, load_config
+from compactor_ros.config import Config
 from compactor_ros.errors import ConfigError
-from compactor_ros.study import paper
-from compactor_ros.study.runner import SimTask, run_tasks
+from compactor_ros.study.fit import FitResult, fit, identifiability
+from compactor_ros.study.runner import Progress, run_configs
+from compactor_ros.study.targets import Targets, case_metrics
 
 __all__ = [
-    "FALLBACK",
-    "ORDER",
-    "Stage",
-    "calibrate",
-    "calibrated_yaml",
-    "diagnose",
-    "modal_table",
-    "run_diag",
-    "transmissibility",
+    "TARGET_REL_SD",
+    "ParamSpec",
+    "calibrate_bag",
+    "calibrate_targets",
+    "evaluate_targets",
+    "param_specs",
 ]
 
-#: Calibration knobs in the order of model.md §10 (key, grid points over its config range).
-ORDER: tuple[tuple[str, tuple[float, ...]], ...] = (
-    ("vehicle.inertia.cab_pitch", (400.0, 450.0, 500.0, 550.0, 600.0, 650.0, 700.0)),
-    ("soil.wheel.n", (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1)),
-    ("seat.k_s", (5800.0, 8000.0, 10000.0, 12500.0, 15000.0)),
-)
-#: model.md §7 seat fallback: k_s ≈ 15 kN/m with c_s = 600–800 N s/m.
-FALLBACK: tuple[tuple[float, float], ...] = ((15000.0, 600.0), (15000.0, 700.0), (15000.0, 800.0))
+#: Assumed standard deviation of a weight-1 target, relative to its value, for the parameter uncertainty
+#: (a weight w is read as the inverse variance w/σ² of its target).
+TARGET_REL_SD = 0.02
+PSD_FMAX = 10.0  # Hz of the PSD kept per run (the targets' peaks lie below it)
 
 
-def modal_table(cfg: Config, model: str | None = None, n: int = 8) -> list[dict[str, Any]]:
-    """Linear modes of the assembled vehicle + passive seat about static equilibrium (model.md §11).
+@dataclass(frozen=True)
+class ParamSpec:
+    """A fitted parameter: key, unit, documented range and starting value."""
 
-    Parameters
-    ----------
-    cfg
-        Configuration.
-    model : {'1d', '2d', '3d'}, optional
-        Vehicle model (default ``run.model``).
-    n
-        Number of modes returned (lowest first).
+    key: str
+    unit: str
+    lo: float
+    hi: float
+    x0: float
+    why: str
 
-    Returns
-    -------
-    list of dict
-        Per mode: ``f_hz`` (undamped [Hz]), ``zeta`` (modal damping ratio of the linear C, from the
-        state-space eigenvalues [-]), ``dominant`` (DOF → share of the modal kinetic energy, shares ≥ 5 %),
-        ``seat_share`` (the seat DOF's share [-]) and ``seat_over_floor`` (|z_s/z_cs| in the mode shape [-]).
-    """
-    from scipy.linalg import eig
 
-    from compactor_ros.model.geometry import build_vehicle, eigenfrequencies, linear_matrices, static_solve
-
-    vm = static_solve(build_vehicle(cfg, model=model))
-    dofs, M, K, C = linear_matrices(vm, damping=True)
-    f, phi = eigenfrequencies(M, K)
-    # damped modes: state-space eigenvalues s = −ζω ± jω√(1−ζ²); match each to the nearest undamped mode
-    nd = len(dofs)
-    A = np.block([[np.zeros((nd, nd)), np.eye(nd)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
-    lam = eig(A, right=False)
-    lam = lam[np.imag(lam) > 1e-9]
-    wn = np.abs(lam)
-    zeta = -np.real(lam) / np.maximum(wn, 1e-12)
-    s = dofs.index("z_s")
-    out = []
-    for i in range(min(n, nd)):
-        v = phi[:, i]
-        ke = v * (M @ v)  # modal kinetic-energy split (sums to 1 for M-normalised shapes)
-        ke = ke / ke.sum()
-        j = int(np.argmin(np.abs(wn / (2 * np.pi) - f[i])))
-        floor = float(vm.seat_base_row @ v)
-        out.append({
-            "f_hz": float(f[i]), "zeta": float(zeta[j]) if lam.size else math.nan,
-            "dominant": {d: round(float(e), 3) for d, e in zip(dofs, ke, strict=True) if e >= 0.05},
-            "seat_share": float(ke[s]),
-            "seat_over_floor": float(abs(v[s]) / abs(floor)) if abs(floor) > 1e-12 else math.inf,
-        })
+def param_specs(cfg: Config, keys: Sequence[str]) -> list[ParamSpec]:
+    """Validate ``--params``: known keys, tagged ``estimate``, numeric, with a range holding the value."""
+    if not keys:
+        raise ConfigError("--params: give at least one KEY")
+    out: list[ParamSpec] = []
+    for raw in keys:
+        p = cfg.param(raw)  # unknown key -> ConfigError naming it
+        key = p.key
+        if any(s.key == key for s in out):
+            raise ConfigError(f"--params: {key} given twice")
+        if p.tag != "estimate":
+            raise ConfigError(f"--params: {key} is tagged '{p.tag}', only 'estimate' parameters are fitted")
+        if p.range is None or p.choices is not None:
+            raise ConfigError(f"--params: {key} has no documented range to fit within")
+        v = cfg.get(key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"--params: {key} is not numeric")
+        lo, hi = float(p.range[0]), float(p.range[1])
+        if not lo < hi:
+            raise ConfigError(f"--params: {key} has an empty range [{lo}, {hi}]")
+        if not lo <= float(v) <= hi:
+            raise ConfigError(f"--params: {key} = {v} is outside its range [{lo:g}, {hi:g}]")
+        out.append(ParamSpec(key, p.unit, lo, hi, float(v), p.why))
     return out
 
 
-def transmissibility(f: np.ndarray, fn: float, zeta: float) -> np.ndarray:
-    """1-DOF base-excitation acceleration transmissibility |z̈_s/z̈_cs| (textbook, e.g. Rao §3.6).
-
-    Parameters
-    ----------
-    f
-        Frequencies [Hz].
-    fn
-        Seat natural frequency √(k_s/m_s)/2π [Hz].
-    zeta
-        Seat damping ratio c_s/(2√(k_s m_s)) [-].
-
-    Returns
-    -------
-    ndarray
-        |(1 + 2jζr)/(1 − r² + 2jζr)|, r = f/fn [-].
-    """
-    r = np.asarray(f, dtype=float) / fn
-    return np.abs((1 + 2j * zeta * r) / (1 - r**2 + 2j * zeta * r))
+def _with(cfg: Config, specs: Sequence[ParamSpec], x: Sequence[float]) -> Config:
+    return cfg.with_overrides({s.key: float(v) for s, v in zip(specs, x, strict=True)})
 
 
-def run_diag(task: SimTask) -> dict[str, Any]:
-    """Worker: simulate one configuration; seat metrics, seat and floor PSDs, the linear-seat prediction.
+def evaluate_targets(
+    cfg: Config,
+    targets: Targets,
+    specs: Sequence[ParamSpec],
+    xs: Sequence[Sequence[float]],
+    *,
+    cases: Sequence[str] | None = None,
+    seeds: int | None = None,
+    workers: int = 1,
+    dask: Any = None,
+) -> list[dict[str, dict[str, float]]]:
+    """Metrics per case (name → metric → value) for each parameter vector, all runs in one batch."""
+    names = list(cases) if cases is not None else list(targets.cases)
+    cfgs, where = [], []
+    for j, x in enumerate(xs):
+        for name, _, c in targets.case_configs(_with(cfg, specs, x), names, seeds):
+            cfgs.append(c)
+            where.append((j, name))
+    res = run_configs(cfgs, workers=workers, dask=dask, psd_fmax=PSD_FMAX)
+    out: list[dict[str, dict[str, float]]] = [{} for _ in xs]
+    for j in range(len(xs)):
+        for name in names:
+            out[j][name] = case_metrics([r for r, w in zip(res, where, strict=True) if w == (j, name)])
+    return out
 
-    Returns
-    -------
-    dict
-        ``a_rms``, ``a_w``, ``floor_a_rms`` [m/s²], ``psd_peak_hz``, ``floor_psd_peak_hz`` [Hz], ``psd_peak``
-        [m² s⁻³], ``linear_a_rms`` (√∫ G_floor |T|² df for the seat's own k_s, c_s, m_s [m/s²]),
-        ``plant`` (end-stop and contact statistics) and the PSDs (``f``, ``G_seat``, ``G_floor``) to 10 Hz.
-    """
-    from compactor_ros.comfort.psd import welch_psd
-    from compactor_ros.sim import simulate
 
-    cfg = load_config(None, overrides=task.values)
-    res = simulate(cfg)
-    fs = 1.0 / float(cfg.get("run.dt_exchange"))
-    seg, ov = float(cfg.get("comfort.psd_segment_s")), float(cfg.get("comfort.psd_overlap"))
-    ps = welch_psd(res.seat_acc, fs, segment_s=seg, overlap=ov)
-    pf = welch_psd(res.floor_acc, fs, segment_s=seg, overlap=ov)
-    f, gs, gf = np.asarray(ps.f), np.asarray(ps.G), np.asarray(pf.G)
-    m_s, k_s, c_s = (float(cfg.get(k)) for k in ("seat.mass", "seat.k_s", "seat.c_s"))
-    fn = math.sqrt(k_s / m_s) / (2 * math.pi)
-    z = c_s / (2 * math.sqrt(k_s * m_s))
-    df = float(f[1] - f[0])
-    lin = math.sqrt(float(np.sum(gf * transmissibility(f, fn, z) ** 2)) * df)
-    c = res.comfort()
-    d = c.to_dict()
-    keep = f <= 10.0
-    lo = (f > 0.2) & keep
+def _residual(targets: Targets, metrics: dict[str, dict[str, float]]) -> np.ndarray:
+    r = []
+    for t in targets.fitted:
+        v = metrics[t.case][t.metric]
+        r.append(math.sqrt(t.weight) * (v - t.value) / t.value if math.isfinite(v) else 10.0)
+    return np.asarray(r, dtype=float)
+
+
+def _bar(total: int, label: str, progress: bool) -> Progress:
+    return Progress(total, label, enabled=progress)
+
+
+def _expected_evaluations(n: int, maxiter: int, popsize: int, polish: int, global_search: bool) -> int:
+    npop = max(5, popsize * n)
+    return 1 + (npop * (maxiter + 1) if global_search else 0) + (polish + 2) * (n + 1)
+
+
+def _summary(specs: Sequence[ParamSpec], fr: FitResult, ident: dict[str, Any]) -> dict[str, Any]:
+    keys = [s.key for s in specs]
     return {
-        "a_rms": float(d["a_rms"]), "a_w": float(d["a_w"]), "floor_a_rms": float(np.sqrt(np.mean(
-            res.floor_acc ** 2))), "psd_peak_hz": float(d["psd_peak_hz"]), "psd_peak": float(d["psd_peak"]),
-        "floor_psd_peak_hz": float(f[lo][np.argmax(gf[lo])]), "linear_a_rms": lin,
-        "seat_fn_hz": fn, "seat_zeta": z, "plant": dict(res.plant_stats),
-        "f": f[keep].tolist(), "G_seat": gs[keep].tolist(), "G_floor": gf[keep].tolist(),
+        "params": {k: float(v) for k, v in zip(keys, fr.x, strict=True)},
+        "initial": {s.key: s.x0 for s in specs},
+        "bounds": {s.key: [s.lo, s.hi] for s in specs},
+        "units": {s.key: s.unit for s in specs},
+        "residual": {
+            "cost": fr.cost,
+            "cost_initial": fr.cost0,
+            "norm": float(np.linalg.norm(fr.residual)),
+            "norm_initial": math.sqrt(2 * fr.cost0),
+            "components": [float(v) for v in fr.residual],
+        },
+        "identifiability": ident,
+        "evaluations": fr.evaluations,
+        "stages": fr.stages,
     }
 
 
-def _run(configs: Sequence[Config], workers: int) -> list[dict[str, Any]]:
-    return run_tasks(run_diag, [SimTask.from_config(c) for c in configs], workers=workers)
-
-
-#: Diagnostic variants: label → overrides over the base (one suspect at a time).
-DIAG_VARIANTS: dict[str, dict[str, Any]] = {
-    "base": {},
-    "terrain class C (half the class-D amplitude; 'paper' tag, diagnosis only)": {"terrain.iso_class": "C"},
-    "no envelopment (envelope_length 0)": {"terrain.envelope_length": 0.0},
-    "envelope_length 0.4 m (range end)": {"terrain.envelope_length": 0.4},
-    "softer, wider end-stops (0.08 m, 5e4 N/m; range ends)": {"seat.end_stop.clearance": 0.08,
-                                                              "seat.end_stop.k": 5.0e4},
-    "seat damping c_s 400 (zeta 0.28)": {"seat.c_s": 400.0},
-    "I_cy 700": {"vehicle.inertia.cab_pitch": 700.0},
-    "Bekker n 1.1": {"soil.wheel.n": 1.1},
-    "seat k_s 15 kN/m, c_s 700 (model.md §7 fallback)": {"seat.k_s": 15000.0, "seat.c_s": 700.0},
-}
-
-
-def diagnose(cfg: Config, models: Sequence[str] = ("1d", "2d", "3d"), workers: int = 1,
-             variants: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
-    """Modal tables and one-suspect-at-a-time runs of the passive seat.
+def calibrate_targets(
+    cfg: Config,
+    targets: Targets,
+    keys: Sequence[str],
+    *,
+    seeds: int | None = None,
+    workers: int = 1,
+    dask: Any = None,
+    progress: bool = False,
+    seed: int = 0,
+    maxiter: int = 8,
+    popsize: int = 5,
+    polish: int = 6,
+    global_search: bool = True,
+    transmissibility: bool = True,
+) -> dict[str, Any]:
+    """Fit ``keys`` so that the cases' metrics meet the fitted targets; report the held-out ones too.
 
     Parameters
     ----------
     cfg
-        Base configuration (its run length and seed are used).
-    models
-        Vehicle models.
-    workers
-        Local worker processes.
-    variants
-        Label → overrides (default :data:`DIAG_VARIANTS`; the 1-D model skips its pitch/wheel knobs).
-
-    Returns
-    -------
-    dict
-        ``modes`` (model → :func:`modal_table`) and ``runs`` (list of {model, variant, overrides, result}).
-    """
-    variants = DIAG_VARIANTS if variants is None else variants
-    base = cfg.with_overrides({"run.seat": "passive"})
-    modes = {m: modal_table(base, m) for m in models}
-    jobs: list[tuple[str, str, dict[str, Any]]] = []
-    for m in models:
-        for label, ov in variants.items():
-            if m == "1d" and any(k.startswith(("vehicle.inertia", "soil.wheel")) for k in ov):
-                continue
-            jobs.append((m, label, ov))
-    res = _run([base.with_overrides({**ov, "run.model": m}) for m, _, ov in jobs], workers)
-    runs = [{"model": m, "variant": label, "overrides": ov,
-             "result": {k: v for k, v in r.items() if k not in ("f", "G_seat", "G_floor")}}
-            for (m, label, ov), r in zip(jobs, res, strict=True)]
-    return {"modes": modes, "runs": runs}
-
-
-@dataclass
-class Stage:
-    """One calibration stage: the knob(s) tried, every candidate's peak frequencies, the choice."""
-
-    name: str
-    candidates: list[dict[str, Any]]
-    chosen: dict[str, Any]
-    reached: bool
-
-
-def _peak(results: Sequence[dict[str, Any]]) -> float:
-    """Peak frequency [Hz] of the seed-averaged raw seat PSD (0.2–10 Hz)."""
-    f = np.asarray(results[0]["f"])
-    g = np.mean([np.asarray(r["G_seat"]) for r in results], axis=0)
-    sel = f > 0.2
-    return float(f[sel][np.argmax(g[sel])])
-
-
-def calibrate(cfg: Config, *, seeds: int = 2, workers: int = 1, models: Sequence[str] = ("2d", "3d"),
-              target_hz: float | None = None, tol_hz: float | None = None) -> dict[str, Any]:
-    """Move the §10 knobs in order until the passive seat's PSD peak sits at the paper's frequency.
-
-    Parameters
-    ----------
-    cfg
-        Base configuration (run length, seed; its current knob values are the starting point).
+        Base configuration (``--config``/``--set``): its values of ``keys`` are the starting point.
+    targets
+        A loaded targets file.
+    keys
+        Parameters to fit (``estimate`` with a range).
     seeds
-        Terrain seeds averaged in each candidate's PSD.
-    workers
-        Local worker processes.
-    models
-        Models whose peak frequencies are matched (Table 6: 2-D and 3-D at 1.899 Hz).
-    target_hz
-        Target peak frequency [Hz] (default: Table 6's 2-D/3-D value, a comparison target, never a model
-        input).
-    tol_hz
-        Acceptance: |f_peak − target| ≤ tol for every model (default Δf/2 of the PSD).
+        Terrain seeds per case (default: the file's ``seeds``).
+    workers, dask
+        Local processes or a Dask scheduler (:func:`compactor_ros.study.runner.run_configs`).
+    progress
+        Progress bar on stderr.
+    seed
+        Seed of the optimiser's population (the fit is deterministic for it).
+    maxiter, popsize, polish
+        Differential-evolution generations, population per parameter, polish iterations.
+    global_search
+        ``False``: local polish from the starting point only.
+    transmissibility
+        Also run the first passive case at the start and the fitted values for the seat/floor
+        transmissibility of the report.
 
     Returns
     -------
     dict
-        ``stages`` (per §10 knob and the §7 fallback: candidates with their peak frequency per model and the
-        objective max |f − target|), ``values`` (key → {from, to}), ``reached`` and the 1-D peak of the
-        final set (reported, not matched: its knob k_s is shared).
-
-    Notes
-    -----
-    Each stage tries its knob's grid with the earlier knobs at their chosen values and keeps the value with
-    the smallest objective (ties: the smaller move from the default). A stage that reaches the tolerance ends
-    the search; later knobs stay at their defaults (model.md §10: the earlier knobs are preferred).
+        ``params``, ``initial``, ``bounds``, ``residual``, ``targets`` (per target: value, initial, fitted,
+        errors, fitted or held out), ``identifiability``, ``evaluations``, ``runs``, ``wall_s``, ...
     """
-    target = float(target_hz if target_hz is not None else paper.TABLE6["3d"]["psd_peak_hz"].value)
-    tol = float(tol_hz if tol_hz is not None else 0.5 / float(cfg.get("comfort.psd_segment_s")))
-    base = cfg.with_overrides({"run.seat": "passive"})
-    seed0 = int(base.get("run.seed"))
-    for key, grid in ORDER:
-        p = base.param(key)
-        if p.range is None or not all(p.range[0] <= v <= p.range[1] for v in grid):
-            raise ConfigError(f"{key}: calibration grid outside the config range {p.range}")
-    chosen: dict[str, Any] = {}
-    stages: list[Stage] = []
+    t0 = time.perf_counter()
+    specs = param_specs(cfg, keys)
+    n_seeds = targets.seeds if seeds is None else int(seeds)
+    if n_seeds < 1:
+        raise ConfigError(f"--seeds: must be a positive integer, got {n_seeds}")
+    fit_cases = sorted({t.case for t in targets.fitted}, key=list(targets.cases).index)
+    per_eval = len(fit_cases) * n_seeds
+    bar = _bar(
+        _expected_evaluations(len(specs), maxiter, popsize, polish, global_search) * per_eval,
+        "calibrate",
+        progress,
+    )
 
-    def evaluate(cands: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        cfgs, idx = [], []
-        for i, ov in enumerate(cands):
-            for m in models:
-                for s in range(seeds):
-                    cfgs.append(base.with_overrides({**chosen, **ov, "run.model": m, "run.seed": seed0 + s}))
-                    idx.append((i, m))
-        res = _run(cfgs, workers)
-        out = []
-        for i, ov in enumerate(cands):
-            peaks = {m: _peak([r for r, (j, mm) in zip(res, idx, strict=True) if j == i and mm == m])
-                     for m in models}
-            a = {m: float(np.mean([r["a_rms"] for r, (j, mm) in zip(res, idx, strict=True)
-                                   if j == i and mm == m])) for m in models}
-            out.append({"set": ov, "peak_hz": peaks, "a_rms": a,
-                        "objective_hz": max(abs(v - target) for v in peaks.values())})
-        return out
+    def batch(xs: list[np.ndarray]) -> list[np.ndarray]:
+        ms = evaluate_targets(
+            cfg, targets, specs, xs, cases=fit_cases, seeds=n_seeds, workers=workers, dask=dask
+        )
+        return [_residual(targets, m) for m in ms]
 
-    def move(ov: dict[str, Any]) -> float:
-        return sum(abs(v - base.param(k).default) / (base.param(k).range[1] - base.param(k).range[0])
-                   for k, v in ov.items())
-
-    reached = False
-    steps = [(key, [{key: v} for v in grid]) for key, grid in ORDER]
-    steps.append(("seat fallback (model.md §7: k_s, c_s)",
-                  [{"seat.k_s": k, "seat.c_s": c} for k, c in FALLBACK]))
-    for name, cands in steps:
-        ev = evaluate(cands)
-        best = min(ev, key=lambda e: (round(e["objective_hz"], 6), move(e["set"])))
-        ok = best["objective_hz"] <= tol + 1e-9
-        improves = not stages or best["objective_hz"] < stages[-1].chosen["objective_hz"] - 1e-9
-        if improves:
-            chosen.update(best["set"])
-        stages.append(Stage(name, ev, best if improves else stages[-1].chosen, ok))
-        if ok:
-            reached = True
-            break
-    final = base.with_overrides(chosen)
-    one_d = _run([final.with_overrides({"run.model": "1d", "run.seed": seed0 + s}) for s in range(seeds)],
-                 workers)
-    return {
-        "target_hz": target, "tol_hz": tol, "models": list(models), "seeds": seeds,
-        "stages": [{"name": s.name, "candidates": s.candidates, "chosen": s.chosen, "reached": s.reached}
-                   for s in stages],
-        "values": {k: {"from": base.param(k).default, "to": v} for k, v in chosen.items()},
-        "reached": reached,
-        "one_d_peak_hz": _peak(one_d), "one_d_target_hz": float(paper.TABLE6["1d"]["psd_peak_hz"].value),
+    try:
+        fr = fit(
+            batch,
+            [s.x0 for s in specs],
+            [(s.lo, s.hi) for s in specs],
+            seed=seed,
+            maxiter=maxiter,
+            popsize=popsize,
+            polish_nfev=polish,
+            global_search=global_search,
+            on_batch=lambda k: bar.update(k * per_eval),
+        )
+    finally:
+        bar.close()
+    ident = identifiability(fr, [s.key for s in specs], rel_sd=TARGET_REL_SD)
+    both = evaluate_targets(cfg, targets, specs, [fr.x0, fr.x], seeds=n_seeds, workers=workers, dask=dask)
+    rows = []
+    for t in targets.targets:
+        v0, v1 = both[0][t.case][t.metric], both[1][t.case][t.metric]
+        c = targets.cases[t.case]
+        rows.append(
+            {
+                "label": t.label,
+                "case": t.case,
+                "model": c.model,
+                "seat": c.seat,
+                "metric": t.metric,
+                "target": t.value,
+                "initial": v0,
+                "fitted": v1,
+                "weight": t.weight,
+                "source": t.source,
+                "role": "fitted" if t.weight > 0 else "held out",
+                "error_pct_initial": 100 * (v0 - t.value) / t.value,
+                "error_pct": 100 * (v1 - t.value) / t.value,
+            }
+        )
+    out = {
+        "mode": "targets",
+        "targets_file": targets.path,
+        "targets_source": targets.source,
+        **_summary(specs, fr, ident),
+        "targets": rows,
+        "seeds": n_seeds,
+        "seed": seed,
+        "runs": fr.evaluations * per_eval + 2 * len(targets.cases) * n_seeds,
+        "config_source": cfg.source,
+        "target_rel_sd": TARGET_REL_SD,
+        "cases": {
+            k: {"model": c.model, "seat": c.seat, "overrides": c.overrides} for k, c in targets.cases.items()
+        },
     }
+    if transmissibility:
+        out["transmissibility"] = _vehicle_transmissibility(cfg, targets, specs, fr, n_seeds, workers, dask)
+    out["wall_s"] = time.perf_counter() - t0
+    return out
 
 
-def calibrated_yaml(result: dict[str, Any], reasons: dict[str, str] | None = None) -> str:
-    """A user config (plain values) of a :func:`calibrate` result, each entry commented.
+def _vehicle_transmissibility(
+    cfg: Config,
+    targets: Targets,
+    specs: Sequence[ParamSpec],
+    fr: FitResult,
+    seeds: int,
+    workers: int,
+    dask: Any,
+) -> dict[str, Any] | None:
+    """√(G_seat/G_floor) of the first passive case (seed 0) at the initial and the fitted parameters."""
+    from compactor_ros.study.diagnose import run_diag
+    from compactor_ros.study.runner import SimTask, run_tasks
+
+    name = next((k for k, c in targets.cases.items() if c.seat == "passive"), None)
+    if name is None:
+        return None
+    cs = [targets.case_configs(_with(cfg, specs, x), [name], 1)[0][2] for x in (fr.x0, fr.x)]
+    res = run_tasks(run_diag, [SimTask.from_config(c) for c in cs], workers=min(workers, 2), dask=dask)
+    f = np.asarray(res[0]["f"])
+    curves = {}
+    for lab, r in zip(("initial", "fitted"), res, strict=True):
+        gs, gf = np.asarray(r["G_seat"]), np.asarray(r["G_floor"])
+        curves[lab] = np.sqrt(gs / np.maximum(gf, 1e-30)).tolist()
+    return {"case": name, "f": f.tolist(), **curves, "kind": "sqrt(G_seat / G_floor), simulated"}
+
+
+def calibrate_bag(
+    cfg: Config,
+    bag: str,
+    keys: Sequence[str],
+    *,
+    seat: str = "passive",
+    seat_topic: str = "/seat/imu",
+    floor_topic: str = "/cab_floor/imu",
+    workers: int = 1,
+    dask: Any = None,
+    progress: bool = False,
+    seed: int = 0,
+    maxiter: int = 8,
+    popsize: int = 5,
+    polish: int = 8,
+    global_search: bool = True,
+    warmup_s: float | None = None,
+) -> dict[str, Any]:
+    """System identification: replay the recorded floor through the seat rig, fit the seat to the record.
 
     Parameters
     ----------
-    result
-        Output of :func:`calibrate`.
-    reasons
-        Optional key → extra comment text.
+    cfg
+        Base configuration; ``run.seat`` is set to ``seat``, the rig to the recorded floor.
+    bag
+        rosbag2 (MCAP file or directory) with both IMU topics (sensor_msgs/msg/Imu, gravity included).
+    keys
+        Seat parameters to fit (``estimate`` with a range).
+    seat
+        Seat mechanics of the record: 'passive' or 'nss'.
+    seat_topic, floor_topic
+        IMU topics.
+    warmup_s
+        Start of the compared interval [s]: the rig's start transient (the seat starts at rest) is skipped;
+        default six decay times 2 m_s/c_s of the starting seat, at least 2 s, at most a third of the record.
 
     Returns
     -------
-    str
-        YAML text loadable with ``--config``.
+    dict
+        As :func:`calibrate_targets`, with ``targets`` describing the time-domain fit (NMSE, R², a_rms) and
+        ``transmissibility`` (measured and simulated |H1(f)| before and after the fit).
     """
-    reasons = reasons or {}
-    lines = ["# Calibrated parameter set (compactor_ros.study.calibrate; model.md §7, §10).",
-             f"# Target: passive-seat PSD peak frequency {result['target_hz']:.3f} Hz on the "
-             f"{'/'.join(result['models'])} models (Table 6), +-{result['tol_hz']:.3f} Hz; amplitudes are not"
-             " matched.", "# Only 'estimate' values inside their config ranges, plus the model.md §7 seat "
-             "fallback (k_s, c_s)."]
-    tree: dict[str, Any] = {}
-    for key, v in result["values"].items():
-        if v["to"] == v["from"]:
-            continue  # a stage that kept its default writes nothing
-        node = tree
-        *heads, leaf = key.split(".")
-        for h in heads:
-            node = node.setdefault(h, {})
-        extra = f"; {reasons[key]}" if key in reasons else ""
-        node[leaf] = f"{v['to']:g}  # {key} from {v['from']:g} to {v['to']:g}{extra}"
+    from compactor_ros.study import sysid
 
-    def emit(node: dict[str, Any], depth: int) -> None:
-        for k, v in node.items():
-            if isinstance(v, dict):
-                lines.append("  " * depth + f"{k}:")
-                emit(v, depth + 1)
-            else:
-                lines.append("  " * depth + f"{k}: {v}")
+    t0 = time.perf_counter()
+    if seat not in ("passive", "nss"):
+        raise ConfigError(f"--seat: {seat!r} is not one of passive, nss")
+    rec = sysid.read_recording(
+        bag, seat_topic=seat_topic, floor_topic=floor_topic, gravity=float(cfg.get("gravity"))
+    )
+    if warmup_s is None:
+        from compactor_ros.study.diagnose import seat_spring_damper
 
-    emit(tree, 0)
-    return "\n".join(lines) + "\n"
+        c_s = seat_spring_damper(cfg.with_overrides({"run.seat": seat}))[1]
+        span = float(min(rec.t_floor[-1], rec.t_seat[-1]))
+        warmup_s = float(min(max(2.0, 12.0 * float(cfg.get("seat.mass")) / c_s), span / 3))
+    base = sysid.rig_config(cfg, rec, seat=seat, warmup_s=warmup_s)
+    specs = param_specs(base, keys)
+    meas = rec.seat_on(sysid.sim_times(base))
+    scale = float(np.sqrt(np.mean(meas**2)))
+    if not scale > 0:
+        raise ConfigError(f"{bag}: {seat_topic}: the recorded seat acceleration is zero")
+    norm = 1.0 / (scale * math.sqrt(meas.size))
+    bar = _bar(
+        _expected_evaluations(len(specs), maxiter, popsize, polish, global_search), "calibrate", progress
+    )
 
+    def batch(xs: list[np.ndarray]) -> list[np.ndarray]:
+        sims = sysid.run_rig(
+            base,
+            rec,
+            [{s.key: float(v) for s, v in zip(specs, x, strict=True)} for x in xs],
+            workers=workers,
+            dask=dask,
+        )
+        return [(s - meas) * norm for s in sims]
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m compactor_ros.study.calibrate``: diagnose, calibrate, print JSON, optionally write YAML."""
-    import argparse
-    import json
-
-    ap = argparse.ArgumentParser(prog="python -m compactor_ros.study.calibrate", description=__doc__)
-    ap.add_argument("--config", help="user YAML over config/compactor.yaml")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--no-diagnose", action="store_true")
-    ap.add_argument("--yaml", metavar="FILE", help="write the calibrated set as a user config here")
-    a = ap.parse_args(argv)
-    cfg = load_config(a.config)
-    out: dict[str, Any] = {}
-    if not a.no_diagnose:
-        out["diagnosis"] = diagnose(cfg, workers=a.workers)
-    out["calibration"] = calibrate(cfg, seeds=a.seeds, workers=a.workers)
-    if a.yaml:
-        with open(a.yaml, "w") as fh:
-            fh.write(calibrated_yaml(out["calibration"]))
-    print(json.dumps(out, indent=1, default=float))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    try:
+        fr = fit(
+            batch,
+            [s.x0 for s in specs],
+            [(s.lo, s.hi) for s in specs],
+            seed=seed,
+            maxiter=maxiter,
+            popsize=popsize,
+            polish_nfev=polish,
+            global_search=global_search,
+            on_batch=bar.update,
+        )
+    finally:
+        bar.close()
+    ident = identifiability(fr, [s.key for s in specs], rel_sd=None)
+    sims = sysid.run_rig(
+        base,
+        rec,
+        [{s.key: float(v) for s, v in zip(specs, x, strict=True)} for x in (fr.x0, fr.x)],
+        workers=workers,
+        dask=dask,
+    )
+    nmse = [float(np.mean((s - meas) ** 2) / scale**2) for s in sims]
+    rms_sim = [float(np.sqrt(np.mean(s**2))) for s in sims]
+    rows = [
+        {
+            "label": "seat acceleration NMSE",
+            "metric": "nmse",
+            "target": 0.0,
+            "initial": nmse[0],
+            "fitted": nmse[1],
+            "role": "fitted",
+            "weight": 1.0,
+            "source": f"{bag} {seat_topic}",
+        },
+        {
+            "label": "seat a_rms",
+            "metric": "a_rms",
+            "target": scale,
+            "initial": rms_sim[0],
+            "fitted": rms_sim[1],
+            "role": "fitted (implied)",
+            "weight": 0.0,
+            "source": f"{bag} {seat_topic}",
+            "error_pct_initial": 100 * (rms_sim[0] - scale) / scale,
+            "error_pct": 100 * (rms_sim[1] - scale) / scale,
+        },
+    ]
+    fs = 1.0 / float(base.get("run.dt_exchange"))
+    floor = rec.floor_on(sysid.sim_times(base))
+    out = {
+        "mode": "bag",
+        "bag": str(bag),
+        "seat": seat,
+        "topics": {"seat": seat_topic, "floor": floor_topic},
+        **_summary(specs, fr, ident),
+        "targets": rows,
+        "r2": {"initial": 1 - nmse[0], "fitted": 1 - nmse[1]},
+        "seed": seed,
+        "runs": fr.evaluations + 2,
+        "config_source": cfg.source,
+        "recording": rec.describe(),
+        "compared_s": float(meas.size / fs),
+        "transmissibility": sysid.transmissibility_h1(floor, meas, sims, fs),
+    }
+    out["wall_s"] = time.perf_counter() - t0
+    return out

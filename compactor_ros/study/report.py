@@ -8,13 +8,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from compactor_ros.errors import ConfigError
+from compactor_ros.jsonutil import json_safe
 from compactor_ros.study import paper
 from compactor_ros.study.cases import MODEL_LABEL, SEAT_LABEL, Case
 
-__all__ = ["fms", "fmt", "json_safe", "markdown", "write_report"]
+__all__ = ["fms", "fmt", "markdown", "write_report"]
 
 def fmt(x: Any, nd: int = 3) -> str:
     if x is None:
@@ -66,19 +65,6 @@ def write_report(out_dir: str | Path, comp: dict[str, Any], cases: Sequence[Case
     (out / "REPORT.md").write_text(markdown(comp, figs))
     paths["report"] = str(out / "REPORT.md")
     return paths
-
-
-def json_safe(x: Any) -> Any:
-    """JSON-safe: NaN/inf → None, tuples → lists."""
-    if isinstance(x, dict):
-        return {str(k): json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, np.generic):
-        return json_safe(x.item())
-    return x
 
 
 def _headlines(c: dict[str, Any]) -> list[str]:

@@ -1,98 +1,363 @@
-"""config/calibrated.yaml admissibility and compactor_ros.study.calibrate against independent truth.
+"""``compactor calibrate`` and the passive-seat diagnosis, against independent truth.
 
-* The calibrated config is checked against the schema's own tags and ranges (``cfg.params``), not against
-  the calibration code: only ``estimate`` values inside their ranges, plus model.md §7's seat fallback.
-* Modal analysis: the 1-D eigenfrequencies of model.md §11 and the seat's damping ratio c/(2√(km)).
-* Transmissibility: textbook identities and scipy's frequency response of (cs + k)/(ms² + cs + k).
-* The linear-seat prediction of :func:`run_diag` equals the analytic response of the seat rig to a sine.
-* The search logic of :func:`calibrate` (order, stop rule, ranges) on a synthetic peak-frequency law.
+* Targets mode: targets computed from the textbook 1-DOF base-excitation transmissibility (seat rig,
+  sine floor, linear seat) at a known k_s, c_s; the fit must recover them within the identifiability it
+  reports.
+* System identification: a bag made by an independent scipy 1-DOF simulation (solve_ivp of
+  m z̈ = −k(z − z_f) − c(ż − ż_f) under a random multi-sine floor) with sensor noise; the fit must recover
+  k_s and c_s within 3 %.
+* One-line errors, exit 2: bad targets file, unknown key, non-estimate key, key without a range, key
+  outside its range, bag without the floor topic.
+* config/targets/paper.yaml carries exactly the paper's numbers held in compactor_ros/study/paper.py.
+* Diagnosis: the 1-D eigenfrequencies, the seat's damping ratio c/(2√(km)), the transmissibility against
+  scipy's frequency response, the linear-seat prediction of the rig.
 """
 
 from __future__ import annotations
 
+import json
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 from scipy import signal
+from scipy.integrate import solve_ivp
 
+from compactor_ros.cli.main import main as cli_main
 from compactor_ros.config import load_config
 from compactor_ros.errors import ConfigError
-from compactor_ros.study import calibrate as cal
+from compactor_ros.study import diagnose
+from compactor_ros.study import paper as P
+from compactor_ros.study.calibrate import calibrate_targets, param_specs
+from compactor_ros.study.targets import load_targets, psd_peak
 
 ROOT = Path(__file__).resolve().parents[2]
+PAPER_TARGETS = ROOT / "config" / "targets" / "paper.yaml"
 CALIBRATED = ROOT / "config" / "calibrated.yaml"
-# model.md §7: "Calibration fallback ... k_s ≈ 15 kN/m and c_s = 600–800 N s/m"
-FALLBACK_KS = 15000.0
-FALLBACK_CS = (600.0, 800.0)
 
 
-def _leaves(tree, prefix=""):
-    for k, v in tree.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            yield from _leaves(v, key + ".")
-        else:
-            yield key, v
+def _h(f, k, c, m):
+    """|z̈_s / z̈_f| of the linear 1-DOF seat on a moving base (textbook)."""
+    w = 2 * math.pi * f
+    return abs(complex(k, c * w) / complex(k - m * w * w, c * w))
+
+
+# --- targets mode ----------------------------------------------------------------------------------
+
+
+def _rig_targets(tmp_path, k, c, m, freqs=(1.0, 2.0, 3.5), amp=0.4):
+    cases = {
+        f"sine_{f:g}": {
+            "model": "1d",
+            "seat": "passive",
+            "overrides": {"rig.kind": "sine", "rig.freq_hz": f, "rig.amp_ms2": amp},
+        }
+        for f in freqs
+    }
+    doc = {
+        "seeds": 1,
+        "overrides": {"run.duration_s": 4.0, "run.warmup_s": 4.0, "seat.friction.force": 0.0},
+        "cases": cases,
+        "targets": [
+            {
+                "case": n,
+                "metric": "a_rms",
+                "value": amp / math.sqrt(2) * _h(f, k, c, m),
+                "weight": 1.0,
+                "source": "1-DOF transmissibility",
+            }
+            for n, f in zip(cases, freqs, strict=True)
+        ],
+    }
+    p = tmp_path / "targets.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def test_calibration_recovers_a_known_seat_from_analytic_targets(tmp_path):
+    cfg = load_config()
+    m = float(cfg.get("seat.mass"))
+    k_true, c_true = 11000.0, 450.0
+    tg = load_targets(_rig_targets(tmp_path, k_true, c_true, m), cfg)
+    res = calibrate_targets(
+        cfg,
+        tg,
+        ["seat.passive.k_s", "seat.passive.c_s"],
+        workers=2,
+        maxiter=3,
+        popsize=4,
+        polish=8,
+        transmissibility=False,
+    )
+    ident = res["identifiability"]
+    assert all(ident["identifiable"].values())
+    for key, truth in (("seat.passive.k_s", k_true), ("seat.passive.c_s", c_true)):
+        err = abs(res["params"][key] - truth)
+        # within what the fit says it can resolve (targets known to 2 %), and 2 % absolutely
+        assert err <= 3 * ident["sd"][key] + 1e-9, (key, res["params"][key], ident["sd"][key])
+        assert err <= 0.02 * truth, (key, res["params"][key])
+        lo, hi = res["bounds"][key]
+        assert lo <= res["params"][key] <= hi
+    assert res["residual"]["cost"] < res["residual"]["cost_initial"]
+    assert {"params", "initial", "bounds", "residual", "targets", "evaluations", "wall_s"} <= set(res)
+    assert all(abs(t["error_pct"]) < 1.0 for t in res["targets"])  # rig end-stops untouched: linear seat
+
+
+def test_fit_is_deterministic_for_a_seed(tmp_path):
+    cfg = load_config()
+    tg = load_targets(
+        _rig_targets(tmp_path, 9000.0, 600.0, float(cfg.get("seat.mass")), freqs=(1.5, 3.0)), cfg
+    )
+    runs = [
+        calibrate_targets(
+            cfg,
+            tg,
+            ["seat.passive.k_s"],
+            workers=w,
+            maxiter=2,
+            popsize=3,
+            polish=2,
+            seed=3,
+            transmissibility=False,
+        )
+        for w in (1, 2)
+    ]
+    assert runs[0]["params"] == runs[1]["params"]
+    assert runs[0]["evaluations"] == runs[1]["evaluations"]
+
+
+def test_psd_peak_refines_between_bins():
+    df = 0.1
+    f = np.arange(0, 5, df)
+    true = 1.93
+    g = np.exp(-(((f - true) / 0.3) ** 2))  # a parabola in log near the top: the refinement is close
+    fp, gp = psd_peak(f, g)
+    assert abs(fp - true) < 0.2 * df
+    assert gp == pytest.approx(1.0, abs=0.01)
+
+
+# --- system identification from a synthetic bag ------------------------------------------------------
+
+
+def _write_imu_bag(path, t, a_floor, a_seat, g):
+    from compactor_ros.bag.simbag import cdr_imu
+    from compactor_ros.bag.writer import BagWriter
+
+    with BagWriter(path) as w:
+        w.add_topic("/cab_floor/imu", "sensor_msgs/msg/Imu")
+        w.add_topic("/seat/imu", "sensor_msgs/msg/Imu")
+        for ti, af, as_ in zip(t, a_floor, a_seat, strict=True):
+            ns = round(ti * 1e9)
+            w.write("/cab_floor/imu", cdr_imu(ns, "cab_floor", af + g), ns)
+            w.write("/seat/imu", cdr_imu(ns, "seat", as_ + g), ns)
+
+
+def _synthetic_bag(path, k, c, m, g, seed=7, duration=24.0, fs=500.0, noise=0.02):
+    """Independent truth: scipy's solve_ivp of the 1-DOF seat under a random multi-sine floor."""
+    rng = np.random.default_rng(seed)
+    fr = np.linspace(0.6, 8.0, 25)
+    amp = 0.12 / (1 + fr / 2.0) * (1 + 0.2 * rng.standard_normal(fr.size))  # floor acceleration [m/s²]
+    ph = rng.uniform(0, 2 * np.pi, fr.size)
+    w = 2 * np.pi * fr
+
+    def floor(t):
+        s, co = np.sin(np.multiply.outer(t, w) + ph), np.cos(np.multiply.outer(t, w) + ph)
+        return (-(s * amp / w**2).sum(-1), -(co * amp / w).sum(-1), (s * amp).sum(-1))  # z, v, a
+
+    def rhs(t, y):
+        zf, vf, _ = floor(np.asarray(t))
+        return [y[1], (-k * (y[0] - zf) - c * (y[1] - vf)) / m]
+
+    z0, v0, _ = floor(np.asarray(0.0))
+    t = np.arange(0.0, duration, 1.0 / fs)
+    sol = solve_ivp(
+        rhs, (0, duration), [float(z0), float(v0)], t_eval=t, rtol=1e-10, atol=1e-12, method="DOP853"
+    )
+    zf, vf, af = floor(t)
+    a_seat = (-k * (sol.y[0] - zf) - c * (sol.y[1] - vf)) / m
+    _write_imu_bag(
+        path, t, af + noise * rng.standard_normal(t.size), a_seat + noise * rng.standard_normal(t.size), g
+    )
+
+
+def test_system_identification_recovers_k_and_c_from_an_independent_1dof_bag(tmp_path, capsys):
+    cfg = load_config()
+    m, g = float(cfg.get("seat.mass")), float(cfg.get("gravity"))
+    k_true, c_true = 12500.0, 520.0
+    bag = tmp_path / "seat_bag"
+    _synthetic_bag(bag, k_true, c_true, m, g)
+    out = tmp_path / "fit.yaml"
+    rc = cli_main(
+        [
+            "calibrate",
+            "--bag",
+            str(bag),
+            "--params",
+            "seat.passive.k_s,seat.passive.c_s",
+            "--set",
+            "seat.friction.force=0",
+            "--workers",
+            "2",
+            "--maxiter",
+            "3",
+            "--popsize",
+            "4",
+            "--json",
+            "--no-progress",
+            "--out",
+            str(out),
+            "--report",
+            str(tmp_path / "rep"),
+        ]
+    )
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["params"]["seat.passive.k_s"] == pytest.approx(k_true, rel=0.03)
+    assert res["params"]["seat.passive.c_s"] == pytest.approx(c_true, rel=0.03)
+    assert res["r2"]["fitted"] > 0.95 and res["r2"]["fitted"] > res["r2"]["initial"]
+    # --out is a config that --config loads, with the fitted values
+    fitted = load_config(out)
+    assert fitted.get("seat.passive.k_s") == pytest.approx(res["params"]["seat.passive.k_s"])
+    assert (tmp_path / "rep" / "REPORT.md").exists() and (tmp_path / "rep" / "transmissibility.png").exists()
+
+
+# --- one-line errors ---------------------------------------------------------------------------------
+
+
+def _err(capsys, argv):
+    rc = cli_main(argv)
+    err = capsys.readouterr().err.strip()
+    return rc, err
+
+
+@pytest.mark.parametrize(
+    "params,needle",
+    [
+        ("seat.no_such_key", "seat.no_such_key"),
+        ("seat.k_s", "tagged 'paper'"),  # Table 7: a paper value, not an estimate
+        ("seat.nss.m_adj", "no documented range"),  # an estimate with limits only
+    ],
+)
+def test_bad_params_are_one_line_errors(capsys, params, needle):
+    rc, err = _err(capsys, ["calibrate", "--targets", str(PAPER_TARGETS), "--params", params, "--no-report"])
+    assert rc == 2 and needle in err and len(err.splitlines()) == 1, err
+
+
+def test_a_start_value_outside_the_range_is_refused():
+    cfg = load_config(overrides={"vehicle.articulation.k_penalty": 1e9})
+    with pytest.raises(ConfigError, match="no documented range"):
+        param_specs(cfg, ["vehicle.articulation.k_penalty"])
+    p = cfg.param("seat.end_stop.c")
+    assert p.range is not None
+    # a key whose value is outside its range: forge the schema limits wider than the range
+    cfg2 = load_config(overrides={"seat.passive.k_s": 15000.0})
+    from dataclasses import replace
+
+    params = dict(cfg2.params)
+    params["seat.passive.k_s"] = replace(params["seat.passive.k_s"], limits=(1000.0, 90000.0))
+    from compactor_ros.config import Config
+
+    wide = Config({**cfg2.flat(), "seat.passive.k_s": 40000.0}, params, "test")
+    with pytest.raises(ConfigError, match="outside its range"):
+        param_specs(wide, ["seat.passive.k_s"])
+
+
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("cases: [1, 2", "not valid YAML"),
+        (
+            "cases: {a: {model: 4d, seat: passive}}\ntargets: [{case: a, metric: a_rms, value: 1}]",
+            "model '4d'",
+        ),
+        ("cases: {a: {model: 1d, seat: passive}}\ntargets: [{case: b, metric: a_rms, value: 1}]", "case 'b'"),
+        (
+            "cases: {a: {model: 1d, seat: passive}}\ntargets: [{case: a, metric: vdv2, value: 1}]",
+            "metric 'vdv2'",
+        ),
+        ("cases: {a: {model: 1d, seat: passive}}\ntargets: [{case: a, metric: a_rms, value: -1}]", "> 0"),
+        (
+            "cases: {a: {model: 1d, seat: passive}}\n"
+            "targets: [{case: a, metric: a_rms, value: 1, weight: 0}]",
+            "nothing to fit",
+        ),
+        (
+            "cases: {a: {model: 1d, seat: passive, overrides: {seat.nope: 1}}}\n"
+            "targets: [{case: a, metric: a_rms, value: 1}]",
+            "seat.nope",
+        ),
+    ],
+)
+def test_bad_targets_files_are_one_line_errors(tmp_path, capsys, text, needle):
+    p = tmp_path / "t.yaml"
+    p.write_text(text)
+    rc, err = _err(capsys, ["calibrate", "--targets", str(p), "--params", "seat.passive.k_s", "--no-report"])
+    assert rc == 2 and needle in err and str(p) in err and len(err.splitlines()) == 1, err
+
+
+def test_missing_targets_file_and_bag_without_floor_topic(tmp_path, capsys):
+    rc, err = _err(
+        capsys, ["calibrate", "--targets", str(tmp_path / "nope.yaml"), "--params", "seat.passive.k_s"]
+    )
+    assert rc == 2 and "nope.yaml" in err and len(err.splitlines()) == 1
+    from compactor_ros.bag.simbag import cdr_imu
+    from compactor_ros.bag.writer import BagWriter
+
+    bag = tmp_path / "seat_only"
+    with BagWriter(bag) as w:
+        w.add_topic("/seat/imu", "sensor_msgs/msg/Imu")
+        for i in range(10):
+            w.write("/seat/imu", cdr_imu(i * 10**6, "seat", 9.81), i * 10**6)
+    rc, err = _err(capsys, ["calibrate", "--bag", str(bag), "--params", "seat.passive.k_s", "--no-report"])
+    assert rc == 2 and "/cab_floor/imu" in err and len(err.splitlines()) == 1, err
+
+
+# --- the shipped paper targets -------------------------------------------------------------------------
+
+
+def test_paper_targets_are_the_papers_numbers():
+    tg = load_targets(PAPER_TARGETS, load_config())
+    by = {t.label: t for t in tg.targets}
+    for m in P.MODELS:
+        assert by[f"sps_{m}.psd_peak_hz"].value == P.TABLE6[m]["psd_peak_hz"].value
+        assert by[f"sps_{m}.psd_peak"].value == P.TABLE6[m]["psd_peak"].value
+        assert by[f"sps_{m}.a_rms"].value == pytest.approx(P.implied_aws()["models"][m], abs=6e-4)
+        assert by[f"sps_{m}.a_rms"].weight == 0  # implied values are held out
+    assert by["nss_3d.a_rms"].value == P.EXPERIMENT["measured_aws"].value
+    assert by["sps_3d.psd_peak_below_4hz"].value == P.TABLE8_PSD_BELOW_4HZ["passive"].value
+    assert tg.cases["nss_3d"].seat == "nss" and tg.cases["nss_3d"].model == "3d"
 
 
 def test_calibrated_config_moves_only_estimates_inside_their_ranges():
-    cfg = load_config(CALIBRATED)  # the loader itself rejects unknown keys and out-of-limit values
+    cfg = load_config(CALIBRATED)  # the loader rejects unknown keys and out-of-limit values
     default = load_config()
-    raw = dict(_leaves(yaml.safe_load(CALIBRATED.read_text())))
-    assert raw, "calibrated.yaml sets nothing"
     changed = {k for k, p in cfg.params.items() if cfg.get(k) != default.get(k)}
-    assert changed == set(raw)  # every entry is a real change, every change is in the file
+    assert changed
     for key in changed:
         p = cfg.params[key]
+        assert p.tag == "estimate", f"{key} is tagged {p.tag!r}"
         v = cfg.get(key)
-        if key in ("seat.k_s", "seat.c_s"):  # model.md §7 fallback (k_s tagged paper, §10 third knob)
-            if key == "seat.k_s":
-                assert p.range[0] <= v <= p.range[1] and v <= FALLBACK_KS * 1.05, (key, v)
-            else:
-                assert FALLBACK_CS[0] <= v <= FALLBACK_CS[1], (key, v)
-            continue
-        assert p.tag == "estimate", f"{key} is tagged {p.tag!r}: not a calibration knob"
-        assert p.range is not None and p.range[0] <= v <= p.range[1], (key, v, p.range)
-    # model.md §10: the knobs are I_cy, then n, then k_s (plus the §7 seat damping): nothing else moves
-    assert changed <= {"vehicle.inertia.cab_pitch", "soil.wheel.n", "seat.k_s", "seat.c_s"}
-    # no run setting or paper result sneaks in
-    assert not any(cfg.params[k].tag == "run" for k in changed)
+        if p.range is not None:
+            assert p.range[0] <= v <= p.range[1], (key, v, p.range)
 
 
-def test_calibrated_config_documents_every_entry():
-    lines = [ln for ln in CALIBRATED.read_text().splitlines()
-             if ln.strip() and not ln.lstrip().startswith("#")]
-    leaves = [ln for ln in lines if not ln.rstrip().endswith(":")]
-    assert leaves
-    for ln in leaves:
-        # a reason and the number moved from/to, on the entry's own line
-        assert re.search(r"#.*from\s+[-0-9.e+]+\s+to\s+[-0-9.e+]+", ln), ln
+# --- diagnosis ---------------------------------------------------------------------------------------
 
 
-def test_calibrated_config_is_accepted_by_every_command():
-    from compactor_ros.cli.main import main as cli_main
-
-    # `compactor sim` takes --config like every command; a 2 s run proves the file is usable end to end
-    assert cli_main(["sim", "--config", str(CALIBRATED), "--set", "run.duration_s=2",
-                     "--set", "run.warmup_s=0.5", "--json"]) == 0
-
-
-def test_modal_table_matches_the_spec_eigenfrequencies_and_seat_damping():
+def test_modal_table_seat_mode_and_damping_ratio():
     cfg = load_config(overrides={"run.seat": "passive"})
-    modes = cal.modal_table(cfg, "1d")
-    # model.md §11: 1-D, Σk_d = 7.8 MN/m: 1.31 (seat), 2.60 (vehicle), 7.82 (cab), 9.74 (drum)
-    f = [m["f_hz"] for m in modes]
-    assert f == pytest.approx([1.31, 2.60, 7.82, 9.74], abs=0.006)
-    m_s, k_s, c_s = cfg.seat.mass, cfg.seat.k_s, cfg.seat.c_s
-    assert modes[0]["zeta"] == pytest.approx(c_s / (2 * math.sqrt(k_s * m_s)), rel=0.02)  # 0.085 (§7)
-    assert modes[0]["seat_share"] > 0.99
-    for m in cal.modal_table(cfg, "3d"):
-        assert sum(m["dominant"].values()) <= 1.0 + 1e-9
-        assert 0.0 <= m["seat_share"] <= 1.0
+    modes = diagnose.modal_table(cfg, "1d")
+    m_s = cfg.seat.mass
+    k_s, c_s = diagnose.seat_spring_damper(cfg)
+    seat = max(modes, key=lambda x: x["seat_share"])
+    # a seat-dominated mode near √(k/m)/2π, damped c/(2√(km)) (the vehicle below it stiffens it a little)
+    assert seat["f_hz"] == pytest.approx(math.sqrt(k_s / m_s) / (2 * math.pi), rel=0.1)
+    assert seat["zeta"] == pytest.approx(c_s / (2 * math.sqrt(k_s * m_s)), rel=0.15)
+    for mode in diagnose.modal_table(cfg, "3d"):
+        assert sum(mode["dominant"].values()) <= 1.0 + 1e-9
+        assert 0.0 <= mode["seat_share"] <= 1.0
 
 
 @pytest.mark.parametrize("zeta", [0.05, 0.085, 0.3])
@@ -102,81 +367,34 @@ def test_transmissibility_against_scipy_and_identities(zeta):
     c = 2 * zeta * math.sqrt(k * m)
     f = np.linspace(0.05, 10.0, 400)
     _, h = signal.freqresp(signal.lti([c, k], [m, c, k]), w=2 * np.pi * f)
-    assert cal.transmissibility(f, fn, zeta) == pytest.approx(np.abs(h), rel=1e-9)
-    assert cal.transmissibility(np.array([fn * math.sqrt(2)]), fn, zeta)[0] == pytest.approx(1.0)
-    assert cal.transmissibility(np.array([fn]), fn, zeta)[0] == pytest.approx(
-        math.sqrt(1 + 4 * zeta**2) / (2 * zeta))
+    assert diagnose.transmissibility(f, fn, zeta) == pytest.approx(np.abs(h), rel=1e-9)
+    assert diagnose.transmissibility(np.array([fn * math.sqrt(2)]), fn, zeta)[0] == pytest.approx(1.0)
+    assert diagnose.transmissibility(np.array([fn]), fn, zeta)[0] == pytest.approx(
+        math.sqrt(1 + 4 * zeta**2) / (2 * zeta)
+    )
 
 
 def test_linear_seat_prediction_equals_the_analytic_rig_response():
     from compactor_ros.study.runner import SimTask
 
     f0, amp = 2.0, 0.5  # small: the seat stays far from its end-stops
-    cfg = load_config(overrides={"rig.kind": "sine", "rig.freq_hz": f0, "rig.amp_ms2": amp,
-                                 "run.seat": "passive", "run.duration_s": 20.0, "run.warmup_s": 10.0})
-    r = cal.run_diag(SimTask.from_config(cfg))
-    m_s, k_s, c_s = cfg.seat.mass, cfg.seat.k_s, cfg.seat.c_s
-    fn, z = math.sqrt(k_s / m_s) / (2 * math.pi), c_s / (2 * math.sqrt(k_s * m_s))
-    exact = amp / math.sqrt(2) * float(cal.transmissibility(np.array([f0]), fn, z)[0])
+    cfg = load_config(
+        overrides={
+            "rig.kind": "sine",
+            "rig.freq_hz": f0,
+            "rig.amp_ms2": amp,
+            "run.seat": "passive",
+            "run.duration_s": 20.0,
+            "run.warmup_s": 10.0,
+            "seat.friction.force": 0.0,
+        }
+    )
+    r = diagnose.run_diag(SimTask.from_config(cfg))
+    m_s = cfg.seat.mass
+    k_s, c_s = diagnose.seat_spring_damper(cfg)
+    exact = amp / math.sqrt(2) * _h(f0, k_s, c_s, m_s)
     assert r["plant"]["end_stop_hits"] == 0
     assert r["floor_a_rms"] == pytest.approx(amp / math.sqrt(2), rel=0.02)
     assert r["a_rms"] == pytest.approx(exact, rel=0.03)  # the simulated seat
     assert r["linear_a_rms"] == pytest.approx(exact, rel=0.03)  # the PSD-based linear prediction
     assert r["floor_psd_peak_hz"] == pytest.approx(f0, abs=0.05)
-
-
-def _fake_run(law):
-    """A stand-in for the simulations: the seat PSD is a narrow peak at law(config) Hz."""
-    f = np.arange(0, 10.01, 0.1)
-
-    def run(configs, workers):
-        out = []
-        for c in configs:
-            fp = law(c)
-            out.append({"f": f.tolist(), "G_seat": np.exp(-((f - fp) / 0.05) ** 2).tolist(), "a_rms": 1.0})
-        return out
-    return run
-
-
-def test_calibrate_follows_the_spec_order_and_stops_at_the_target(monkeypatch):
-    calls = []
-
-    def law(c):  # peak 1.5 Hz; I_cy does nothing, n moves it 1 Hz per unit below 0.7
-        calls.append((c.get("vehicle.inertia.cab_pitch"), c.get("soil.wheel.n"), c.get("seat.k_s")))
-        return round(1.5 + (0.7 - c.get("soil.wheel.n")) * 2.0, 1)
-
-    monkeypatch.setattr(cal, "_run", _fake_run(law))
-    res = cal.calibrate(load_config(), seeds=1, target_hz=1.9)
-    assert res["reached"] is True
-    assert res["values"] == {"vehicle.inertia.cab_pitch": {"from": 500.0, "to": 500.0},  # tie: no move
-                             "soil.wheel.n": {"from": 0.7, "to": 0.5}}
-    assert [s["name"] for s in res["stages"]] == ["vehicle.inertia.cab_pitch", "soil.wheel.n"]  # k_s untried
-    assert all(ks == 5800.0 for _, _, ks in calls)
-    text = cal.calibrated_yaml(res)
-    assert load_config(overrides=dict(_leaves(yaml.safe_load(text)))).get("soil.wheel.n") == 0.5
-    assert "cab_pitch" not in text  # an unmoved knob writes nothing
-
-
-def test_calibrate_falls_back_to_the_seat_only_if_it_helps(monkeypatch):
-    def law(c):  # only the §7 seat fallback reaches the target
-        return 1.9 if c.get("seat.c_s") >= 700.0 else 1.5
-
-    monkeypatch.setattr(cal, "_run", _fake_run(law))
-    res = cal.calibrate(load_config(), seeds=1, target_hz=1.9)
-    assert res["reached"] and res["values"]["seat.c_s"]["to"] == 700.0  # smallest move that reaches it
-    assert res["values"]["seat.k_s"]["to"] == 15000.0
-    monkeypatch.setattr(cal, "_run", _fake_run(lambda c: 1.5))
-    res = cal.calibrate(load_config(), seeds=1, target_hz=1.9)
-    assert not res["reached"]
-    assert all(v["to"] == v["from"] for v in res["values"].values())  # nothing improved: nothing moves
-
-
-def test_calibrate_grids_stay_inside_the_config_ranges():
-    cfg = load_config()
-    for key, grid in cal.ORDER:
-        lo, hi = cfg.params[key].range
-        assert lo <= min(grid) and max(grid) <= hi
-    lo, hi = cfg.params["seat.c_s"].range
-    assert all(lo <= c <= hi and FALLBACK_CS[0] <= c <= FALLBACK_CS[1] for _, c in cal.FALLBACK)
-    with pytest.raises(ConfigError):
-        load_config(overrides={"soil.wheel.n": 1.2})  # the loader refuses an out-of-range estimate

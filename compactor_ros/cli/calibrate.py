@@ -1,0 +1,172 @@
+"""``compactor calibrate``: fit ``estimate`` parameters inside their ranges to targets or to a recorded bag.
+
+Module level imports no numerics (the command's function imports them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from compactor_ros.cli._args import add_config_args, load_cli_config
+
+__all__ = ["add_parser", "main"]
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``compactor calibrate``."""
+    p = subparsers.add_parser(
+        "calibrate",
+        help="fit estimated parameters to target metrics or to a recorded bag (system id)",
+        description="Fit parameters tagged 'estimate' inside their documented ranges: either to target "
+        "metrics of named cases (--targets FILE.yaml, e.g. config/targets/paper.yaml) or, by "
+        "system identification, to a bag with seat and cab-floor IMUs (--bag BAG: the recorded "
+        "floor drives the seat rig). Differential evolution then a bounded least-squares "
+        "polish; deterministic for --seed. Writes a Markdown + PNG report (--report DIR) and "
+        "optionally a config YAML (--out) that --config loads.",
+    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--targets", metavar="FILE", help="targets YAML (cases, metrics, values, weights)")
+    src.add_argument(
+        "--bag", metavar="BAG", help="rosbag2 with seat and cab-floor IMUs (system identification)"
+    )
+    p.add_argument(
+        "--params",
+        required=True,
+        metavar="KEY[,KEY...]",
+        help="comma list of 'estimate' parameters to fit (bounds = their config ranges)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        metavar="N",
+        help="terrain seeds per case (targets mode; default: the file's 'seeds')",
+    )
+    par = p.add_mutually_exclusive_group()
+    par.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: CPU count)")
+    par.add_argument("--dask", metavar="ADDR", help="run the simulations on this Dask scheduler")
+    p.add_argument("--seat-topic", default="/seat/imu", help="seat IMU topic (bag mode; default /seat/imu)")
+    p.add_argument(
+        "--floor-topic",
+        default="/cab_floor/imu",
+        help="cab-floor IMU topic (bag mode; default /cab_floor/imu)",
+    )
+    p.add_argument(
+        "--seat",
+        choices=("passive", "nss"),
+        default="passive",
+        help="seat mechanics of the recorded seat (bag mode; default passive)",
+    )
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="optimiser seed (default 0)")
+    p.add_argument(
+        "--maxiter",
+        type=int,
+        default=8,
+        metavar="N",
+        help="differential-evolution generations (default 8; 0 = local polish only)",
+    )
+    p.add_argument(
+        "--popsize", type=int, default=5, metavar="N", help="population per fitted parameter (default 5)"
+    )
+    p.add_argument("--out", metavar="FILE.yaml", help="write the fitted set as a config YAML for --config")
+    p.add_argument(
+        "--report",
+        default="calibration",
+        metavar="DIR",
+        help="directory of REPORT.md, calibration.json and PNGs (default calibration/)",
+    )
+    p.add_argument("--no-report", action="store_true", help="write no report directory")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_config_args(p)
+    p.set_defaults(func=main)
+    return p
+
+
+def main(args: argparse.Namespace) -> int:
+    """Entry point of ``compactor calibrate``."""
+    import json
+
+    from compactor_ros.errors import ConfigError
+    from compactor_ros.jsonutil import json_safe
+    from compactor_ros.study import calibrate as cal
+    from compactor_ros.study.calreport import calibrated_yaml, write_report
+    from compactor_ros.study.runner import default_workers
+
+    cfg = load_cli_config(args)
+    keys = [k.strip() for k in str(args.params).split(",") if k.strip()]
+    for name in ("maxiter", "popsize"):
+        v = getattr(args, name)
+        if v < (0 if name == "maxiter" else 1):
+            raise ConfigError(f"--{name}: must be {'>= 0' if name == 'maxiter' else '>= 1'}, got {v}")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers: must be a positive integer, got {args.workers}")
+    workers = args.workers if args.workers is not None else default_workers()
+    common = dict(
+        workers=workers,
+        dask=args.dask,
+        progress=not args.no_progress,
+        seed=args.seed,
+        maxiter=max(args.maxiter, 1),
+        popsize=args.popsize,
+        global_search=args.maxiter > 0,
+    )
+    if args.targets:
+        from compactor_ros.study.targets import load_targets
+
+        targets = load_targets(args.targets, cfg)
+        cal.param_specs(cfg, keys)  # bad keys fail before any run
+        if args.seeds is not None and args.seeds < 1:
+            raise ConfigError(f"--seeds: must be a positive integer, got {args.seeds}")
+        res = cal.calibrate_targets(cfg, targets, keys, seeds=args.seeds, **common)
+    else:
+        res = cal.calibrate_bag(
+            cfg,
+            args.bag,
+            keys,
+            seat=args.seat,
+            seat_topic=args.seat_topic,
+            floor_topic=args.floor_topic,
+            **common,
+        )
+    if args.out:
+        text = calibrated_yaml(cfg, res)
+        try:
+            with open(args.out, "w") as fh:
+                fh.write(text)
+        except OSError as exc:
+            raise ConfigError(f"--out {args.out}: cannot write ({exc.strerror})") from None
+        res["out"] = args.out
+    if not args.no_report:
+        res["report"] = write_report(args.report, res)
+    if args.json:
+        print(json.dumps(json_safe(res), indent=1, allow_nan=False))
+    else:
+        print(_human(res))
+    sys.stdout.flush()
+    return 0
+
+
+def _human(res: dict[str, Any]) -> str:
+    lines = [
+        f"compactor calibrate ({res['mode']}): {res['evaluations']} evaluations, {res['runs']} runs, "
+        f"{res['wall_s']:.1f} s; cost {res['residual']['cost_initial']:.4g} -> {res['residual']['cost']:.4g}"
+    ]
+    ident = res["identifiability"]
+    for k, v in res["params"].items():
+        lo, hi = res["bounds"][k]
+        lines.append(
+            f"  {k} = {v:.6g} {res['units'][k]} (from {res['initial'][k]:.6g}; range [{lo:g}, {hi:g}]; "
+            f"sd {ident['sd'][k]:.3g}{'' if ident['identifiable'][k] else ', NOT identifiable'})"
+        )
+    for t in res["targets"]:
+        lines.append(
+            f"  {t['role']:>16}: {t['label']}: target {t['target']:.4g}, initial {t['initial']:.4g}, "
+            f"fitted {t['fitted']:.4g}"
+        )
+    if res.get("out"):
+        lines.append(f"  wrote {res['out']}")
+    if res.get("report"):
+        lines.append(f"  report {res['report']['report']}")
+    return "\n".join(lines)

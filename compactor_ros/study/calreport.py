@@ -1,0 +1,244 @@
+"""The files of a calibration: the fitted config YAML, REPORT.md, calibration.json and PNG figures."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.config import Config
+from compactor_ros.errors import ConfigError
+from compactor_ros.jsonutil import json_safe
+
+__all__ = ["calibrated_yaml", "write_report"]
+
+
+def _yaml_scalar(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (int, str)):
+        return json.dumps(v) if isinstance(v, str) else str(v)
+    return json.dumps(v)
+
+
+def calibrated_yaml(cfg: Config, res: dict[str, Any]) -> str:
+    """A user config: the base's own changes (``--config``/``--set``, run settings excluded) + the fit.
+
+    Every fitted entry carries its start value, range, standard error and the fit's source on its line;
+    loading the file with ``--config`` reproduces the fitted parameter set.
+    """
+    src = res.get("targets_file") or res.get("bag")
+    lines = [
+        f"# Fitted by `compactor calibrate` ({res['mode']} mode) from {src}.",
+        f"# Base configuration: {res.get('config_source')}; {res['evaluations']} evaluations, "
+        f"cost {res['residual']['cost_initial']:.4g} -> {res['residual']['cost']:.4g}.",
+        "# See docs/calibration.md. Values outside the fit are the base configuration's own.",
+    ]
+    if res["mode"] == "targets":
+        fitted = [t["label"] for t in res["targets"] if t["role"] == "fitted"]
+        held = [t["label"] for t in res["targets"] if t["role"] != "fitted"]
+        lines.append(f"# Fitted targets: {', '.join(fitted)}.")
+        if held:
+            lines.append(f"# Held-out targets (not fitted): {', '.join(held)}.")
+    values: dict[str, tuple[Any, str]] = {}
+    for key, p in cfg.params.items():
+        v = cfg.get(key)
+        if p.tag != "run" and v != p.default and key not in res["params"]:
+            values[key] = (v, "from the base configuration")
+    ident = res["identifiability"]
+    for key, v in res["params"].items():
+        lo, hi = res["bounds"][key]
+        values[key] = (
+            float(v),
+            f"fitted from {res['initial'][key]:g}, range [{lo:g}, {hi:g}], "
+            f"sd {ident['sd'][key]:.3g} {res['units'][key]}".rstrip(),
+        )
+    tree: dict[str, Any] = {}
+    for key in sorted(values):
+        node = tree
+        *heads, leaf = key.split(".")
+        for h in heads:
+            node = node.setdefault(h, {})
+        node[leaf] = values[key]
+
+    def emit(node: dict[str, Any], depth: int) -> None:
+        for k, v in node.items():
+            if isinstance(v, dict):
+                lines.append("  " * depth + f"{k}:")
+                emit(v, depth + 1)
+            else:
+                lines.append("  " * depth + f"{k}: {_yaml_scalar(v[0])}  # {v[1]}")
+
+    emit(tree, 0)
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(x: Any, nd: int = 4) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    return f"{x:.{nd}g}" if isinstance(x, (int, float)) else str(x)
+
+
+def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
+    L: list[str] = []
+    w = L.append
+    src = res.get("targets_file") or res.get("bag")
+    w(f"# Calibration report ({res['mode']} mode)\n")
+    w(
+        f"Source: `{src}`; base configuration `{res.get('config_source')}`; optimiser seed {res['seed']}; "
+        f"{res['evaluations']} evaluations ({res['runs']} simulations) in {res['wall_s']:.1f} s.\n"
+    )
+    r = res["residual"]
+    w(f"Cost ½‖r‖²: {r['cost_initial']:.4g} at the start → {r['cost']:.4g} fitted.\n")
+    for name, st in res.get("stages", {}).items():
+        w(f"- {name}: {st['method']}, cost {st['cost']:.4g}, {st['evaluations']} evaluations")
+    w("\n## Parameters (bounds = the documented ranges)\n")
+    w(
+        "| key | unit | start | fitted | range | position in range | s.d. | identifiable |\n"
+        "|---|---|---|---|---|---|---|---|"
+    )
+    ident = res["identifiability"]
+    for k, v in res["params"].items():
+        lo, hi = res["bounds"][k]
+        pos = (v - lo) / (hi - lo)
+        edge = " (at a bound)" if min(pos, 1 - pos) < 0.01 else ""
+        w(
+            f"| `{k}` | {res['units'][k]} | {_fmt(res['initial'][k])} | {_fmt(v)} | [{lo:g}, {hi:g}] | "
+            f"{100 * pos:.0f} %{edge} | {_fmt(ident['sd'][k], 3)} | "
+            f"{'yes' if ident['identifiable'][k] else '**no**'} |"
+        )
+    sd_note = (
+        f"a weight-1 target known to ±{100 * res['target_rel_sd']:g} %"
+        if res["mode"] == "targets"
+        else "the fit's own residual variance"
+    )
+    w(
+        f"\nStandard errors from the Gauss–Newton covariance s²(JᵀJ)⁻¹ at the optimum, s from {sd_note}; "
+        f"condition number of J {_fmt(ident['condition'], 3)}; 'identifiable' = s.d. below a quarter of "
+        "the range."
+    )
+    keys = list(res["params"])
+    if len(keys) > 1:
+        w("\n### Correlation of the estimates\n")
+        w("| | " + " | ".join(f"`{k}`" for k in keys) + " |\n|---" * 1 + "|---" * len(keys) + "|")
+        for k, row in zip(keys, ident["correlation"], strict=True):
+            w(f"| `{k}` | " + " | ".join(_fmt(v, 2) for v in row) + " |")
+    w("\n## Targets: value, start and fit\n")
+    w(
+        "| target | role | source | value | start | fitted | error start | error fitted |\n"
+        "|---|---|---|---|---|---|---|---|"
+    )
+    for t in res["targets"]:
+        e0, e1 = t.get("error_pct_initial"), t.get("error_pct")
+        w(
+            f"| {t['label']} | {t['role']} | {t.get('source', '')} | {_fmt(t['target'])} | "
+            f"{_fmt(t['initial'])} | "
+            f"{_fmt(t['fitted'])} | {_fmt(e0, 3) + ' %' if e0 is not None else '—'} | "
+            f"{_fmt(e1, 3) + ' %' if e1 is not None else '—'} |"
+        )
+    if res["mode"] == "bag":
+        w(
+            f"\nR² of the seat acceleration: {res['r2']['initial']:.4f} at the start → "
+            f"{res['r2']['fitted']:.4f} "
+            f"fitted, over {res['compared_s']:.1f} s."
+        )
+    for k in ("targets", "parameters", "correlation", "transmissibility"):
+        if k in figs:
+            w(f"\n![{k}]({Path(figs[k]).name})")
+    return "\n".join(L) + "\n"
+
+
+def _figures(out: Path, res: dict[str, Any]) -> dict[str, str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from compactor_ros.plots import save
+
+    figs: dict[str, str] = {}
+    rows = [t for t in res["targets"] if t.get("error_pct") is not None]
+    if rows:
+        fig, ax = plt.subplots(figsize=(7, 0.35 * len(rows) + 1.6))
+        y = np.arange(len(rows))
+        ax.barh(y + 0.2, [t["error_pct_initial"] for t in rows], 0.4, label="start", color="0.6")
+        ax.barh(y - 0.2, [t["error_pct"] for t in rows], 0.4, label="fitted", color="C0")
+        ax.set_yticks(y, [f"{t['label']} ({t['role']})" for t in rows], fontsize=7)
+        ax.axvline(0, color="k", lw=0.6)
+        ax.set_xlabel("error against the target (%)")
+        ax.set_title("Targets vs fit")
+        ax.legend(fontsize=8)
+        figs["targets"] = str(save(fig, out / "targets.png"))
+    keys = list(res["params"])
+    fig, ax = plt.subplots(figsize=(7, 0.45 * len(keys) + 1.4))
+    ident = res["identifiability"]
+    for i, k in enumerate(keys):
+        lo, hi = res["bounds"][k]
+        p0 = (res["initial"][k] - lo) / (hi - lo)
+        p1 = (res["params"][k] - lo) / (hi - lo)
+        sd = ident["sd_frac_of_range"][k]
+        ax.plot([0, 1], [i, i], color="0.8", lw=6, solid_capstyle="butt")
+        ax.errorbar(
+            [p1],
+            [i],
+            xerr=[[min(sd, p1)], [min(sd, 1 - p1)]],
+            fmt="o",
+            color="C0",
+            capsize=3,
+            label="fitted ± s.d." if i == 0 else None,
+        )
+        ax.plot([p0], [i], "x", color="C3", label="start" if i == 0 else None)
+    ax.set_yticks(range(len(keys)), keys, fontsize=8)
+    ax.set_xlim(-0.05, 1.05)
+    ax.set_xlabel("position within the documented range (0 = lower bound, 1 = upper bound)")
+    ax.set_title("Parameters within their ranges")
+    ax.legend(fontsize=8)
+    figs["parameters"] = str(save(fig, out / "parameters.png"))
+    if len(keys) > 1:
+        c = np.array([[np.nan if v is None else v for v in row] for row in ident["correlation"]], float)
+        fig, ax = plt.subplots(figsize=(1.2 * len(keys) + 2.5, 1.0 * len(keys) + 1.5))
+        im = ax.imshow(c, vmin=-1, vmax=1, cmap="RdBu_r")
+        ax.set_xticks(range(len(keys)), keys, rotation=30, ha="right", fontsize=7)
+        ax.set_yticks(range(len(keys)), keys, fontsize=7)
+        for i in range(len(keys)):
+            for j in range(len(keys)):
+                ax.text(j, i, f"{c[i, j]:.2f}", ha="center", va="center", fontsize=8)
+        fig.colorbar(im, ax=ax)
+        ax.set_title("Correlation of the estimates")
+        figs["correlation"] = str(save(fig, out / "correlation.png"))
+    tr = res.get("transmissibility")
+    if tr:
+        fig, ax = plt.subplots(figsize=(7, 3.8))
+        f = np.asarray(tr["f"])
+        for lab, style in (("measured", "k-"), ("initial", "C3--"), ("fitted", "C0-")):
+            if lab in tr:
+                ax.plot(f, tr[lab], style, lw=1.0, label=lab)
+        ax.set_yscale("log")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel("seat / floor transmissibility [-]")
+        ax.set_title(f"Transmissibility before and after ({tr['kind']})", fontsize=9)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        figs["transmissibility"] = str(save(fig, out / "transmissibility.png"))
+    return figs
+
+
+def write_report(out_dir: str | Path, res: dict[str, Any], figures: bool = True) -> dict[str, str]:
+    """Write REPORT.md, calibration.json and the PNGs under ``out_dir``; returns the paths by kind."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--report {out}: cannot create directory ({exc.strerror})") from None
+    figs = _figures(out, res) if figures else {}
+    paths = dict(figs)
+    (out / "calibration.json").write_text(json.dumps(json_safe(res), indent=1, allow_nan=False) + "\n")
+    paths["json"] = str(out / "calibration.json")
+    (out / "REPORT.md").write_text(_markdown(res, figs))
+    paths["report"] = str(out / "REPORT.md")
+    return paths

@@ -1,0 +1,197 @@
+"""Diagnosis of the passive seat: linear modes, 1-DOF transmissibility and one-suspect-at-a-time runs.
+
+* :func:`modal_table` — the linear modes of the assembled model (frequency, damping ratio, the DOFs that
+  carry the kinetic energy, the seat's share);
+* :func:`transmissibility` — the 1-DOF base-excitation transmissibility (a textbook result);
+* :func:`run_diag` / :func:`diagnose` — runs that vary one suspect at a time (terrain, seat damping,
+  end-stops, ...) and report seat and cab-floor r.m.s., PSD peaks, end-stop statistics and the part of the
+  seat response a *linear* seat would give for the simulated floor motion (the excess is what the
+  end-stop impacts add).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.config import Config, load_config
+from compactor_ros.study.runner import SimTask, run_tasks
+
+__all__ = ["DIAG_VARIANTS", "diagnose", "modal_table", "run_diag", "seat_spring_damper", "transmissibility"]
+
+def modal_table(cfg: Config, model: str | None = None, n: int = 8) -> list[dict[str, Any]]:
+    """Linear modes of the assembled vehicle + passive seat about static equilibrium (model.md §11).
+
+    Parameters
+    ----------
+    cfg
+        Configuration.
+    model : {'1d', '2d', '3d'}, optional
+        Vehicle model (default ``run.model``).
+    n
+        Number of modes returned (lowest first).
+
+    Returns
+    -------
+    list of dict
+        Per mode: ``f_hz`` (undamped [Hz]), ``zeta`` (modal damping ratio of the linear C, from the
+        state-space eigenvalues [-]), ``dominant`` (DOF → share of the modal kinetic energy, shares ≥ 5 %),
+        ``seat_share`` (the seat DOF's share [-]) and ``seat_over_floor`` (|z_s/z_cs| in the mode shape [-]).
+    """
+    from scipy.linalg import eig
+
+    from compactor_ros.model.geometry import build_vehicle, eigenfrequencies, linear_matrices, static_solve
+
+    vm = static_solve(build_vehicle(cfg, model=model))
+    dofs, M, K, C = linear_matrices(vm, damping=True)
+    f, phi = eigenfrequencies(M, K)
+    # damped modes: state-space eigenvalues s = −ζω ± jω√(1−ζ²); match each to the nearest undamped mode
+    nd = len(dofs)
+    A = np.block([[np.zeros((nd, nd)), np.eye(nd)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    lam = eig(A, right=False)
+    lam = lam[np.imag(lam) > 1e-9]
+    wn = np.abs(lam)
+    zeta = -np.real(lam) / np.maximum(wn, 1e-12)
+    s = dofs.index("z_s")
+    out = []
+    for i in range(min(n, nd)):
+        v = phi[:, i]
+        ke = v * (M @ v)  # modal kinetic-energy split (sums to 1 for M-normalised shapes)
+        ke = ke / ke.sum()
+        j = int(np.argmin(np.abs(wn / (2 * np.pi) - f[i])))
+        floor = float(vm.seat_base_row @ v)
+        out.append({
+            "f_hz": float(f[i]), "zeta": float(zeta[j]) if lam.size else math.nan,
+            "dominant": {d: round(float(e), 3) for d, e in zip(dofs, ke, strict=True) if e >= 0.05},
+            "seat_share": float(ke[s]),
+            "seat_over_floor": float(abs(v[s]) / abs(floor)) if abs(floor) > 1e-12 else math.inf,
+        })
+    return out
+
+
+def seat_spring_damper(cfg: Config) -> tuple[float, float]:
+    """(k_s [N/m], c_s [N s/m]) of the seat mechanics ``run.seat`` uses.
+
+    The passive and SAC seats have their own spring and damper (``seat.passive.*``) where the config has
+    them; the NSS seats use the Table 7 values ``seat.k_s``, ``seat.c_s``.
+    """
+    if "nss" not in str(cfg.get("run.seat")) and cfg.get("seat.passive.k_s") is not None:
+        return float(cfg.get("seat.passive.k_s")), float(cfg.get("seat.passive.c_s"))
+    return float(cfg.get("seat.k_s")), float(cfg.get("seat.c_s"))
+
+
+def transmissibility(f: np.ndarray, fn: float, zeta: float) -> np.ndarray:
+    """1-DOF base-excitation acceleration transmissibility |z̈_s/z̈_cs| (textbook, e.g. Rao §3.6).
+
+    Parameters
+    ----------
+    f
+        Frequencies [Hz].
+    fn
+        Seat natural frequency √(k_s/m_s)/2π [Hz].
+    zeta
+        Seat damping ratio c_s/(2√(k_s m_s)) [-].
+
+    Returns
+    -------
+    ndarray
+        |(1 + 2jζr)/(1 − r² + 2jζr)|, r = f/fn [-].
+    """
+    r = np.asarray(f, dtype=float) / fn
+    return np.abs((1 + 2j * zeta * r) / (1 - r**2 + 2j * zeta * r))
+
+
+def run_diag(task: SimTask) -> dict[str, Any]:
+    """Worker: simulate one configuration; seat metrics, seat and floor PSDs, the linear-seat prediction.
+
+    Returns
+    -------
+    dict
+        ``a_rms``, ``a_w``, ``floor_a_rms`` [m/s²], ``psd_peak_hz``, ``floor_psd_peak_hz`` [Hz], ``psd_peak``
+        [m² s⁻³], ``linear_a_rms`` (√∫ G_floor |T|² df for the seat's own k_s, c_s, m_s [m/s²]),
+        ``plant`` (end-stop and contact statistics) and the PSDs (``f``, ``G_seat``, ``G_floor``) to 10 Hz.
+    """
+    from compactor_ros.comfort.psd import welch_psd
+    from compactor_ros.sim import simulate
+
+    cfg = load_config(None, overrides=task.values)
+    res = simulate(cfg)
+    fs = 1.0 / float(cfg.get("run.dt_exchange"))
+    seg, ov = float(cfg.get("comfort.psd_segment_s")), float(cfg.get("comfort.psd_overlap"))
+    ps = welch_psd(res.seat_acc, fs, segment_s=seg, overlap=ov)
+    pf = welch_psd(res.floor_acc, fs, segment_s=seg, overlap=ov)
+    f, gs, gf = np.asarray(ps.f), np.asarray(ps.G), np.asarray(pf.G)
+    m_s, (k_s, c_s) = float(cfg.get("seat.mass")), seat_spring_damper(cfg)
+    fn = math.sqrt(k_s / m_s) / (2 * math.pi)
+    z = c_s / (2 * math.sqrt(k_s * m_s))
+    df = float(f[1] - f[0])
+    lin = math.sqrt(float(np.sum(gf * transmissibility(f, fn, z) ** 2)) * df)
+    c = res.comfort()
+    d = c.to_dict()
+    keep = f <= 10.0
+    lo = (f > 0.2) & keep
+    return {
+        "a_rms": float(d["a_rms"]), "a_w": float(d["a_w"]), "floor_a_rms": float(np.sqrt(np.mean(
+            res.floor_acc ** 2))), "psd_peak_hz": float(d["psd_peak_hz"]), "psd_peak": float(d["psd_peak"]),
+        "floor_psd_peak_hz": float(f[lo][np.argmax(gf[lo])]), "linear_a_rms": lin,
+        "seat_fn_hz": fn, "seat_zeta": z, "plant": dict(res.plant_stats),
+        "f": f[keep].tolist(), "G_seat": gs[keep].tolist(), "G_floor": gf[keep].tolist(),
+    }
+
+
+def _run(configs: Sequence[Config], workers: int) -> list[dict[str, Any]]:
+    return run_tasks(run_diag, [SimTask.from_config(c) for c in configs], workers=workers)
+
+
+#: Diagnostic variants: label → overrides over the base (one suspect at a time).
+DIAG_VARIANTS: dict[str, dict[str, Any]] = {
+    "base": {},
+    "terrain class C (half the class-D amplitude; 'paper' tag, diagnosis only)": {"terrain.iso_class": "C"},
+    "no envelopment (envelope_length 0)": {"terrain.envelope_length": 0.0},
+    "envelope_length 0.4 m (range end)": {"terrain.envelope_length": 0.4},
+    "softer, wider end-stops (0.08 m, 5e4 N/m; range ends)": {"seat.end_stop.clearance": 0.08,
+                                                              "seat.end_stop.k": 5.0e4},
+    "seat damping c_s 400 (zeta 0.28)": {"seat.c_s": 400.0},
+    "I_cy 700": {"vehicle.inertia.cab_pitch": 700.0},
+    "Bekker n 1.1": {"soil.wheel.n": 1.1},
+    "seat k_s 15 kN/m, c_s 700 (model.md §7 fallback)": {"seat.k_s": 15000.0, "seat.c_s": 700.0},
+}
+
+
+def diagnose(cfg: Config, models: Sequence[str] = ("1d", "2d", "3d"), workers: int = 1,
+             variants: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+    """Modal tables and one-suspect-at-a-time runs of the passive seat.
+
+    Parameters
+    ----------
+    cfg
+        Base configuration (its run length and seed are used).
+    models
+        Vehicle models.
+    workers
+        Local worker processes.
+    variants
+        Label → overrides (default :data:`DIAG_VARIANTS`; the 1-D model skips its pitch/wheel knobs).
+
+    Returns
+    -------
+    dict
+        ``modes`` (model → :func:`modal_table`) and ``runs`` (list of {model, variant, overrides, result}).
+    """
+    variants = DIAG_VARIANTS if variants is None else variants
+    base = cfg.with_overrides({"run.seat": "passive"})
+    modes = {m: modal_table(base, m) for m in models}
+    jobs: list[tuple[str, str, dict[str, Any]]] = []
+    for m in models:
+        for label, ov in variants.items():
+            if m == "1d" and any(k.startswith(("vehicle.inertia", "soil.wheel")) for k in ov):
+                continue
+            jobs.append((m, label, ov))
+    res = _run([base.with_overrides({**ov, "run.model": m}) for m, _, ov in jobs], workers)
+    runs = [{"model": m, "variant": label, "overrides": ov,
+             "result": {k: v for k, v in r.items() if k not in ("f", "G_seat", "G_floor")}}
+            for (m, label, ov), r in zip(jobs, res, strict=True)]
+    return {"modes": modes, "runs": runs}

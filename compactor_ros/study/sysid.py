@@ -1,0 +1,173 @@
+"""System identification of the seat from a recorded bag: read, replay the floor through the rig, compare.
+
+The bag holds the seat IMU and the cab-floor IMU (sensor_msgs/msg/Imu, REP-145: gravity included, so the
+vertical acceleration is ``linear_acceleration.z − g``). Both are put on one time origin (the floor's first
+``header.stamp``). The floor acceleration drives the seat rig (``rig.kind = samples``, docs/model.md
+(seat rig)); the rig's seat acceleration on the exchange grid is compared sample by sample with the
+recorded seat acceleration, linearly interpolated to the same instants, after ``warmup_s`` (the rig
+starts the seat at rest, the recorded seat is already moving).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from compactor_ros.config import Config, load_config
+from compactor_ros.errors import CompactorError, ConfigError
+
+__all__ = [
+    "Recording",
+    "RigTask",
+    "read_recording",
+    "rig_config",
+    "run_rig",
+    "run_rig_task",
+    "sim_times",
+    "transmissibility_h1",
+]
+
+#: Margin the plant keeps between the end of the run and the end of the recorded floor [s] (its floor
+#: motion must cover the run plus one second).
+_PLANT_TAIL_S = 1.0
+
+
+@dataclass
+class Recording:
+    """Seat and floor acceleration of a bag, gravity removed, on the floor's time origin [s, m/s²]."""
+
+    path: str
+    t_floor: np.ndarray
+    a_floor: np.ndarray
+    t_seat: np.ndarray
+    a_seat: np.ndarray
+    floor_file: str = ""
+
+    def seat_on(self, t: np.ndarray) -> np.ndarray:
+        return np.interp(t, self.t_seat, self.a_seat)
+
+    def floor_on(self, t: np.ndarray) -> np.ndarray:
+        return np.interp(t, self.t_floor, self.a_floor)
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "path": self.path,
+            "floor_samples": int(self.t_floor.size),
+            "seat_samples": int(self.t_seat.size),
+            "span_s": float(min(self.t_floor[-1], self.t_seat[-1])),
+            "floor_a_rms": float(np.sqrt(np.mean(self.a_floor**2))),
+            "seat_a_rms": float(np.sqrt(np.mean(self.a_seat**2))),
+        }
+
+
+def read_recording(bag: str | Path, *, seat_topic: str, floor_topic: str, gravity: float) -> Recording:
+    """Both IMU series of ``bag``; a missing topic is a one-line error naming the bag and the topic."""
+    from compactor_ros.bag.reader import read_imu
+
+    series = {}
+    for what, topic in (("floor", floor_topic), ("seat", seat_topic)):
+        try:
+            series[what] = read_imu(bag, topic)
+        except CompactorError as exc:
+            raise ConfigError(f"--bag: {what} IMU: {exc}") from None
+    f, s = series["floor"], series["seat"]
+    if f.t.size < 3 or s.t.size < 3:
+        raise ConfigError(f"--bag {bag}: fewer than 3 IMU samples")
+    off = (s.stamp0_ns - f.stamp0_ns) * 1e-9
+    return Recording(
+        str(bag),
+        np.asarray(f.t, float),
+        np.asarray(f.az, float) - gravity,
+        np.asarray(s.t, float) + off,
+        np.asarray(s.az, float) - gravity,
+    )
+
+
+def rig_config(cfg: Config, rec: Recording, *, seat: str, warmup_s: float) -> Config:
+    """The rig run that replays the recorded floor: its duration is the common span minus the margins."""
+    span = float(min(rec.t_floor[-1], rec.t_seat[-1]))
+    dt = float(cfg.get("run.dt_exchange"))
+    dur = math.floor((span - warmup_s - _PLANT_TAIL_S) / dt - 1) * dt
+    if dur < 10 * dt:
+        raise ConfigError(
+            f"--bag {rec.path}: {span:.2f} s of common seat and floor data is too short "
+            f"(needs more than {warmup_s + _PLANT_TAIL_S:.1f} s)"
+        )
+    if not rec.floor_file:
+        d = tempfile.mkdtemp(prefix="compactor-sysid-")
+        rec.floor_file = str(Path(d) / "floor.csv")
+        np.savetxt(
+            rec.floor_file,
+            np.column_stack([rec.t_floor, rec.a_floor]),
+            delimiter=",",
+            fmt="%.17g",
+            header="t_s,a_ms2",
+            comments="",
+        )
+    return cfg.with_overrides(
+        {
+            "run.seat": seat,
+            "rig.kind": "samples",
+            "rig.samples_file": rec.floor_file,
+            "run.warmup_s": float(warmup_s),
+            "run.duration_s": float(dur),
+        }
+    )
+
+
+def sim_times(cfg: Config) -> np.ndarray:
+    """Instants of the rig's recorded samples on the floor's time origin [s]."""
+    dt = float(cfg.get("run.dt_exchange"))
+    n_w = round(float(cfg.get("run.warmup_s")) / dt)
+    n_r = round(float(cfg.get("run.duration_s")) / dt)
+    return (n_w + np.arange(n_r)) * dt
+
+
+@dataclass(frozen=True)
+class RigTask:
+    """One rig replay, as sent to a worker (flat config values and their digest)."""
+
+    values: dict[str, Any]
+    digest: str
+
+
+def run_rig_task(task: RigTask) -> np.ndarray:
+    """Worker: the rig's seat acceleration [m/s²] on the recorded interval."""
+    from compactor_ros.sim import simulate
+
+    cfg = load_config(None, overrides=task.values)
+    if cfg.digest() != task.digest:
+        raise CompactorError("worker rebuilt a different configuration (digest mismatch)")
+    return np.asarray(simulate(cfg).seat_acc, dtype=float)
+
+
+def run_rig(
+    base: Config, rec: Recording, sets: Sequence[dict[str, float]], *, workers: int = 1, dask: Any = None
+) -> list[np.ndarray]:
+    """Replay the floor through the rig once per parameter set (in parallel)."""
+    from compactor_ros.study.runner import run_tasks
+
+    cfgs = [base.with_overrides(s) for s in sets]
+    return run_tasks(run_rig_task, [RigTask(c.flat(), c.digest()) for c in cfgs], workers=workers, dask=dask)
+
+
+def transmissibility_h1(
+    floor: np.ndarray, seat: np.ndarray, sims: Sequence[np.ndarray], fs: float, f_max: float = 10.0
+) -> dict[str, Any]:
+    """|H1(f)| = |G_fs|/G_ff of the measured seat and of each simulated seat (initial, fitted) [-]."""
+    from scipy.signal import csd, welch
+
+    nper = int(min(floor.size, round(10.0 * fs)))
+    f, gff = welch(floor, fs=fs, nperseg=nper)
+    keep = (f > 0) & (f <= f_max)
+    out: dict[str, Any] = {"f": f[keep].tolist(), "kind": "H1 = |G_floor,seat| / G_floor,floor (Welch)"}
+    for lab, y in (("measured", seat), ("initial", sims[0]), ("fitted", sims[1])):
+        _, gfs = csd(floor, y, fs=fs, nperseg=nper)
+        out[lab] = (np.abs(gfs) / np.maximum(gff, 1e-30))[keep].tolist()
+    return out
