@@ -327,16 +327,17 @@ def _seed_spread(t6: dict[str, Any], t8: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-#: model.md §7/§10: the passive seat's k_s, c_s are Table 7 values whose use for the SPS is an estimate; §10
-#: lists k_s (to 15 kN/m) as the third calibration knob and §7 offers c_s = 600–800 N s/m as its fallback.
+#: docs/model.md (passive seat): the seat's k_s, c_s are Table 7 values whose use for a passive seat is an
+#: estimate; k_s up to 15 kN/m with c_s = 600–800 N s/m is the production-seat fallback.
 SEAT_FALLBACK: dict[str, tuple[float, float]] = {"seat.k_s": (3000.0, 15000.0), "seat.c_s": (600.0, 800.0)}
 
 
 def calibration_changes(cfg: Config) -> dict[str, Any]:
     """Every value that differs from the schema defaults, and whether it is an admissible calibration.
 
-    Admissible (model.md §10): an ``estimate`` inside its config range, or the seat's k_s / c_s inside the
-    model.md §7 fallback (:data:`SEAT_FALLBACK`; note that they also apply to the NSS and SAC seats).
+    Admissible (docs/model.md, gaps in the paper): an ``estimate`` inside its config range, or the seat's
+    k_s / c_s inside the production-seat fallback (:data:`SEAT_FALLBACK`; note that they also apply to the NSS
+    and SAC seats).
     """
     changes = []
     for key, p in cfg.params.items():
@@ -349,13 +350,13 @@ def calibration_changes(cfg: Config) -> dict[str, Any]:
         if basis is None and key in SEAT_FALLBACK and num and inside:
             lo, hi = SEAT_FALLBACK[key]
             if lo <= v <= hi:
-                basis = "model.md §7 seat fallback (applies to every seat)"
+                basis = "production-seat fallback, docs/model.md (passive seat) (applies to every seat)"
         changes.append({"key": key, "default": p.default, "value": v, "tag": p.tag,
                         "admissible": basis is not None, "basis": basis or "not admissible"})
     return {"performed": bool(changes), "changes": changes,
             "note": "No calibration: every value is the config default" if not changes else
             "Values differ from the defaults (admissible calibration = an 'estimate' inside its range, or "
-            "the §7 seat fallback, model.md §7/§10)"}
+            "the production-seat fallback, docs/model.md (passive seat))"}
 
 
 def _code_version() -> str:

@@ -112,7 +112,8 @@ INACTIVE: dict[str, tuple[Any, str]] = {
     "controller.skyhook_c": (lambda c, s: "sac" in s and c.get("controller.law") == "skyhook",
                              "controller.law is 'fuzzy-pid'"),
     "controller.": (lambda c, s: "sac" in s, "no controller on this seat"),
-    # model.md §2/§6: the 1-D model has no wheels and no rotations; 1-D and 2-D have no roll, use track 1
+    # docs/model.md (models and lumping, terrain): the 1-D model has no wheels and no rotations; 1-D and 2-D
+    # have no roll, use track 1
     "vehicle.tyre.": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no wheels"),
     "soil.wheel.": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no wheels"),
     "vehicle.inertia.cab_pitch": (lambda c, s: c.get("run.model") != "1d", "the 1-D model has no pitch"),

@@ -1,4 +1,4 @@
-"""The paper's reported results, as data for comparison only (spec/model.md §11).
+"""The paper's reported results, as data for comparison only (docs/reproduction.md).
 
 Jiang et al., "Improving Ride Comfort of a Soil Compactor based on the NSS Embedded into the Seat's
 Semiactive Suspension", IJAV 2023. Every number here is a *result* of the paper (Table 6, Fig 8c and §4.2,
@@ -6,8 +6,8 @@ Fig 10 and §4.3, Table 8, Fig 11b and §4.4, Fig 12 and §4.5). Nothing in this
 input or a calibration target written into the model: ``compactor reproduce`` only prints these values next
 to ours. (A test checks that no module under model/, control/, comfort/ or sim/ imports this one.)
 
-Percent convention of the paper: ``(larger − smaller) / larger`` (model.md §11, "it reproduces every
-percentage in the tables and the 9.6 %"). :func:`pct` applies it with the paper's claimed larger value in
+Percent convention of the paper: ``(larger − smaller) / larger`` (it reproduces every
+percentage in the tables and the 9.6 %). :func:`pct` applies it with the paper's claimed larger value in
 the denominator, so a reversed ordering here shows as a negative percentage.
 """
 
@@ -142,7 +142,7 @@ def pct(larger: float, smaller: float) -> float:
 
 
 def implied_aws() -> dict[str, dict[str, float]]:
-    """a_ws values implied by the paper's percentages [m/s²] (model.md §11, [derived]).
+    """a_ws values implied by the paper's percentages [m/s²] ([derived]).
 
     Assumes the Fig 10 simulation (0.2157 m/s²) is the Fig 11 NSS case: SPS = 0.2157/(1 − 0.707),
     1-D = SPS/(1 − 0.359), 2-D = SPS/(1 − 0.096), SAC = SPS (1 − 0.241), SAC+NSS = SPS (1 − 0.801).

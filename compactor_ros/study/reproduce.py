@@ -1,6 +1,7 @@
 """``compactor reproduce``: run every case the paper reports and compare with its numbers.
 
-Case list (model.md §11; the paper's values in :mod:`compactor_ros.study.paper` are only printed beside ours):
+Case list (docs/reproduction.md; the paper's values in :mod:`compactor_ros.study.paper` are only printed
+beside ours):
 
 * **models** — passive seat on the 1-D, 2-D and 3-D models × terrain seeds (Table 6, Fig 8c, §4.2);
 * **seats** — the four seats on the 3-D model × seeds, ideal actuator, plus SAC and SAC+NSS with the
@@ -12,10 +13,10 @@ Case list (model.md §11; the paper's values in :mod:`compactor_ros.study.paper`
 
 Nothing is calibrated: the runs use the configuration as given (defaults + ``--config`` + ``--set``); the
 report lists every value that differs from the defaults and says whether it is an ``estimate`` inside its
-range (the only admissible calibration, model.md §10). Metrics come from
+range (the only admissible calibration, docs/calibration.md). Metrics come from
 :func:`compactor_ros.comfort.evaluate` on the recorded seat acceleration: ``a_rms`` is the paper's plain
 r.m.s. (eq 23, the primary comparison), ``a_w`` the ISO 2631-1 W_k-weighted value. PSDs are of the raw
-(unweighted) seat acceleration, Welch/Hann as configured (iso2631.md §9).
+(unweighted) seat acceleration, Welch/Hann as configured (docs/comfort.md, Welch PSD).
 """
 
 from __future__ import annotations

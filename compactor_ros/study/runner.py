@@ -265,7 +265,7 @@ def run_sim_task(task: SimTask) -> dict[str, Any]:
     dict
         ``digest``; ``metrics`` (``ComfortResult.to_dict()`` of the recorded seat acceleration, floor
         given); ``summary`` (``SimResult.summary()``); ``wall_s`` [s]; with ``psd_fmax`` also ``psd``:
-        ``{"f": [Hz], "G": [m² s⁻³]}`` of the raw seat acceleration (iso2631.md §9 practice).
+        ``{"f": [Hz], "G": [m² s⁻³]}`` of the raw seat acceleration (docs/comfort.md, Welch PSD).
     """
     try:
         cfg = load_config(None, overrides=task.values)
@@ -307,7 +307,7 @@ def run_sim_task(task: SimTask) -> dict[str, Any]:
 
 
 def _psd(x: np.ndarray, fs: float, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
-    """Raw-acceleration Welch PSD with the config's segment and overlap (iso2631.md §9)."""
+    """Raw-acceleration Welch PSD with the config's segment and overlap (docs/comfort.md)."""
     from compactor_ros.comfort.psd import welch_psd
 
     r = welch_psd(x, fs, segment_s=float(cfg.get("comfort.psd_segment_s")),

@@ -26,7 +26,7 @@ CALIBRATED = ROOT / "config" / "calibrated.yaml"
 
 
 def test_percent_convention_reproduces_the_papers_own_percentages():
-    # model.md §11: (larger − smaller)/larger reproduces every percentage the paper prints
+    # (larger − smaller)/larger reproduces every percentage the paper prints
     t6 = {m: v["psd_peak"].value for m, v in paper.TABLE6.items()}
     for (a, b), rep in paper.SEC42_PSD_PCT.items():
         assert paper.pct(t6[a], t6[b]) == pytest.approx(rep.value, abs=0.05)
@@ -41,12 +41,12 @@ def test_percent_convention_reproduces_the_papers_own_percentages():
 
 
 def test_implied_aws_match_the_spec_derivation():
-    imp = paper.implied_aws()  # model.md §11 table, [derived]
+    imp = paper.implied_aws()  # [derived] from the paper's percentages
     for m, v in {"1d": 1.148, "2d": 0.814, "3d": 0.736}.items():
         assert imp["models"][m] == pytest.approx(v, abs=0.0015)
     for s, v in {"passive": 0.736, "sac": 0.559, "nss": 0.216, "sac+nss": 0.146}.items():
         assert imp["seats"][s] == pytest.approx(v, abs=0.0015)
-    # and the consistency check of §11: these give 29.1 % for 1-D over 2-D
+    # and the consistency check: these give 29.1 % for 1-D over 2-D
     assert paper.pct(imp["models"]["1d"], imp["models"]["2d"]) == pytest.approx(29.1, abs=0.1)
 
 
@@ -203,11 +203,11 @@ def test_calibration_bookkeeping():
     ch = {c["key"]: c for c in cal["changes"]}
     assert set(ch) == {"soil.wheel.n", "seat.k_s"}  # run settings are not calibration
     assert ch["soil.wheel.n"]["admissible"] is True
-    # model.md §7/§10: the passive seat's k_s (to 15 kN/m) with c_s 600-800 N s/m is the offered fallback
-    assert ch["seat.k_s"]["admissible"] is True and "§7" in ch["seat.k_s"]["basis"]
+    # docs/model.md (passive seat): k_s (to 15 kN/m) with c_s 600-800 N s/m is the production-seat fallback
+    assert ch["seat.k_s"]["admissible"] is True and "passive seat" in ch["seat.k_s"]["basis"]
     cal = _calibration(load_config(overrides={"seat.c_s": 300.0, "vehicle.mass.cab": 900.0}))
     ch = {c["key"]: c for c in cal["changes"]}
-    assert ch["seat.c_s"]["admissible"] is False  # inside the config range but outside §7's 600-800
+    assert ch["seat.c_s"]["admissible"] is False  # inside the config range but outside 600-800
     assert ch["vehicle.mass.cab"]["admissible"] is False  # a 'paper' value
     cal = _calibration(load_config(overrides={"seat.c_s": 700.0}))
     assert cal["changes"][0]["admissible"] is True
