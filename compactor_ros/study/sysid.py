@@ -11,7 +11,6 @@ starts the seat at rest, the recorded seat is already moving).
 from __future__ import annotations
 
 import math
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,7 +46,6 @@ class Recording:
     a_floor: np.ndarray
     t_seat: np.ndarray
     a_seat: np.ndarray
-    floor_file: str = ""
 
     def seat_on(self, t: np.ndarray) -> np.ndarray:
         return np.interp(t, self.t_seat, self.a_seat)
@@ -99,22 +97,11 @@ def rig_config(cfg: Config, rec: Recording, *, seat: str, warmup_s: float) -> Co
             f"--bag {rec.path}: {span:.2f} s of common seat and floor data is too short "
             f"(needs more than {warmup_s + _PLANT_TAIL_S:.1f} s)"
         )
-    if not rec.floor_file:
-        d = tempfile.mkdtemp(prefix="compactor-sysid-")
-        rec.floor_file = str(Path(d) / "floor.csv")
-        np.savetxt(
-            rec.floor_file,
-            np.column_stack([rec.t_floor, rec.a_floor]),
-            delimiter=",",
-            fmt="%.17g",
-            header="t_s,a_ms2",
-            comments="",
-        )
     return cfg.with_overrides(
         {
             "run.seat": seat,
             "rig.kind": "samples",
-            "rig.samples_file": rec.floor_file,
+            "rig.samples_file": "",
             "run.warmup_s": float(warmup_s),
             "run.duration_s": float(dur),
         }
@@ -131,20 +118,24 @@ def sim_times(cfg: Config) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RigTask:
-    """One rig replay, as sent to a worker (flat config values and their digest)."""
+    """One rig replay, as sent to a worker: flat config values, their digest and the recorded floor."""
 
     values: dict[str, Any]
     digest: str
+    t_floor: np.ndarray
+    a_floor: np.ndarray
 
 
 def run_rig_task(task: RigTask) -> np.ndarray:
     """Worker: the rig's seat acceleration [m/s²] on the recorded interval."""
+    from compactor_ros.model.plant import Plant
     from compactor_ros.sim import simulate
 
     cfg = load_config(None, overrides=task.values)
     if cfg.digest() != task.digest:
         raise CompactorError("worker rebuilt a different configuration (digest mismatch)")
-    return np.asarray(simulate(cfg).seat_acc, dtype=float)
+    plant = Plant(cfg, floor=(task.t_floor, task.a_floor))  # the recorded floor, no file I/O
+    return np.asarray(simulate(cfg, plant=plant).seat_acc, dtype=float)
 
 
 def run_rig(
@@ -154,7 +145,8 @@ def run_rig(
     from compactor_ros.study.runner import run_tasks
 
     cfgs = [base.with_overrides(s) for s in sets]
-    return run_tasks(run_rig_task, [RigTask(c.flat(), c.digest()) for c in cfgs], workers=workers, dask=dask)
+    tasks = [RigTask(c.flat(), c.digest(), rec.t_floor, rec.a_floor) for c in cfgs]
+    return run_tasks(run_rig_task, tasks, workers=workers, dask=dask)
 
 
 def transmissibility_h1(
