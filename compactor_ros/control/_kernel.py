@@ -6,10 +6,12 @@ fused in-process loop (:mod:`compactor_ros.sim._fused`) calls the **same** compi
 plant's whole-run kernel, so both paths perform the same floating-point operations in the same order and
 give bit-identical commands (the ROS node graph calls ``SeatController.update`` per step).
 
-The arithmetic is that of the reference classes, written out once:
-:class:`~compactor_ros.control.fuzzy.FuzzyGainScheduler` (Mamdani, exact centroid, §3.2 Tables 2-3),
-eq. 21 gains, :class:`~compactor_ros.control.pid.PID` (eq. 19, trapezoidal clamped integral, conditional
-integration), :func:`~compactor_ros.control.actuator.semi_active_force` (model.md §8) and
+The element laws are the compiled functions of their own modules, called here:
+``_gains_jit`` of :class:`~compactor_ros.control.fuzzy.FuzzyGainScheduler` (Mamdani, exact centroid, §3.2
+Tables 2-3) and the semi-active damper of control/actuator.py (``semi_active_force``, ``damper_clipped``,
+``lagged_damper_force``). The state updates are those of the
+reference classes, written out on the state array: eq. 21 gains, :class:`~compactor_ros.control.pid.PID`
+(eq. 19, trapezoidal clamped integral, conditional integration) and
 :class:`~compactor_ros.control.actuator.FirstOrderLag` (exact ZOH). Input checks (finite values, time going
 backwards) are done by the Python caller; the kernel assumes valid inputs.
 """
@@ -21,6 +23,7 @@ import math
 import numpy as np
 from numba import njit
 
+from compactor_ros.control.actuator import damper_clipped, lagged_damper_force, semi_active_force
 from compactor_ros.control.fuzzy import _gains_jit
 from compactor_ros.model._jitcache import depend_on
 
@@ -35,7 +38,7 @@ CP_LEN = 17
  CS_CLIPPED) = range(31)
 CS_LEN = 31
 #: modules whose jitted functions :func:`update` calls (numba's cache does not track them)
-DEPS = ("compactor_ros.control.fuzzy",)
+DEPS = ("compactor_ros.control.fuzzy", "compactor_ros.control.actuator")
 
 
 def new_state() -> np.ndarray:
@@ -113,38 +116,16 @@ def update(t, e, ec, seat_vel, cp, cs, cons, centres):
         f_star = u_law
     cs[CS_N] += 1.0
     if cp[CP_SEMI] != 0.0:
-        # semi-active damper (model.md §8): dissipative, force-limited
+        # semi-active damper (control/actuator.py, the same compiled element laws): dissipative, limited
         c_min = cp[CP_CMIN]
         f_max = cp[CP_FMAX]
-        if f_star * ec > 0.0:
-            v = abs(ec)
-            lo = c_min * v
-            hi = f_max if f_max > lo else lo
-            mag = abs(f_star)
-            if mag < lo:
-                mag = lo
-            elif mag > hi:
-                mag = hi
-            f_d = mag if ec > 0.0 else -mag
-        else:
-            f_d = c_min * ec
-        clipped = abs(f_d - f_star) > 1e-9 * (1.0 + abs(f_star))
+        f_d = semi_active_force(f_star, ec, c_min, f_max)
+        clipped = damper_clipped(f_d, f_star)
         cs[CS_CLIPPED] = 1.0 if clipped else 0.0
         if cp[CP_TAU] != 0.0:
             # the lag acts on the field-controlled (yield) part |F_D| - c_min |ec|
-            v = abs(ec)
-            visc = c_min * v
-            y = lag_step(abs(f_d) - visc, dt, cp, cs)
-            hi = f_max if f_max > visc else visc
-            mag = visc + (y if y > 0.0 else 0.0)
-            if mag > hi:
-                mag = hi
-            if ec > 0.0:
-                f_d = mag
-            elif ec < 0.0:
-                f_d = -mag
-            else:
-                f_d = 0.0
+            y = lag_step(abs(f_d) - c_min * abs(ec), dt, cp, cs)
+            f_d = lagged_damper_force(y, ec, c_min, f_max)
         if clipped:
             cs[CS_N_CLIP] += 1.0
             if fuzzy:  # anti-windup: undo the last integral increment

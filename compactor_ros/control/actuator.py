@@ -27,11 +27,18 @@ from __future__ import annotations
 
 import math
 
+from numba import njit
+
 from compactor_ros.errors import ModelError
 
-__all__ = ["FirstOrderLag", "IdealActuator", "SemiActiveDamper", "semi_active_force"]
+__all__ = ["FirstOrderLag", "IdealActuator", "SemiActiveDamper", "damper_clipped", "lagged_damper_force",
+           "semi_active_force"]
+
+# The element laws below are compiled scalar functions: SemiActiveDamper calls them from Python and the
+# controller kernel (control/_kernel.py) from inside numba, so both paths run the same code.
 
 
+@njit(cache=True, nogil=True)
 def semi_active_force(f_star: float, ec: float, c_min: float, f_max: float) -> float:
     """Realisable damper force for the desired force ``f_star`` (model.md §8 rule, module docstring).
 
@@ -62,6 +69,30 @@ def semi_active_force(f_star: float, ec: float, c_min: float, f_max: float) -> f
             mag = hi
         return mag if ec > 0.0 else -mag
     return c_min * ec
+
+
+@njit(cache=True, nogil=True)
+def damper_clipped(f_d: float, f_star: float) -> bool:
+    """True when the realisable force ``f_d`` differs from the desired ``f_star`` (relative 1e-9) [N]."""
+    return abs(f_d - f_star) > 1e-9 * (1.0 + abs(f_star))
+
+
+@njit(cache=True, nogil=True)
+def lagged_damper_force(y: float, ec: float, c_min: float, f_max: float) -> float:
+    """Realised damper force [N] from the lagged yield force ``y`` [N] (module docstring, "Lag").
+
+    sgn(ec)·min(c_min |ec| + max(y, 0), max(F_max, c_min |ec|)): dissipative and within the limit.
+    """
+    visc = c_min * abs(ec)
+    hi = f_max if f_max > visc else visc
+    mag = visc + (y if y > 0.0 else 0.0)
+    if mag > hi:
+        mag = hi
+    if ec > 0.0:
+        return mag
+    if ec < 0.0:
+        return -mag
+    return 0.0
 
 
 class FirstOrderLag:
@@ -158,18 +189,9 @@ class SemiActiveDamper:
         Sets :attr:`last_clipped` when the target F_D (before the lag) differs from F*.
         """
         f_d = semi_active_force(f_star, ec, self.c_min, self.f_max)
-        self.last_clipped = abs(f_d - f_star) > 1e-9 * (1.0 + abs(f_star))
+        self.last_clipped = bool(damper_clipped(f_d, f_star))
         if self.lag.tau == 0.0:
             return f_d
-        v = abs(ec)
-        visc = self.c_min * v
-        y = self.lag.step(abs(f_d) - visc, dt)  # yield (field) force, >= 0 since |F_D| >= c_min |ec|
-        hi = self.f_max if self.f_max > visc else visc
-        mag = visc + (y if y > 0.0 else 0.0)
-        if mag > hi:
-            mag = hi
-        if ec > 0.0:
-            return mag
-        if ec < 0.0:
-            return -mag
-        return 0.0
+        # the yield (field) force lags, >= 0 since |F_D| >= c_min |ec|
+        y = self.lag.step(abs(f_d) - self.c_min * abs(ec), dt)
+        return lagged_damper_force(y, ec, self.c_min, self.f_max)
