@@ -1,4 +1,4 @@
-"""Semi-active damper rule (model.md §8), dissipativity and bounds, and the exact first-order lag."""
+"""Semi-active damper rule (docs/model.md, controlled seat): dissipativity, bounds, exact first-order lag."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""config.load_config: schema, validation and overrides (spec/style.md 'one loader')."""
+"""config.load_config: schema, validation and overrides (one loader: docs/architecture.md, layers)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
-"""Vehicle assembly (model.md §1-§2, §11): kinematics, symmetry, static loads, linear eigenfrequencies.
+"""Vehicle assembly (docs/model.md): kinematics, symmetry, static loads, linear eigenfrequencies.
 
-Independent truths: hand moment balances from Table 4, the coordinate table of model.md §1, and the
-eigenfrequency table of model.md §11 (computed by the spec author independently of this code).
+Independent truths: hand moment balances from Table 4, the point table of docs/model.md (geometry), and the
+reference eigenfrequencies of docs/model.md (linear analysis), computed by hand independently of this code.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from compactor_ros.model.geometry import (
 G = 9.81
 
 
-#: model.md §11's tables were computed with Table 7's seat spring and damper as the passive seat
+#: the reference eigenfrequencies (docs/model.md, linear analysis) assume Table 7's seat spring and damper
 T7_PASSIVE = {"seat.passive.k_s": 5800.0, "seat.passive.c_s": 120.0}
 
 
@@ -61,7 +61,8 @@ def test_matrices_symmetric_and_mass_positive(cfg, model):
 
 
 def test_seat_base_kinematics_follow_the_coordinate_table(cfg):
-    # model.md §1: z_cs = z_c + l1 φ_c + b1 θ_c (seat at (−l1, +b1) on the cab); 2-D drops θ; 1-D uses z_c
+    # docs/model.md (geometry): z_cs = z_c + l1 φ_c + b1 θ_c (seat at (−l1, +b1) on the cab); 2-D drops θ;
+    # 1-D uses z_c
     g = cfg.vehicle.geometry
     vm3 = _vm(cfg, "3d")
     expect = np.zeros(vm3.n)
@@ -90,7 +91,7 @@ def test_front_frame_slaved_by_pitch_rigid_joint(cfg):
 
 
 def _hand_loads(cfg):
-    """Drum and per-wheel static loads by moments about the wheel axle (Table 4, model.md §1 table)."""
+    """Drum and per-wheel static loads by moments about the wheel axle (Table 4, docs/model.md)."""
     m = cfg.vehicle.mass
     g = cfg.vehicle.geometry
     L = g.l5 + g.l6 + g.l8
@@ -108,14 +109,14 @@ def test_static_loads_2d_match_moment_balance_and_spec(cfg):
     vm = _vm(cfg, "2d")
     loads = support_loads(vm)
     total, drum, _ = _hand_loads(cfg)
-    assert total == pytest.approx(124.0e3, abs=50)  # model.md §1: 124.0 kN
+    assert total == pytest.approx(124.0e3, abs=50)  # docs/model.md (static equilibrium): 124.0 kN
     assert loads["soil"] + loads["tyre"] == pytest.approx(total, rel=1e-12)
     assert loads["soil"] == pytest.approx(drum, rel=1e-10)
-    assert loads["soil"] == pytest.approx(83.9e3, abs=50)  # model.md §2 deductions
+    assert loads["soil"] == pytest.approx(83.9e3, abs=50)  # docs/model.md (static equilibrium)
     assert loads["tyre"] / 2 == pytest.approx(20.0e3, abs=50)
     # the Bekker soil also carries the tread mass (2 tread nodes lumped)
     assert loads["bekker"] == pytest.approx(loads["tyre"] + 2 * cfg.vehicle.tyre.tread_mass * G, rel=1e-12)
-    # static mount deflections (model.md §2): 4.1 mm stiff, 8.5 mm soft
+    # static mount deflections (docs/model.md, static equilibrium): 4.1 mm stiff, 8.5 mm soft
     assert loads["mount_stiff"] / vm.element("mount_stiff").k == pytest.approx(4.1e-3, abs=0.05e-3)
     assert loads["mount_soft"] / vm.element("mount_soft").k == pytest.approx(8.5e-3, abs=0.05e-3)
 
@@ -138,7 +139,7 @@ def test_static_loads_1d_and_3d(cfg):
         if el.kind in (KIND_SOIL, KIND_BEKKER, KIND_TYRE):
             assert el.params["W"] > 0
         if el.kind == KIND_BEKKER:
-            assert 0.09 < el.params["s0"] < 0.12  # model.md §5: 0.106 m at 20.0 kN, n = 0.7
+            assert 0.09 < el.params["s0"] < 0.12  # docs/model.md (wheel-ground): 0.106 m at 20.0 kN, n = 0.7
 
 
 def test_unloaded_support_is_a_config_error(cfg):
@@ -149,7 +150,7 @@ def test_unloaded_support_is_a_config_error(cfg):
         static_solve(vm)
 
 
-# ---- model.md §11 eigenfrequency table --------------------------------------------------------------
+# ---- reference eigenfrequencies, docs/model.md (linear analysis) ---------------------------------
 def test_eigen_1d_matches_spec(cfg):
     assert _freqs(_vm(cfg, "1d")) == pytest.approx([1.31, 2.60, 7.82, 9.74], abs=0.006)
     single = {"vehicle.drum_isolator.lumping_1d": "single"}
@@ -201,7 +202,7 @@ def test_penalty_articulation_reproduces_the_constraint(cfg):
     for model in ("2d", "3d"):
         fc = _freqs(_vm(cfg, model), wheels="rigid")
         fp = _freqs(_vm(cfg, model, **pen), wheels="rigid")
-        assert fp[-1] > 100.0  # joint mode far above the 35 Hz excitation (model.md §2)
+        assert fp[-1] > 100.0  # joint mode far above the 35 Hz excitation (docs/model.md)
         assert fp[:-1] == pytest.approx(fc, rel=2e-3)
         lc, lp = support_loads(_vm(cfg, model)), support_loads(_vm(cfg, model, **pen))
         for k, v in lc.items():

@@ -1,4 +1,4 @@
-"""ISO 2631-1 clause-6 metrics on signals with known answers (spec/iso2631.md §5–§8, §10)."""
+"""ISO 2631-1 clause-6 metrics on signals with known answers (docs/comfort.md)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ CFG = load_config()
 
 
 def _W(name: str, f: float) -> float:
-    """|H| from the real form of ISO 2631-1 Annex A (iso2631.md §2), written out for Wk and Wd."""
+    """|H| from the real form of ISO 2631-1 Annex A (docs/comfort.md), written out for Wk and Wd."""
     f1, f2 = 0.4, 100.0
     f3, f4, q4 = (12.5, 12.5, 0.63) if name == "Wk" else (2.0, 2.0, 0.63)
     h = np.sqrt(f**4 / (f**4 + f1**4)) * np.sqrt(f2**4 / (f**4 + f2**4))

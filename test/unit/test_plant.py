@@ -190,7 +190,8 @@ def test_3d_symmetric_reduces_to_2d():
 
 @pytest.mark.parametrize("model", ["1d", "2d", "3d"])
 def test_base_case_excitation_keeps_drum_in_contact(model):
-    # model.md §3: at 35 Hz the drum is mass-controlled, the dynamic soil force is far below the preload
+    # docs/model.md (drum on soil): at 35 Hz the drum is mass-controlled, the dynamic soil force is far below
+    # the preload
     p = Plant(_cfg(**{"run.model": model, "run.duration_s": 2.0, "run.warmup_s": 0.0}), terrain="flat")
     p.run_open()
     st = p.stats()
@@ -276,7 +277,8 @@ def test_command_enters_with_minus_sign():
 
 def test_terrain_bump_reaches_drum_then_wheels_after_wheelbase_delay():
     # a long, smooth bump on the right track at 1 km/h: the response is quasi-static, so the right drum end
-    # and the right wheel hub rise by about the bump height when they pass it, L / v0 apart (model.md §6)
+    # and the right wheel hub rise by about the bump height when they pass it, L / v0 apart (docs/model.md
+    # (terrain))
     from compactor_ros.model.terrain import make_tracks
 
     cfg = _cfg(**QUIET, **{"run.model": "3d", "run.duration_s": 20.0, "run.warmup_s": 0.0,
@@ -337,7 +339,8 @@ def test_unstable_substep_is_a_config_error():
 @pytest.mark.parametrize("model", ["1d", "3d"])
 def test_drum_35hz_amplitude_matches_linear_frequency_response(model):
     # independent truth: (K − ω²M + iωC) X = F_e with the soil as the complex stiffness of k_ps in series with
-    # (k_es + iω c_es) (model.md §3); model.md §3 also quotes ≈ 0.95 mm for the base case
+    # (k_es + iω c_es) (docs/model.md (drum on soil)); docs/model.md (drum on soil) also quotes ≈ 0.95 mm for
+    # the base case
     cfg = _cfg(**{"run.model": model, "run.duration_s": 2.0, "run.warmup_s": 3.0})
     vm = static_solve(build_vehicle(cfg, model))
     for el in vm.elements:

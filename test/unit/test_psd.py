@@ -1,4 +1,4 @@
-"""Welch PSD checks with known answers (spec/iso2631.md §9)."""
+"""Welch PSD checks with known answers (docs/comfort.md (Welch PSD))."""
 
 from __future__ import annotations
 

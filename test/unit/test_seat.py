@@ -1,4 +1,4 @@
-"""Seat element laws (model.md §7) against the NSS geometry of eqs. 15-16, energy and the spec's tables."""
+"""Seat element laws (docs/model.md, seat) against the NSS geometry of eqs. 15-16, energy and its tables."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def _horizontal_spring_energy(u: np.ndarray) -> np.ndarray:
 
 def test_derived_geometry_matches_spec() -> None:
     p = seat_params(load_config(), "nss")
-    # model.md §7 [derived]: b = 0.2444 m, c = 0.1784 m, k_n = 3654 N/m, Z0 = 0.1735 m
+    # docs/model.md (NSS seat) [derived]: b = 0.2444 m, c = 0.1784 m, k_n = 3654 N/m, Z0 = 0.1735 m
     assert p.b == pytest.approx(0.2444, abs=1e-4)
     assert p.c == pytest.approx(0.1784, abs=1e-4)
     assert p.k_n == pytest.approx(3654.0, abs=0.5)
@@ -72,7 +72,7 @@ def test_nss_force_is_minus_gradient_of_spring_energy() -> None:
 
 def test_design_point_stiffness_is_194() -> None:
     k0 = K_S * (1.0 - 2.0 * ALPHA * (1.0 - (BETA2 - 1.0) / BETA1))
-    assert k0 == pytest.approx(194.0, abs=0.5)  # model.md §7
+    assert k0 == pytest.approx(194.0, abs=0.5)  # docs/model.md (NSS seat)
     assert nss_stiffness(0.0, K_S, ALPHA, BETA1, BETA2, B) == pytest.approx(k0, rel=1e-12)
     assert seat_params(load_config(), "nss").k_tan == pytest.approx(194.0, abs=0.5)
 
@@ -89,7 +89,7 @@ def test_nss_stiffness_is_derivative_of_spring_force(u: float) -> None:
 
 @pytest.mark.parametrize(
     ("mass", "u_eq", "k_tan", "tol_k"),
-    [  # model.md §7 table, m_adj = 85 kg
+    [  # docs/model.md (NSS seat) table, m_adj = 85 kg
         (80.0, 0.096, 1300.0, 60.0),
         (90.0, -0.096, 1300.0, 60.0),
         (70.0, 0.135, 4600.0, 60.0),

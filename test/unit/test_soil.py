@@ -1,4 +1,4 @@
-"""Soil laws (model.md §3, §5) against the spec's static table, exponential solutions and a drum-hop check."""
+"""Soil laws (docs/model.md: drum on soil, wheel-ground) against its tables, exponential solutions, a hop."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from compactor_ros.model.soil import (
     drum_static,
 )
 
-# Table 5 [paper] and the tyre estimates (model.md §5), written independently of the config.
+# Table 5 [paper] and the tyre estimates (docs/model.md (wheel-ground)), written independently of the config.
 K_ES, C_ES, K_PS = 12.5e6, 70000.0, 6.44e6
 K_C, K_PHI, WIDTH, DIAM = 6940.0, 506000.0, 0.59, 1.6
 K_TYRE = 500000.0
@@ -26,7 +26,7 @@ K_TYRE = 500000.0
 
 @pytest.mark.parametrize(
     ("n", "s0", "k_b", "k_series"),
-    [  # model.md §5 static point table at W = 20.0 kN per wheel
+    [  # docs/model.md (wheel-ground) static point table at W = 20.0 kN per wheel
         (0.5, 0.062, 322e3, 196e3),
         (0.7, 0.106, 227e3, 156e3),
         (0.9, 0.156, 180e3, 132e3),
@@ -76,7 +76,7 @@ def test_bekker_loss_of_contact() -> None:
 
 def test_drum_static_sinkage_and_equilibrium() -> None:
     k_l = K_PS * K_ES / (K_PS + K_ES)
-    assert k_l == pytest.approx(4.25e6, rel=2e-3)  # model.md §3: k_L = eps k_es = 4.25 MN/m
+    assert k_l == pytest.approx(4.25e6, rel=2e-3)  # docs/model.md (drum on soil): k_L = eps k_es = 4.25 MN/m
     cfg = load_config()
     eps = cfg.soil.drum.epsilon
     assert k_l == pytest.approx(eps * K_ES, rel=0.005)
@@ -88,7 +88,7 @@ def test_drum_static_sinkage_and_equilibrium() -> None:
         f, rate = drum_soil(s0, de0, K_PS, K_ES, C_ES)
         assert f == pytest.approx(W, rel=1e-12)
         assert abs(rate) < 1e-12
-        # the elastic layer takes eps of the total compression (model.md §3: 34 %)
+        # the elastic layer takes eps of the total compression (docs/model.md (drum on soil): 34 %)
         assert de0 / s0 == pytest.approx(eps, abs=0.005)
     # 1-D: the whole 124.0 kN on the drum sinks 29.2 mm
     assert drum_static(124.0e3, K_PS, K_ES)[0] == pytest.approx(0.0292, abs=1e-4)
@@ -120,7 +120,7 @@ def _euler_relax(delta: float, de0: float, dt: float, n: int) -> np.ndarray:
 
 def test_contact_relaxation_time_constant() -> None:
     tau = C_ES / (K_ES + K_PS)
-    assert tau == pytest.approx(3.7e-3, abs=0.05e-3)  # model.md §3
+    assert tau == pytest.approx(3.7e-3, abs=0.05e-3)  # docs/model.md (drum on soil)
     delta, de0 = 0.02, 0.005  # held total compression, layer initially short of its equilibrium
     de_inf = K_PS * delta / (K_ES + K_PS)
     dt, n = 1e-7, 200000  # 20 ms = 5.4 tau
@@ -137,7 +137,7 @@ def test_contact_relaxation_time_constant() -> None:
 
 def test_hop_relaxation_time_constant() -> None:
     tau = C_ES / K_ES
-    assert tau == pytest.approx(5.6e-3, abs=0.01e-3)  # model.md §3
+    assert tau == pytest.approx(5.6e-3, abs=0.01e-3)  # docs/model.md (drum on soil)
     de0 = 0.003
     dt, n = 1e-7, 300000
     de = _euler_relax(-0.01, de0, dt, n)  # drum lifted off
@@ -182,12 +182,13 @@ def _drum_on_soil(k_ps: float, k_es: float, c_es: float, mass: float, weight: fl
 
 
 def test_base_case_stays_in_contact_and_stiff_soil_hops() -> None:
-    m_d, W = 4378.0, 83.9e3  # drum mass and static drum load (model.md §2)
-    f0, w = 3.9 * (2 * math.pi * 35.0) ** 2, 2 * math.pi * 35.0  # m_e e w², model.md §4
+    m_d, W = 4378.0, 83.9e3  # drum mass and static drum load (docs/model.md, static equilibrium)
+    f0, w = 3.9 * (2 * math.pi * 35.0) ** 2, 2 * math.pi * 35.0  # m_e e w², docs/model.md (drum excitation)
     fmin, fmax, hop = _drum_on_soil(K_PS, K_ES, C_ES, m_d, W, f0, w, 4.0, 3.0, 2e-5)
     assert hop == 0.0 and fmin > 0.5 * W
     # linear steady state: complex soil stiffness K = k_ps (k_es + i w c_es)/(k_ps + k_es + i w c_es),
-    # drum amplitude F0/|K - m w²|, soil force amplitude |K| x (model.md §3: ~5 kN, mass-controlled drum)
+    # drum amplitude F0/|K - m w²|, soil force amplitude |K| x (docs/model.md (drum on soil): ~5 kN,
+    # mass-controlled drum)
     kv = K_ES + 1j * w * C_ES
     k_soil = K_PS * kv / (K_PS + kv)
     f_amp = abs(k_soil) * f0 / abs(k_soil - m_d * w**2)

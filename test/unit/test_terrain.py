@@ -1,4 +1,4 @@
-"""ISO 8608 terrain (model.md §6): spectrum level, band variance, Welch PSD, seeds, rear-wheel delay."""
+"""ISO 8608 terrain (docs/model.md, terrain): spectrum level, band variance, Welch PSD, seeds, wheel delay."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from compactor_ros.model.terrain import (
 )
 
 V0 = 4.0 / 3.6  # 4 km/h [m/s]
-L = 2.86  # wheelbase l5 + l6 + l8 [m], model.md §2
+L = 2.86  # wheelbase l5 + l6 + l8 [m], docs/model.md (geometry)
 
 
 def _cfg(**over: object):
@@ -36,7 +36,7 @@ def test_class_levels_are_geometric_means_of_the_class_limits() -> None:
         assert ISO8608_GD0[cls] == pytest.approx(math.sqrt(lo * hi) * 1e-6, rel=1e-12)
     assert ISO8608_GD0["A"] == pytest.approx(math.sqrt(8 * 32) * 1e-6)
     assert ISO8608_GD0["H"] == pytest.approx(math.sqrt(131072 * 524288) * 1e-6)
-    assert ISO8608_GD0["D"] == pytest.approx(1024e-6)  # model.md §6
+    assert ISO8608_GD0["D"] == pytest.approx(1024e-6)  # docs/model.md (terrain)
 
 
 def test_road_psd_power_law() -> None:
@@ -55,13 +55,14 @@ def _analytic_band_var(g0: float, n_lo: float, n_hi: float, w: float = 2.0) -> f
 @pytest.mark.parametrize("cls", ["A", "D", "H"])
 def test_profile_variance_equals_band_integral(cls: str) -> None:
     tr = make_tracks(_cfg(iso_class=cls, period_m=80.0), 3, 80.0, V0, L)
-    # band fixed for the slowest speed served, 1.1 f_max / v_band with v_band = 1 km/h (model.md §6)
+    # band fixed for the slowest speed served, 1.1 f_max / v_band with v_band = 1 km/h (docs/model.md
+    # (terrain))
     assert tr.n_hi == pytest.approx(1.1 * 10.0 / (1.0 / 3.6))
     expected = _analytic_band_var(ISO8608_GD0[cls], 0.011, tr.n_hi)
     # one period holds whole periods of every harmonic, so the mean square is Σ A²/2 exactly (Parseval)
     np.testing.assert_allclose(np.mean(tr.period_q**2, axis=1), expected, rtol=1e-9)
     if cls == "D":
-        assert math.sqrt(expected) == pytest.approx(0.030, abs=0.001)  # model.md §6: r.m.s. ≈ 30 mm
+        assert math.sqrt(expected) == pytest.approx(0.030, abs=0.001)  # docs/model.md (terrain): ≈ 30 mm
 
 
 def test_harmonic_amplitudes_follow_sqrt_2_G_dn() -> None:
@@ -71,12 +72,13 @@ def test_harmonic_amplitudes_follow_sqrt_2_G_dn() -> None:
     amp = 2.0 * np.abs(spec) / n_pts
     n = np.arange(spec.size) / (n_pts * tr.dx)
     assert tr.dn == pytest.approx(1.0 / (n_pts * tr.dx))
-    assert tr.dn <= 1.0 / (200.0 + L)  # model.md §6: Δn <= 1 / track length (no repeat within the run)
+    assert tr.dn <= 1.0 / (200.0 + L)  # no repeat within the run (docs/model.md, terrain)
     inner = (n > 0.011 + tr.dn) & (n < tr.n_hi - tr.dn)
     # each bin carries its band's variance: A²/2 = ∫_{n-Δn/2}^{n+Δn/2} G dn = G0 n0² [1/n_a - 1/n_b] (w = 2)
     na, nb = n[inner] - 0.5 * tr.dn, n[inner] + 0.5 * tr.dn
     np.testing.assert_allclose(amp[inner], np.sqrt(2.0 * 1024e-6 * 0.01 * (1 / na - 1 / nb)), rtol=1e-9)
-    # model.md §6 a: A = sqrt(2 G(n) Δn) is the midpoint rule: 0.125/k² relative at bin k, < 0.2 % for k >= 10
+    # docs/model.md (terrain): A = sqrt(2 G(n) Δn) is the midpoint rule: 0.125/k² relative at bin k, < 0.2 %
+    # for k >= 10
     far = inner & (n > 10 * tr.dn)
     np.testing.assert_allclose(amp[far], np.sqrt(2.0 * road_psd(n[far], "D") * tr.dn), rtol=2e-3)
     # nothing outside the band
@@ -115,7 +117,7 @@ def test_filtered_noise_psd_level_no_sqrt2_pitfall() -> None:
                  detrend=False)
     sel = (n >= 0.1) & (n <= 5.0)
     n, p = n[sel], p[sel]
-    # continuous first-order spectrum G0 n0² / (n² + n00²) (model.md §6 b), → G_d(n) for n >> n00
+    # continuous first-order spectrum G0 n0² / (n² + n00²) (docs/model.md (terrain)), → G_d(n) for n >> n00
     g = 1024e-6 * 0.1**2 / (n**2 + 0.011**2)
     ratio = p / g
     k = (tr.q.shape[1] - nperseg) // (nperseg // 2) + 1
@@ -167,7 +169,7 @@ def test_rear_wheel_sees_drum_track_delayed_by_L_over_v0() -> None:
     drum = np.array([interp_track(tr.q[0], tr.x0, tr.dx, V0 * ti) for ti in t])
     wheel = np.array([interp_track(tr.q[0], tr.x0, tr.dx, V0 * ti - L) for ti in t])
     delay = L / V0
-    assert delay == pytest.approx(2.57, abs=0.01)  # model.md §6 at 4 km/h
+    assert delay == pytest.approx(2.57, abs=0.01)  # docs/model.md (terrain) at 4 km/h
     # drum signal delayed by L/v0, evaluated at the same instants
     drum_delayed = np.array([interp_track(tr.q[0], tr.x0, tr.dx, V0 * (ti - delay)) for ti in t])
     np.testing.assert_allclose(wheel, drum_delayed, atol=1e-12)

@@ -1,4 +1,4 @@
-"""ISO 2631-1 weightings against the standard's tables and the real-form magnitudes (iso2631.md §2–§4)."""
+"""ISO 2631-1 weightings against the standard's tables and the real-form magnitudes (docs/comfort.md)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ from compactor_ros.comfort.stages import AVTransition, HighPass, LowPass, Upward
 from compactor_ros.comfort.weightings import PARAMETERS
 from compactor_ros.errors import ConfigError
 
-# ISO 2631-1 Table 3 as printed (factor x 1000), iso2631.md §3. Wd(10 Hz) = 212 is the documented misprint.
+# ISO 2631-1 Table 3 as printed (factor x 1000), docs/comfort.md (weightings). Wd(10 Hz) = 212 is the
+# documented misprint.
 TABLE3 = [
     # f, Wk, Wd
     (0.5, "418", "853"), (0.63, "459", "944"), (0.8, "477", "992"), (1.0, "482", "1011"),
@@ -26,7 +27,7 @@ TABLE3 = [
 
 
 def _tol(printed: str) -> float:
-    """max(0.15 %, 0.6 in the last printed digit), in units of the table (iso2631.md §3)."""
+    """max(0.15 %, 0.6 in the last printed digit), in units of the table (docs/comfort.md (weightings))."""
     last = 10.0 ** -(len(printed.split(".")[1])) if "." in printed else 1.0
     return max(0.0015 * float(printed), 0.6 * last)
 
@@ -54,7 +55,7 @@ def test_iso8041_reference_factors(name: str, f: float, ref: float) -> None:
 
 
 def _real_form(name: str, f: np.ndarray) -> np.ndarray:
-    """|H| from the real-form magnitude formulas of iso2631.md §2 (written independently of stages.py)."""
+    """|H| from the real-form magnitudes of ISO 2631-1 Annex A (written independently of stages.py)."""
     f1, f2, f3, f4, q4, f5, q5, f6, q6 = PARAMETERS[name]
     out = np.ones_like(f)
     if math.isfinite(f1):
@@ -114,7 +115,8 @@ def test_wf_digital_in_its_band() -> None:
 
 
 @pytest.mark.parametrize(("fs", "fmax", "expected"), [
-    # plain bilinear transform, Wk, worst error up to fmax: iso2631.md §4 table (derived there independently)
+    # plain bilinear transform, Wk, worst error up to fmax: docs/comfort.md (digital realisation) table
+    # (derived there independently)
     (200.0, 16.0, -0.016), (200.0, 31.5, -0.087), (400.0, 31.5, -0.021), (400.0, 63.0, -0.109),
     (1000.0, 63.0, -0.017), (1000.0, 80.0, -0.034), (2000.0, 80.0, -0.008),
 ])
