@@ -1,10 +1,10 @@
 # compactor_ros parameters: the single source of every model, controller and evaluation number.
 # Schema and defaults in one file (loader: compactor_ros/config.py). Each leaf is a record:
 #   value | unit | tag | range (plausible, enforced unless limits given) | limits (hard) | check | choices | why
-# Tags: paper = stated in Jiang et al. 2023 (IJAV) | derived = arithmetic from paper numbers (spec/model.md)
+# Tags: paper = stated in Jiang et al. 2023 (IJAV) | derived = arithmetic from paper numbers (docs/model.md)
 #       estimate = engineering estimate with range and reason | standard = ISO / textbook
 #       design = product choice | run = run setting.
-# Calibration may move only 'estimate' values, inside their ranges (spec/model.md §10). No paper *result*
+# Calibration may move only 'estimate' values, inside their ranges (docs/model.md (gaps in the paper)). No paper *result*
 # (Tables 6, 8, Figs 8, 11, 12) is ever written here.
 
 gravity: {value: 9.81, unit: m/s^2, tag: standard, check: positive, why: "g; IMU z reads +g at rest (REP-145)"}
@@ -12,10 +12,10 @@ gravity: {value: 9.81, unit: m/s^2, tag: standard, check: positive, why: "g; IMU
 run:
   model: {value: 3d, tag: run, choices: [1d, 2d, 3d], why: "vehicle model, eqs 1-3"}
   seat: {value: passive, tag: run, choices: [passive, nss, sac, sac+nss], why: "seat suspension variant"}
-  duration_s: {value: 60.0, unit: s, tag: run, limits: [1.0, 3600.0], why: "recorded interval; model.md §9: T >= 60 s (11 Welch averages)"}
-  warmup_s: {value: 10.0, unit: s, tag: estimate, limits: [0.0, 600.0], why: "simulated before the recorded interval and left out of every output (model.md §9)"}
-  dt_exchange: {value: 0.001, unit: s, tag: run, limits: [0.0001, 0.01], why: "control/exchange period (1 kHz lock-step, ros2.md §7)"}
-  substeps: {value: 10, tag: run, limits: [1, 100], why: "integrator substeps per exchange: dt = 1e-4 s (model.md §3: step <= 1e-4 s)"}
+  duration_s: {value: 60.0, unit: s, tag: run, limits: [1.0, 3600.0], why: "recorded interval; T >= 60 s gives 11 Welch averages (docs/comfort.md, Welch PSD)"}
+  warmup_s: {value: 10.0, unit: s, tag: estimate, limits: [0.0, 600.0], why: "simulated before the recorded interval and left out of every output (docs/model.md (integrator and exchange timing))"}
+  dt_exchange: {value: 0.001, unit: s, tag: run, limits: [0.0001, 0.01], why: "control/exchange period (1 kHz lock-step, docs/graph.md (lock-step timing))"}
+  substeps: {value: 10, tag: run, limits: [1, 100], why: "integrator substeps per exchange: dt = 1e-4 s (docs/model.md, integrator and exchange timing)"}
   seed: {value: 0, tag: run, limits: [0, 4294967295], why: "terrain seed; a run is fully defined by config + seed"}
 
 operation:
@@ -23,7 +23,7 @@ operation:
 
 excitation:
   frequency_hz: {value: 35.0, unit: Hz, tag: paper, limits: [0.0, 80.0], why: "drum excitation frequency, section 4.2 (0 = drum off)"}
-  me_e: {value: 3.9, unit: kg m, tag: estimate, range: [3.5, 4.5], limits: [0.0, 10.0], why: "eccentric moment; F0 = 189 kN (169-218), 12-14 t rollers at 0.8-1.0 mm (model.md §4)"}
+  me_e: {value: 3.9, unit: kg m, tag: estimate, range: [3.5, 4.5], limits: [0.0, 10.0], why: "eccentric moment; F0 = 189 kN (169-218), 12-14 t rollers at 0.8-1.0 mm (docs/model.md (drum excitation))"}
 
 vehicle:
   mass:
@@ -33,7 +33,7 @@ vehicle:
     drum: {value: 4378.0, unit: kg, tag: paper, check: positive, why: "m_d, Table 4"}
   inertia:
     cab_roll: {value: 450.0, unit: kg m^2, tag: estimate, range: [350.0, 600.0], why: "I_cx: 891 kg over ~1.5-1.6 x 1.7 m, box 380-405, shell ~640"}
-    cab_pitch: {value: 500.0, unit: kg m^2, tag: estimate, range: [400.0, 700.0], why: "I_cy, as I_cx; first calibration knob (model.md §10)"}
+    cab_pitch: {value: 500.0, unit: kg m^2, tag: estimate, range: [400.0, 700.0], why: "I_cy, as I_cx; first calibration knob (docs/model.md (gaps in the paper))"}
     front_roll: {value: 2000.0, unit: kg m^2, tag: estimate, range: [1500.0, 2800.0], why: "I_fbx: front mass in side plates at +-1 m"}
     front_pitch: {value: 0.0, unit: kg m^2, tag: estimate, range: [0.0, 1500.0], why: "I_fby: absent from the paper; enters through the pitch-rigid joint"}
     rear_roll: {value: 2000.0, unit: kg m^2, tag: estimate, range: [1800.0, 2400.0], why: "I_rbx: rear section 2.2 x 1.2 m, engine central"}
@@ -49,13 +49,13 @@ vehicle:
   drum_isolator:
     k: {value: 3900000.0, unit: N/m, tag: paper, check: positive, why: "k_d1,2 per isolator, Table 4"}
     c: {value: 2900.0, unit: N s/m, tag: paper, check: nonnegative, why: "c_d1,2 per isolator, Table 4"}
-    lumping_1d: {value: sum, tag: design, choices: [sum, single], why: "1-D/2-D lumping: 'sum' is exact for parallel pairs (model.md §2); 'single' uses one isolator's values (what the paper's 1-D seems to use)"}
+    lumping_1d: {value: sum, tag: design, choices: [sum, single], why: "1-D/2-D lumping: 'sum' is exact for parallel pairs (docs/model.md (models and lumping)); 'single' uses one isolator's values (what the paper's 1-D seems to use)"}
   tyre:
     k: {value: 500000.0, unit: N/m, tag: paper, check: positive, why: "k_w1,2 per tyre, Table 4"}
     c: {value: 4000.0, unit: N s/m, tag: paper, check: nonnegative, why: "c_w1,2 per tyre, Table 4"}
     width: {value: 0.59, unit: m, tag: estimate, range: [0.5, 0.65], why: "23.1-26 roller tyre (Bekker b)"}
     diameter: {value: 1.6, unit: m, tag: estimate, range: [1.5, 1.7], why: "23.1-26 roller tyre (Bekker D)"}
-    tread_mass: {value: 40.0, unit: kg, tag: estimate, range: [30.0, 50.0], why: "tread node between tyre spring and soil (model.md §5)"}
+    tread_mass: {value: 40.0, unit: kg, tag: estimate, range: [30.0, 50.0], why: "tread node between tyre spring and soil (docs/model.md (wheel-ground))"}
   geometry:
     l1: {value: 0.383, unit: m, tag: paper, check: positive, why: "seat base to cab CG along x, Table 4"}
     l2: {value: 0.1, unit: m, tag: paper, check: positive, why: "cab CG to stiff mounts 1,2, Table 4"}
@@ -71,22 +71,22 @@ vehicle:
     b4: {value: 0.945, unit: m, tag: paper, check: positive, why: "drum isolator / wheel lateral offset (right), Table 4"}
     b5: {value: 0.945, unit: m, tag: paper, check: positive, why: "drum isolator / wheel lateral offset (left), Table 4"}
     cab_cg_y: {value: 0.0, unit: m, tag: estimate, range: [-0.2, 0.2], why: "lateral position of the cab CG on the rear frame (paper silent)"}
-    seat_x_sign: {value: -1, tag: estimate, choices: [-1, 1], why: "seat base at x = sign*l1; -1 follows the moment eqs 2-3 (model.md §1; the paper contradicts itself)"}
-    seat_y_sign: {value: 1, tag: estimate, choices: [-1, 1], why: "seat base at y = sign*b1; +1 follows the moment eqs 2-3 (model.md §1)"}
+    seat_x_sign: {value: -1, tag: estimate, choices: [-1, 1], why: "seat base at x = sign*l1; -1 follows the moment eqs 2-3 (docs/model.md (geometry); the paper contradicts itself)"}
+    seat_y_sign: {value: 1, tag: estimate, choices: [-1, 1], why: "seat base at y = sign*b1; +1 follows the moment eqs 2-3 (docs/model.md (geometry))"}
   articulation:
-    mode: {value: constraint, tag: design, choices: [constraint, penalty], why: "pitch-rigid, roll-free joint: eliminate z_fb (default) or a stiff penalty spring (model.md §2)"}
+    mode: {value: constraint, tag: design, choices: [constraint, penalty], why: "pitch-rigid, roll-free joint: eliminate z_fb (default) or a stiff penalty spring (docs/model.md (frames and articulation))"}
     k_penalty: {value: 1.0e+9, unit: N/m, tag: estimate, limits: [1.0e+9, 1.0e+12], why: "joint mode above 100 Hz; 1e+8 puts it at 37 Hz, on the excitation"}
-    c_penalty: {value: 3.0e+5, unit: N s/m, tag: estimate, range: [0.0, 1.0e+6], why: "joint damping (model.md §2)"}
+    c_penalty: {value: 3.0e+5, unit: N s/m, tag: estimate, range: [0.0, 1.0e+6], why: "joint damping (docs/model.md (frames and articulation))"}
 
 soil:
   drum:
     k_es: {value: 12.5e+6, unit: N/m, tag: paper, check: positive, why: "elastic layer stiffness, Table 5 (3-D: half per drum end)"}
     c_es: {value: 70000.0, unit: N s/m, tag: paper, check: positive, why: "elastic layer damping, Table 5"}
     k_ps: {value: 6.44e+6, unit: N/m, tag: paper, check: positive, why: "plastic spring in series, Table 5"}
-    epsilon: {value: 0.34, tag: paper, limits: [0.0, 1.0], why: "Table 5; equals k_ps/(k_es + k_ps): checked, not an input (model.md §3)"}
-    plasticity: {value: series, tag: design, choices: [series], why: "variant A: literal series model with unilateral contact (model.md §3); variant B (ratchet) is not implemented"}
+    epsilon: {value: 0.34, tag: paper, limits: [0.0, 1.0], why: "Table 5; equals k_ps/(k_es + k_ps): checked, not an input (docs/model.md (drum on soil))"}
+    plasticity: {value: series, tag: design, choices: [series], why: "variant A: literal series model with unilateral contact (docs/model.md (drum on soil)); variant B (ratchet) is not implemented"}
   wheel:
-    n: {value: 0.7, tag: estimate, range: [0.5, 1.1], why: "Bekker exponent, missing in the paper; Wong's LLL sandy loam (model.md §5); second calibration knob"}
+    n: {value: 0.7, tag: estimate, range: [0.5, 1.1], why: "Bekker exponent, missing in the paper; Wong's LLL sandy loam (docs/model.md (wheel-ground)); second calibration knob"}
     k_c: {value: 6940.0, unit: N/m^(n+1), tag: paper, check: nonnegative, why: "Bekker cohesive modulus, Table 5"}
     k_phi: {value: 506000.0, unit: N/m^(n+2), tag: paper, check: nonnegative, why: "Bekker frictional modulus (printed k_theta), Table 5"}
     phi_deg: {value: 28.0, unit: deg, tag: paper, limits: [0.0, 60.0], why: "internal friction angle (printed theta), Table 5; traction only, unused by the vertical model"}
@@ -97,19 +97,19 @@ terrain:
   iso_class: {value: D, tag: paper, choices: [A, B, C, D, E, F, G, H], why: "'poor' surface (Fig 4) = ISO 8608 class D"}
   waviness: {value: 2.0, tag: standard, limits: [1.0, 3.0], why: "ISO 8608 w = 2"}
   n_min: {value: 0.011, unit: cycle/m, tag: standard, check: positive, why: "ISO 8608 lower spatial frequency"}
-  n_max: {value: 2.83, unit: cycle/m, tag: standard, check: positive, why: "ISO 8608 upper bound; extended to 1.1*f_max/v for v = min(v0, band_speed_kmh) (model.md §6)"}
-  f_max_hz: {value: 10.0, unit: Hz, tag: estimate, limits: [3.0, 50.0], why: "temporal band the profile must cover at the slowest speed it serves (terrain.band_speed_kmh; model.md §6)"}
-  dx: {value: 0.01, unit: m, tag: design, limits: [0.001, 0.05], why: "profile grid (dx <= 0.01 m, model.md §6)"}
+  n_max: {value: 2.83, unit: cycle/m, tag: standard, check: positive, why: "ISO 8608 upper bound; extended to 1.1*f_max/v for v = min(v0, band_speed_kmh) (docs/model.md (terrain))"}
+  f_max_hz: {value: 10.0, unit: Hz, tag: estimate, limits: [3.0, 50.0], why: "temporal band the profile must cover at the slowest speed it serves (terrain.band_speed_kmh; docs/model.md (terrain))"}
+  dx: {value: 0.01, unit: m, tag: design, limits: [0.001, 0.05], why: "profile grid (dx <= 0.01 m, docs/model.md (terrain))"}
   period_m: {value: 5000.0, unit: m, tag: design, limits: [10.0, 100000.0], why: "harmonic road synthesised once on this periodic length (spacing 1/period) from x = 0, so the same seed gives the same road for any run duration (a run takes the stretch it needs; longer runs see it repeat); 5 km = 75 min at 4 km/h (docs/model.md, terrain)"}
   band_speed_kmh: {value: 1.0, unit: km/h, tag: design, limits: [0.5, 15.0], why: "the road band is fixed for the slowest speed it serves, n_max' = max(n_max, 1.1 f_max / v): one road in space for every speed >= this (the Fig 12b sweep starts at 1 km/h); slower runs extend the band (docs/model.md, terrain)"}
-  method: {value: harmonic, tag: design, choices: [harmonic, filtered_noise], why: "ISO 8608 synthesis (model.md §6 a/b)"}
+  method: {value: harmonic, tag: design, choices: [harmonic, filtered_noise], why: "ISO 8608 synthesis (docs/model.md (terrain))"}
   tracks: {value: independent, tag: estimate, choices: [independent, identical], why: "two tracks at -+b4 (Pazooki et al. 2012); identical = no roll input"}
-  envelope_length: {value: 0.3, unit: m, tag: estimate, range: [0.0, 0.4], why: "moving average over the contact patch (envelopment): the rigid drum's patch is 2*sqrt(D*s0) = 0.34 m at its static sinkage s0 = 20 mm (derived), tyre patches are longer; 0 = off (model.md §6 option)"}
+  envelope_length: {value: 0.3, unit: m, tag: estimate, range: [0.0, 0.4], why: "moving average over the contact patch (envelopment): the rigid drum's patch is 2*sqrt(D*s0) = 0.34 m at its static sinkage s0 = 20 mm (derived), tyre patches are longer; 0 = off (docs/model.md (terrain) option)"}
 
 seat:
   mass: {value: 85.0, unit: kg, tag: paper, limits: [30.0, 200.0], why: "m_s (driver + seat), Table 4; Fig 12a sweeps 60-110"}
-  k_s: {value: 5800.0, unit: N/m, tag: paper, range: [3000.0, 15000.0], check: positive, why: "Table 7; used for the passive seat too [estimate]; fallback 15 kN/m (model.md §7); third calibration knob"}
-  c_s: {value: 120.0, unit: N s/m, tag: paper, range: [100.0, 800.0], check: positive, why: "Table 7; fallback 600-800 N s/m (model.md §7)"}
+  k_s: {value: 5800.0, unit: N/m, tag: paper, range: [3000.0, 15000.0], check: positive, why: "Table 7; used for the passive seat too [estimate]; fallback 15 kN/m (docs/model.md (passive seat)); third calibration knob"}
+  c_s: {value: 120.0, unit: N s/m, tag: paper, range: [100.0, 800.0], check: positive, why: "Table 7; fallback 600-800 N s/m (docs/model.md (passive seat))"}
   passive:
     k_s: {value: 15000.0, unit: N/m, tag: estimate, range: [5000.0, 25000.0], why: "the passive (production) seat's own spring, not Table 7's NSS-seat k_s: mechanical suspension seats of earth-moving machines resonate near 1.5-2.5 Hz with the driver (15 kN/m, 85 kg: 2.11 Hz), air seats down to about 1.2 Hz (5 kN/m); Table 7's 5.8 kN/m gives 1.31 Hz (docs/model.md, seat); used by seats passive and sac"}
     c_s: {value: 700.0, unit: N s/m, tag: estimate, range: [100.0, 1500.0], why: "the passive seat's own damper: production seats are damped to a resonance transmissibility of about 1.5-2 (zeta 0.25-0.4); 700 N s/m gives zeta 0.31 at 15 kN/m, 85 kg; Table 7's 120 N s/m gives zeta 0.085 (x6 at resonance)"}
@@ -121,16 +121,16 @@ seat:
     alpha: {value: 0.63, tag: paper, check: positive, why: "k_n/k_s, Table 7"}
     beta1: {value: 0.73, tag: paper, check: positive, why: "c/b, Table 7"}
     beta2: {value: 1.17, tag: paper, check: positive, why: "a/b, Table 7"}
-    preload: {value: adjusted, tag: estimate, choices: [adjusted, fixed], why: "P0 = m_adj g; 'adjusted': m_adj = driver mass (QZS at u = 0); 'fixed': m_adj below (model.md §7)"}
+    preload: {value: adjusted, tag: estimate, choices: [adjusted, fixed], why: "P0 = m_adj g; 'adjusted': m_adj = driver mass (QZS at u = 0); 'fixed': m_adj below (docs/model.md (static equilibrium and preload))"}
     m_adj: {value: 85.0, unit: kg, tag: estimate, limits: [30.0, 200.0], why: "weight setting for preload 'fixed'"}
   end_stop:
-    clearance: {value: 0.06, unit: m, tag: estimate, range: [0.05, 0.08], why: "rubber bump-stops at |u| = 0.05-0.08 m (model.md §7)"}
+    clearance: {value: 0.06, unit: m, tag: estimate, range: [0.05, 0.08], why: "rubber bump-stops at |u| = 0.05-0.08 m (docs/model.md (end-stops and validity))"}
     k: {value: 1.0e+5, unit: N/m, tag: estimate, range: [5.0e+4, 2.0e+5], why: "bump-stop stiffness"}
     c: {value: 500.0, unit: N s/m, tag: estimate, range: [0.0, 2000.0], why: "bump-stop damping while engaged"}
 
 controller:
   law: {value: fuzzy-pid, tag: design, choices: [fuzzy-pid, skyhook], why: "paper's Fuzzy-PID (section 3.2) or Karnopp skyhook reference"}
-  actuator: {value: ideal, tag: design, choices: [ideal, semi-active], why: "ideal force (the paper) or dissipative MR damper (model.md §8)"}
+  actuator: {value: ideal, tag: design, choices: [ideal, semi-active], why: "ideal force (the paper) or dissipative MR damper (docs/model.md (controlled seat))"}
   e_max: {value: 0.012, unit: m, tag: paper, check: positive, why: "outer set centre of e (PB/NB), Table 2; PS/NS at e_max/2"}
   ec_max: {value: 0.22, unit: m/s, tag: paper, check: positive, why: "outer set centre of ec, Table 2; PS/NS at ec_max/2"}
   kp_min: {value: 1000.0, unit: N/m, tag: paper, check: nonnegative, why: "eq 21"}
@@ -140,8 +140,8 @@ controller:
   kd_min: {value: 0.1, unit: N s/m, tag: paper, check: nonnegative, why: "eq 21"}
   kd_max: {value: 20.0, unit: N s/m, tag: paper, check: nonnegative, why: "eq 21: 0.1 + 19.9"}
   integral_limit: {value: 0.05, unit: m s, tag: design, check: positive, why: "anti-windup clamp on the integral of e"}
-  f_max: {value: 1000.0, unit: N, tag: estimate, range: [500.0, 2000.0], why: "semi-active: seat-size MR damper force limit (model.md §8)"}
-  c_min_factor: {value: 1.0, tag: estimate, range: [0.5, 2.0], why: "semi-active off-state damping c_min = factor * c_s (model.md §8: c_min = c_s)"}
+  f_max: {value: 1000.0, unit: N, tag: estimate, range: [500.0, 2000.0], why: "semi-active: seat-size MR damper force limit (docs/model.md (controlled seat))"}
+  c_min_factor: {value: 1.0, tag: estimate, range: [0.5, 2.0], why: "semi-active off-state damping c_min = factor * c_s (docs/model.md (controlled seat): c_min = c_s)"}
   lag_s: {value: 0.0, unit: s, tag: estimate, range: [0.0, 0.05], why: "first-order actuator lag (MR dampers 5-20 ms); 0 = none"}
   skyhook_c: {value: 1500.0, unit: N s/m, tag: estimate, range: [500.0, 4000.0], why: "Karnopp skyhook gain on the absolute seat velocity"}
 
@@ -157,7 +157,7 @@ rig:
 
 comfort:
   weighting: {value: Wk, tag: standard, choices: [Wk, Wd, Wf, Wc, We, Wj], why: "vertical seat channel: Wk, k = 1 (ISO 2631-1 Table 1)"}
-  psd_segment_s: {value: 10.0, unit: s, tag: standard, limits: [1.0, 100.0], why: "Welch segment: 0.1 Hz resolution (iso2631.md §9)"}
+  psd_segment_s: {value: 10.0, unit: s, tag: standard, limits: [1.0, 100.0], why: "Welch segment: 0.1 Hz resolution (docs/comfort.md (Welch PSD))"}
   psd_overlap: {value: 0.5, tag: standard, limits: [0.0, 0.9], why: "Welch 50 % overlap, Hann window"}
   low_band_hz: {value: 4.0, unit: Hz, tag: paper, check: positive, why: "'max PSD below 4 Hz', Table 8"}
   running_tau_s: {value: 1.0, unit: s, tag: standard, check: positive, why: "running r.m.s. integration time, ISO 2631-1 6.3.1"}
@@ -172,7 +172,7 @@ comfort:
 
 sensing:
   monitor:
-    stale_after_s: {value: 0.05, unit: s, tag: design, limits: [0.002, 10.0], why: "no message for this long = stale stream (issue 7)"}
+    stale_after_s: {value: 0.05, unit: s, tag: design, limits: [0.002, 10.0], why: "no message for this long = stale stream (docs/sensors.md)"}
     saturation: {value: 156.9, unit: m/s^2, tag: design, limits: [0.0, 2000.0], why: "IMU full-scale incl. g (+-16 g MEMS); 0 = no check"}
     stuck_n: {value: 50, tag: design, limits: [0, 1000000], why: "same value N times in a row = stuck; 0 = off"}
     recover_after_n: {value: 25, tag: design, limits: [1, 1000000], why: "good samples that end a fault episode"}
