@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from compactor_ros.cli._args import add_config_args, cli_overrides, load_cli_config
-from compactor_ros.errors import BagError, ConfigError
+from compactor_ros.errors import ConfigError
 
 __all__ = ["OPTION_KEYS", "add_parser", "build_overrides", "named_options", "run_sim"]
 
@@ -143,16 +143,13 @@ def run_sim(args: argparse.Namespace) -> int:
     from compactor_ros.sim import simulate
 
     cfg = load_cli_config(args, named_options(args))
-    if args.bag:
-        try:
-            from compactor_ros.bag.simbag import write_sim_bag
-        except ImportError:
-            raise BagError("--bag: the bag writer (compactor_ros.bag.simbag) is not available") from None
     show = _progress_printer() if (args.progress or sys.stderr.isatty()) else None
     res = simulate(cfg, progress=show)
     if args.csv:
         _write_csv(args.csv, res)
     if args.bag:
+        from compactor_ros.bag.simbag import write_sim_bag
+
         write_sim_bag(args.bag, res)
     s = res.summary()
     if args.json:

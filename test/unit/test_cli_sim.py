@@ -96,7 +96,6 @@ def test_subprocess_error_has_no_traceback():
 
 
 def test_bag_output(capsys, tmp_path):
-    pytest.importorskip("compactor_ros.bag.simbag")
     bag = tmp_path / "bag"
     rc, _, err = _run(capsys, "--model", "1d", *FAST, "--bag", str(bag))
     assert rc == 0, err

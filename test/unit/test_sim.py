@@ -93,7 +93,6 @@ def test_lock_step_timing():
 
 
 def test_sac_runs_with_the_real_controller():
-    pytest.importorskip("compactor_ros.control")
     cfg = _cfg(**{"run.model": "1d", "run.seat": "sac+nss"})
     res = simulate(cfg)
     assert np.any(res.u != 0.0)
