@@ -1,4 +1,4 @@
-"""ament_python package setup (spec/ros2.md §4). pip installs the same package; colcon builds it too."""
+"""ament_python package setup. pip installs the same package; colcon builds it too."""
 
 import os
 from glob import glob

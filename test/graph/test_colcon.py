@@ -1,4 +1,4 @@
-"""The colcon route (ros2.md §4): build a copy of the package, run the installed executables from there."""
+"""The colcon route: build a copy of the package, run the installed executables from there."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Fault-tolerant graph runs (issue 7): a node killed mid-run, the recorder killed without closing its bag.
+"""Fault-tolerant graph runs: a node killed mid-run, the recorder killed without closing its bag.
 
 The controller test runs ``compactor run``'s ``run_graph`` and SIGKILLs the controller by its PID; the
 recorder test starts the four nodes as separate OS processes with ``run_graph``'s command lines

@@ -1,4 +1,4 @@
-"""In-process node fixtures: a private rclpy context per test, driven by bounded spin_once (ros2.md §11)."""
+"""In-process node fixtures: a private rclpy context per test, driven by bounded spin_once."""
 
 from __future__ import annotations
 

@@ -185,7 +185,7 @@ def play_into(ctx, options: PlayOptions, topics, expect: int, timeout: float = 1
 
 
 def _same(a, b) -> None:
-    """Decoded fields equal (never compare raw CDR: padding differs, spec/ros2.md §9)."""
+    """Decoded fields equal (never compare raw CDR: padding differs)."""
     assert type(a) is type(b)
     assert a == b  # rclpy messages compare field by field
 
@@ -434,7 +434,7 @@ def test_play_as_a_process(ctx, bag, entry):
 
 
 def test_playback_into_metrics_node_matches_analyze(ctx, tmp_path, capsys):
-    """Issue 7: a simulated run's bag played into the metrics node gives ``compactor analyze``'s metrics.
+    """Real sensors: a simulated run's bag played into the metrics node gives ``compactor analyze``'s metrics.
 
     The bag is written here with rosbags from ``compactor_ros.sim.simulate`` (REP-145: z = z̈ + g,
     stamps = log times = sim time of the recorded interval).

@@ -1,4 +1,4 @@
-"""Sensor faults injected into the controller and metrics nodes (issue 7), in-process, bounded spin_once.
+"""Sensor faults injected into the controller and metrics nodes, in-process, bounded spin_once.
 
 Each fault (NaN/Inf, stale stream, repeated/out-of-order stamps, saturation) is injected on the
 controller's input with the outcome asserted against the fault's definition (sensing.monitor limits of

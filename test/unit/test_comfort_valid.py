@@ -1,4 +1,6 @@
-"""comfort ``valid`` mask (issue 7): excluded samples leave every metric, NaN never enters the filter.
+"""comfort ``valid`` mask: excluded samples leave every metric, NaN never enters the filter.
+
+See docs/comfort.md (excluded samples).
 
 Truth is computed here independently of the implementation: the clean signal (no fault) with the interval
 cut out — raw r.m.s. from numpy, the PSD from ``scipy.signal.welch`` of each valid stretch averaged by

@@ -1,4 +1,4 @@
-"""The nonlinear plant and its RK4 kernel against independent truths (issue 2 acceptance list).
+"""The nonlinear plant and its RK4 kernel against independent truths (docs/model.md).
 
 Truths: the analytic 1-DOF transmissibility, the eigenvalues of the assembled M, K (scipy.linalg.eigh),
 conservation of energy (potentials written here in closed form, including the Bekker integral), the
