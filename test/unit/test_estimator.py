@@ -266,7 +266,7 @@ def _rig_loop(seat: str, use_estimate: bool, T: float = 30.0, seed: int = 0):
 
 
 def test_closed_loop_on_real_sensor_stream_stays_bounded():
-    """A real sensor's noisy, biased, jittered 500 Hz stream with a dropout drives the controller via e_hat."""
+    """A noisy, biased, jittered 500 Hz sensor stream with a dropout drives the controller via e_hat."""
     a_p, e_p, *_ = _rig_loop("passive", False)
     a_s, e_s, u_s, safe, t_log, mons, events = _rig_loop("sac", True)
     late = slice(len(a_s) // 2, None)
