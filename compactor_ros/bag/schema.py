@@ -1,6 +1,6 @@
 """Topic names, message types, full ros2msg definitions, RIHS01 hashes and QoS metadata of a run.
 
-Everything a rosbag2-conformant MCAP writer needs besides the CDR bytes (spec/ros2.md §9), built from the
+Everything a rosbag2-conformant MCAP writer needs besides the CDR bytes (docs/graph.md, bags), built from the
 installed ``share/<pkg>/msg/*.msg`` and ``*.json`` files exactly as rosbag2's
 ``LocalMessageDefinitionSource`` does. No rclpy here: QoS profiles are plain dicts, which
 ``compactor_ros.nodes._qos`` turns into ``rclpy.qos.QoSProfile`` objects.
@@ -38,10 +38,10 @@ __all__ = [
 
 # --- QoS as plain data (rmw enum names, lower case as in rosbag2 metadata v9) ------------------------
 #: Step and sensor topics: reliable, volatile, deep enough that a paced consumer never loses a
-#: sample (the plant never leads any consumer by more than ``max_lead_steps`` < depth; ros2.md §7).
+#: sample (the plant never leads any consumer by more than ``max_lead_steps`` < depth; docs/graph.md, QoS).
 SENSOR_QOS: dict[str, Any] = {"history": "keep_last", "depth": 1000, "reliability": "reliable",
                               "durability": "volatile"}
-#: Lock-step command: reliable, KEEP_LAST of a few (ros2.md §7: a lost best-effort reply stalls the loop).
+#: Lock-step command: reliable, KEEP_LAST of a few (a lost best-effort reply stalls the loop).
 COMMAND_QOS: dict[str, Any] = {"history": "keep_last", "depth": 10, "reliability": "reliable",
                                "durability": "volatile"}
 #: Low-rate status/diagnostics topics.
@@ -92,7 +92,7 @@ TOPICS: dict[str, TopicSpec] = {
     t.key: t
     for t in (
         TopicSpec("clock", "/clock", "rosgraph_msgs/msg/Clock", dict(SENSOR_QOS), stamped=False,
-                  description="sim time, published by the plant before each step's sensors (ros2.md §6)"),
+                  description="sim time, published by the plant before each step's sensors"),
         TopicSpec("seat_imu", "/seat/imu", "sensor_msgs/msg/Imu", dict(SENSOR_QOS),
                   description="seat accelerometer, REP-145 (z = z_s'' + g), frame 'seat'"),
         TopicSpec("floor_imu", "/cab_floor/imu", "sensor_msgs/msg/Imu", dict(SENSOR_QOS),

@@ -1,6 +1,6 @@
 """BagWriter: rosbag2-conformant MCAP (profile ros2, ros2msg schemas, cdr, QoS metadata, metadata.yaml v9).
 
-Follows ``rosbag2_storage_mcap/src/mcap_storage.cpp`` (jazzy) as summarised in spec/ros2.md §9: full
+Follows ``rosbag2_storage_mcap/src/mcap_storage.cpp`` (jazzy): full
 concatenated schemas, channel metadata ``offered_qos_profiles`` + ``topic_type_hash``, a ``rosbag2``
 metadata record, a Statistics record, uncompressed chunks. Every record goes straight to the OS when it is
 complete, so a writer killed with SIGKILL loses at most the chunk in progress. No rclpy: the caller hands
