@@ -22,6 +22,7 @@ __all__ = [
     "cdr_imu",
     "cdr_joint_state",
     "diagnostic_value_text",
+    "imu_accel_from_cdr",
     "imu_from_cdr",
     "imu_z_from_cdr",
     "joint_state_from_cdr",
@@ -188,9 +189,9 @@ class ImuHead:
 
 def _imu_layout(data: bytes) -> tuple[bool, int, int, int, int]:
     """(little endian, sec, nanosec, frame_id length incl. NUL, offset of linear_acceleration)."""
-    le = _little(data)
-    if len(data) < 16:
-        raise ValueError("CDR Imu shorter than its header")
+    if len(data) < 16 or data[0] != 0 or data[1] > 1:
+        raise ValueError("not a plain CDR sensor_msgs/Imu (encapsulation header or length)")
+    le = data[1] == 1
     sec, nsec, slen = _HEAD[le].unpack_from(data, 4)
     off = 16 + slen
     off += (-(off - 4)) % 8
@@ -198,6 +199,16 @@ def _imu_layout(data: bytes) -> tuple[bool, int, int, int, int]:
     if slen < 1 or len(data) < la + _IMU_TAIL:
         raise ValueError("CDR Imu shorter than its fields")
     return le, sec, nsec, slen, la
+
+
+def imu_accel_from_cdr(data: bytes) -> tuple[int, int, float, float, float] | None:
+    """(sec, nanosec, x, y, z) of a CDR ``sensor_msgs/msg/Imu`` (linear_acceleration); None if not plain
+    CDR. The bag reader's fast path (no frame_id, no object per message)."""
+    try:
+        le, sec, nsec, _slen, la = _imu_layout(data)
+    except (ValueError, struct.error):
+        return None
+    return (sec, nsec, *_XYZ[le].unpack_from(data, la))
 
 
 def imu_from_cdr(data: bytes) -> ImuHead | None:

@@ -32,12 +32,12 @@ from typing import Any
 import numpy as np
 import yaml
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError
-from mcap.records import Channel, Chunk, Footer, Message, Schema, Statistics
-from mcap.stream_reader import CRCValidationError, StreamReader
+from mcap.exceptions import EndOfFile, McapError
+from mcap.records import Channel, Chunk, Schema, Statistics
+from mcap.stream_reader import CRCValidationError
 from mcap_ros2.decoder import DecoderFactory
 
-from compactor_ros.bag.cdr import ImuHead, imu_from_cdr
+from compactor_ros.bag.cdr import imu_accel_from_cdr, imu_from_cdr
 from compactor_ros.errors import BagError
 
 __all__ = [
@@ -209,7 +209,12 @@ _Item = tuple[str, str, int, int, Schema | None, Channel, bytes]
 # --- MCAP ----------------------------------------------------------------------------------------------
 _REC = struct.Struct("<BQ")        # opcode, record length
 _MSG = struct.Struct("<HIQQ")      # channel id, sequence, log time, publish time
-_OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE = 0x03, 0x04, 0x05
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, uncompressed CRC, compression length
+_U64 = struct.Struct("<Q")
+_U32 = struct.Struct("<I")
+_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x02, 0x03, 0x04, 0x05, 0x06
+_OP_STATISTICS, _OP_DATA_END = 0x0B, 0x0F
+_RECORD_LIMIT = 1 << 31
 
 
 def _chunk_bytes(chunk: Chunk) -> bytes:
@@ -249,19 +254,42 @@ def _chunk_starts(fh: Any) -> list[int] | None:
     return starts
 
 
+def _chunk_record(body: bytes) -> Chunk:
+    """A Chunk record from its body (the records stay compressed until :func:`_chunk_bytes`)."""
+    start, end, size, crc, n = _CHUNK_HEAD.unpack_from(body, 0)
+    compression = body[32:32 + n].decode()
+    (length,) = _U64.unpack_from(body, 32 + n)
+    data = body[40 + n:40 + n + length]
+    if len(data) < length:
+        raise EndOfFile()
+    return Chunk(compression=compression, data=data, message_end_time=end, message_start_time=start,
+                 uncompressed_crc=crc, uncompressed_size=size)
+
+
+def _read(rec_type: Any, body: bytes) -> Any:
+    return rec_type.read(ReadDataStream(BytesIO(body)))
+
+
 def _mcap_items(path: Path, scan: BagScan, want: set[str] | None, ordered: bool,
                 label: Path) -> Iterator[_Item]:
     """Messages of one MCAP file: file order, or log-time order (``ordered``, exact when the file has a
-    summary; otherwise chunks are taken to start in time order)."""
+    summary; otherwise chunks are taken to start in time order).
+
+    One linear pass over the records (MCAP spec): chunk CRCs and the data-section CRC are checked, index
+    records are skipped unparsed; a file that ends early is read up to its last complete record.
+    """
     try:
         fh = path.open("rb")
     except OSError as exc:
         raise BagError(f"{label}: cannot open ({exc.strerror})") from None
     with fh:
-        if fh.read(len(_MAGIC)) != _MAGIC:
+        head = fh.read(len(_MAGIC))
+        if head != _MAGIC:
             raise BagError(f"{label}: not an MCAP file (bad magic bytes)")
-        fh.seek(0)
+        size = path.stat().st_size
         starts = _chunk_starts(fh) if ordered else None
+        fh.seek(len(_MAGIC))
+        crc = zlib.crc32(head)
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         per_channel: dict[int, int] = {}
@@ -269,7 +297,6 @@ def _mcap_items(path: Path, scan: BagScan, want: set[str] | None, ordered: bool,
         n_msgs = 0
         n_chunks = 0
         stats: Statistics | None = None
-        footer = False
 
         def add_channel(ch: Channel) -> None:
             channels[ch.id] = ch
@@ -289,36 +316,46 @@ def _mcap_items(path: Path, scan: BagScan, want: set[str] | None, ordered: bool,
             sc = schemas.get(ch.schema_id)
             return ch.topic, (sc.name if sc else ""), log_t, pub_t, sc, ch, data
 
-        reader = StreamReader(fh, emit_chunks=True, validate_crcs=True, record_size_limit=1 << 31)
         try:
-            for rec in reader.records:
-                if isinstance(rec, Chunk):
+            while True:
+                rec_head = fh.read(9)
+                if len(rec_head) < 9:
+                    raise EndOfFile()
+                op, length = _REC.unpack(rec_head)
+                if length > _RECORD_LIMIT:
+                    raise McapError(f"record of {length} bytes (opcode {op:#x})")
+                body = fh.read(length)
+                if len(body) < length:
+                    raise EndOfFile()
+                if op == _OP_DATA_END:
+                    (want_crc,) = _U32.unpack_from(body, 0)
+                    if want_crc not in (0, crc):
+                        raise BagError(f"{label}: corrupt bag (CRC mismatch in the data section)")
+                crc = zlib.crc32(body, zlib.crc32(rec_head, crc))
+                if op == _OP_CHUNK:
+                    chunk = _chunk_record(body)
                     if ordered:  # everything earlier than any chunk still to come is final
                         known = starts is not None and n_chunks < len(starts)
-                        thr = starts[n_chunks] if known else rec.message_start_time
+                        thr = starts[n_chunks] if known else chunk.message_start_time
                         while heap and heap[0][0] < thr:
                             yield heapq.heappop(heap)[2]
                     n_chunks += 1
                     try:
-                        buf = _chunk_bytes(rec)
+                        buf = _chunk_bytes(chunk)
                     except (CRCValidationError, McapError):
-                        if fh.tell() >= path.stat().st_size:
-                            raise EndOfFile() from None  # a cut-off last chunk
                         raise
                     except Exception as exc:  # the compression libraries raise their own error types
-                        if fh.tell() >= path.stat().st_size:
-                            raise EndOfFile() from None  # a cut-off last chunk
                         raise BagError(f"{label}: corrupt bag (chunk decompression failed: {exc})") from None
                     pos, end = 0, len(buf)
                     while pos < end:
                         op, length = _REC.unpack_from(buf, pos)
-                        body = pos + 9
-                        pos = body + length
+                        rec = pos + 9
+                        pos = rec + length
                         if pos > end:
-                            raise EndOfFile()
+                            raise BagError(f"{label}: corrupt bag (a record inside a chunk is cut short)")
                         if op == _OP_MESSAGE:
-                            cid, _seq, log_t, pub_t = _MSG.unpack_from(buf, body)
-                            it = item(cid, log_t, pub_t, buf[body + 22:pos])
+                            cid, _seq, log_t, pub_t = _MSG.unpack_from(buf, rec)
+                            it = item(cid, log_t, pub_t, buf[rec + 22:pos])
                             if it is None:
                                 continue
                             if ordered:
@@ -326,32 +363,31 @@ def _mcap_items(path: Path, scan: BagScan, want: set[str] | None, ordered: bool,
                             else:
                                 yield it
                         elif op == _OP_CHANNEL:
-                            add_channel(Channel.read(ReadDataStream(BytesIO(buf[body:pos]))))
+                            add_channel(_read(Channel, buf[rec:pos]))
                         elif op == _OP_SCHEMA:
-                            sc = Schema.read(ReadDataStream(BytesIO(buf[body:pos])))
+                            sc = _read(Schema, buf[rec:pos])
                             schemas[sc.id] = sc
-                elif isinstance(rec, Message):
-                    it = item(rec.channel_id, rec.log_time, rec.publish_time, rec.data)
+                elif op == _OP_MESSAGE:
+                    cid, _seq, log_t, pub_t = _MSG.unpack_from(body, 0)
+                    it = item(cid, log_t, pub_t, body[22:])
                     if it is not None:
                         if ordered:
-                            heapq.heappush(heap, (rec.log_time, n_msgs, it))
+                            heapq.heappush(heap, (log_t, n_msgs, it))
                         else:
                             yield it
-                elif isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    add_channel(rec)
-                elif isinstance(rec, Statistics):
-                    stats = rec
-                elif isinstance(rec, Footer):
-                    footer = True
-        except InvalidMagic:
-            if not footer:
-                raise BagError(f"{label}: not an MCAP file (bad magic bytes)") from None
+                elif op == _OP_SCHEMA:
+                    sc = _read(Schema, body)
+                    schemas[sc.id] = sc
+                elif op == _OP_CHANNEL:
+                    add_channel(_read(Channel, body))
+                elif op == _OP_STATISTICS:
+                    stats = _read(Statistics, body)
+                elif op == _OP_FOOTER:
+                    break
         except (EndOfFile, struct.error):
             scan.complete = False
-            if fh.tell() < path.stat().st_size:  # ran short inside a chunk, not at the end of the file
-                raise BagError(f"{label}: corrupt bag (a record inside a chunk is cut short)") from None
+            if fh.tell() < size:  # a length field points past its record, not the end of the file
+                raise BagError(f"{label}: corrupt bag (a record is cut short)") from None
             if n_msgs == 0:
                 raise BagError(f"{label}: truncated bag: no complete message could be read") from None
             scan.warnings.append(
@@ -365,7 +401,7 @@ def _mcap_items(path: Path, scan: BagScan, want: set[str] | None, ordered: bool,
             raise BagError(f"{label}: corrupt bag ({type(exc).__name__}: {exc})") from None
         while heap:
             yield heapq.heappop(heap)[2]
-        if stats is not None:  # a complete file: its statistics must match what was read
+        if stats is not None and scan.complete:  # a complete file: its statistics must match what was read
             for cid, count in stats.channel_message_counts.items():
                 if per_channel.get(cid, 0) != count:
                     topic = channels[cid].topic if cid in channels else f"channel {cid}"
@@ -774,19 +810,29 @@ def read_imu(path: str | Path, topic: str = "/seat/imu", *, fast: bool = True) -
     cols = {k: array("q") for k in ("stamp", "log", "pub")}
     xyz = array("d")
     frames: list[str] = []
+    add_stamp, add_log, add_pub, add_xyz = (cols["stamp"].append, cols["log"].append, cols["pub"].append,
+                                            xyz.extend)
+
+    def parse(data: bytes) -> tuple[int, int, float, float, float] | None:
+        if not frames:  # the frame of the first message
+            head = imu_from_cdr(data)
+            if head is None:
+                return None
+            frames.append(head.frame_id)
+        return imu_accel_from_cdr(data)
 
     def sink(m: Any, log_ns: int, pub_ns: int) -> None:  # compact storage: ~48 bytes per message
-        if not isinstance(m, ImuHead):
-            m = ImuHead(m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id,
-                         m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z)
-        if not frames:
-            frames.append(str(m.frame_id))
-        cols["stamp"].append(m.sec * 1_000_000_000 + m.nanosec)
-        cols["log"].append(log_ns)
-        cols["pub"].append(pub_ns)
-        xyz.extend((m.x, m.y, m.z))
+        if type(m) is not tuple:  # a decoded message (generic decoder)
+            if not frames:
+                frames.append(str(m.header.frame_id))
+            la = m.linear_acceleration
+            m = (m.header.stamp.sec, m.header.stamp.nanosec, la.x, la.y, la.z)
+        add_stamp(m[0] * 1_000_000_000 + m[1])
+        add_log(log_ns)
+        add_pub(pub_ns)
+        add_xyz(m[2:])
 
-    n, scan = _collect(path, topic, IMU_TYPE, sink, imu_from_cdr if fast else None)
+    n, scan = _collect(path, topic, IMU_TYPE, sink, parse if fast else None)
     stamp = np.frombuffer(cols["stamp"], dtype=np.int64).copy()
     acc = np.frombuffer(xyz, dtype=float).reshape(n, 3).copy()
     pubs = np.frombuffer(cols["pub"], dtype=np.int64)
