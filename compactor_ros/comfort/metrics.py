@@ -3,7 +3,7 @@
 The streaming path, ``ComfortAccumulator``, is in comfort/accumulator.py. Both paths reduce the signal to
 the same running sums (Σa², Σa_w², Σa_w⁴, max|a_w|, MTVV, Welch PSD) and share one finishing step, so
 ``ComfortAccumulator.result()`` and ``evaluate()`` of the same samples differ only by the digital filter's
-deviation from the analog response (< 1 % to 80 Hz at 1 kHz, §4).
+deviation from the analog response (< 1 % to 80 Hz at 1 kHz; docs/comfort.md, digital realisation).
 
 Conventions (decided here, reported in every result):
 
