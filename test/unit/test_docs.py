@@ -25,6 +25,10 @@ _NOTE_REF = re.compile(r"(?<![\w/.-])((?:[\w.-]+/)*(?:" + "|".join(NOTE_NAMES) +
 _OUTSIDE = re.compile(r"\.\./shared|(?<!\.\./)\bshared/(?:spec|paper)\b")
 _SECTION_NO = re.compile(r"\.md\s*§")
 _ISSUE = re.compile(r"\b[Ii]ssues?\s+#?\d+")
+#: A whole-number section sign (design-note style "§7"); the paper's sections carry a decimal ("§4.2") and
+#: standards and the paper are named in front ("paper §4", "ISO 2631-1 §6").
+_BARE_SECTION = re.compile(r"(?<![\w.])§\s*\d{1,2}(?![\d.])")
+_NAMED_SOURCE = re.compile(r"(paper|ISO|EN|clause|Annex|REP|section|Section)[\w\s,.'’()-]{0,12}$")
 _MD_LINK = re.compile(r"!?\[[^\]\n]*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
 _MD_REF_DEF = re.compile(r"^\s{0,3}\[[^\]]+\]:\s*(\S+)", re.M)
 _FENCE = re.compile(r"^(```|~~~).*?^\1", re.M | re.S)
@@ -78,6 +82,10 @@ def reference_problems(rel: str, text: str) -> list[str]:
                 bad.append(f"{where}: design-note section number {quote!r}")
         for m in _ISSUE.finditer(line):
             bad.append(f"{where}: issue-tracker reference {m.group(0)!r}")
+        if not unresolved and not _SECTION_NO.search(line):
+            for m in _BARE_SECTION.finditer(line):
+                if not _NAMED_SOURCE.search(line[:m.start()]):
+                    bad.append(f"{where}: bare section number {line[max(0, m.start() - 20):m.end() + 3]!r}")
     return bad
 
 
@@ -128,8 +136,9 @@ def test_reference_scanner_flags_outside_references_and_accepts_repo_files() -> 
     assert any("section number" in f for f in reference_problems("docs/x.md", "docs/model.md §7"))
     assert any(":3:" in f for f in found) and any(":4:" in f for f in found)
     assert len([f for f in found if ":5:" in f]) == 2
-    ok = "docs/architecture.md (layers); README.md; config/compactor.yaml"
+    ok = "docs/architecture.md (layers); README.md; the paper's §4.2, paper §4, ISO 2631-1 §6"
     assert reference_problems("compactor_ros/model/seat.py", ok) == []
+    assert any("bare section" in f for f in reference_problems("compactor_ros/x.py", "at 1 kHz, §4)"))
     # inside docs/ the sibling page resolves
     assert reference_problems("docs/x.md", "see [notes](architecture.md); a ros2.md elsewhere") != []
     assert reference_problems("docs/x.md", "see docs/architecture.md") == []
@@ -148,19 +157,20 @@ def test_link_scanner_flags_dangling_links_only() -> None:
 
 
 # ---- the repository ----------------------------------------------------------------------------------------
-#: The one place allowed to quote the old citations: the table that maps them to this repository's docs.
-SECTION_MAP = ("docs/model.md", "## Old design-note section numbers")
+#: The places allowed to quote the old citations: the tables that map them to this repository's docs.
+SECTION_MAP_PAGES = ("docs/model.md", "docs/comfort.md")
+SECTION_MAP_HEADING = "## Old design-note section numbers"
 
 
 def _without_section_map(rel: str, text: str) -> str:
     """``text`` with the lines of the old-citation map blanked (line numbers kept)."""
-    if rel != SECTION_MAP[0]:
+    if rel not in SECTION_MAP_PAGES:
         return text
     lines = text.split("\n")
     inside = False
     for i, line in enumerate(lines):
         if line.startswith("#"):
-            inside = line.strip() == SECTION_MAP[1]
+            inside = line.strip() == SECTION_MAP_HEADING
         elif inside:
             lines[i] = ""
     return "\n".join(lines)
