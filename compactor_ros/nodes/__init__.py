@@ -1,17 +1,53 @@
 """rclpy nodes: thin adapters around the pure modules (the only package importing rclpy).
 
-``plant_node`` (time master), ``controller_node``, ``metrics_node``, ``recorder_node``; parameters in
-``_params`` (one table), QoS in ``_qos``, message conversion in ``_convert``. :func:`spin_main` is the
-Jazzy ``main()`` idiom shared by the spinning nodes (spec/ros2.md §11).
+``plant_node`` (time master), ``controller_node``, ``metrics_node``, ``recorder_node``, ``player_node``;
+parameters in ``_params`` (one table), the scenario hand-over in ``_scenario``, QoS in ``_qos``, message
+conversion in ``_convert``, the graph both ``compactor run`` and the launch file start in ``graph``.
+:func:`spin_main` is the one ``main()`` of every node (docs/graph.md, "Shutdown"):
+
+- SIGINT, SIGTERM and SIGHUP are handled here, whatever disposition the process inherited (a background
+  job of a non-interactive shell starts with SIGINT ignored). The handler only records the signal; the
+  node's loop sees it within 0.1 s, ``node.finish()`` runs while the ROS context is still valid (a final
+  summary can still be published), then the node is destroyed and rclpy shut down. No traceback.
+- A node ends on its own by setting ``node.done`` (e.g. the plant's run finished, a peer vanished).
+- Exit codes: ``node.exit_code`` when the node ended on its own; on a signal 0 for the consumers
+  (controller, metrics, recorder: a requested stop is their normal end) and 128 + signal number for
+  the plant and the player (130 SIGINT, 143 SIGTERM, 129 SIGHUP: the run was cut short); 2 for a user
+  error (one line ``<node>: error: <message>`` on stderr).
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["CpuMeter", "make_executor", "spin_main"]
+from compactor_ros.errors import error_line  # the one error-line format (re-exported)
+
+__all__ = ["STOP_SIGNALS", "CpuMeter", "error_line", "make_executor", "spin_main", "stop_signal"]
+
+#: The signals every node handles as an orderly stop.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+_stop: list[int] = []  # the first stop signal received (empty: none)
+
+
+def stop_signal() -> int:
+    """The stop signal received so far (0: none). Cheap: hot loops may poll it every step."""
+    return _stop[0] if _stop else 0
+
+
+def _on_signal(signum: int, _frame: Any) -> None:
+    if not _stop:
+        _stop.append(signum)
+
+
+def install_stop_handlers() -> None:
+    """Handle SIGINT/SIGTERM/SIGHUP as a stop request (only records it; nothing raised mid-callback)."""
+    _stop.clear()
+    for s in STOP_SIGNALS:
+        signal.signal(s, _on_signal)
 
 
 class CpuMeter:
@@ -46,13 +82,17 @@ def make_executor(kind: str, context: Any = None) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
-def spin_main(factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "") -> int:
-    """init → build the node → spin until SIGINT/SIGTERM/shutdown → ``node.finish()`` → destroy.
+def spin_main(factory: Callable[[], Any], args: Sequence[str] | None = None, name: str = "",
+              interrupted_code: Callable[[int], int] | None = None) -> int:
+    """init → build the node → run or spin until it is done or a stop signal → ``finish()`` → destroy.
 
-    A ``CompactorError`` while building the node is logged on one line and gives exit code 2.
+    A node with a ``run(executor) -> int`` method drives its own loop (the plant); any other node is
+    spun until ``node.done`` or a stop signal. ``interrupted_code(signum)`` gives the exit code on a
+    signal (default 0). A ``CompactorError`` while building or running is one error line, exit 2.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
     from compactor_ros.errors import CompactorError
     from compactor_ros.nodes._params import usage, wants_help
@@ -61,32 +101,47 @@ def spin_main(factory: Callable[[], Any], args: Sequence[str] | None = None, nam
     if name and wants_help(argv):
         print(usage(name))
         return 0
-    rclpy.init(args=argv)
+    install_stop_handlers()
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     code = 0
     try:
         node = factory()
         executor = make_executor(getattr(node, "executor_kind", "single"))
         executor.add_node(node)
-        ctx = node.context
-        try:
-            # spin_once loop, not spin(): the EventsExecutor's spin() does not return on SIGINT,
-            # while spin_once raises ExternalShutdownException once rclpy's handler shut the context down
-            while ctx.ok():
+        run = getattr(node, "run", None)
+        if run is not None:
+            code = int(run(executor))
+        else:
+            ctx = node.context
+            while ctx.ok() and not _stop and not getattr(node, "done", False):
                 executor.spin_once(timeout_sec=0.1)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        code = int(getattr(node, "exit_code", 0))
+            code = int(getattr(node, "exit_code", 0))
+        if _stop and not getattr(node, "done", False) and interrupted_code is not None:
+            code = interrupted_code(_stop[0])
     except CompactorError as err:
-        print(f"[ERROR] {err}", file=sys.stderr)
-        code = 2
+        print(error_line(name or "node", str(err)), file=sys.stderr, flush=True)
+        code = int(getattr(err, "exit_code", 2))
     except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
+        code = interrupted_code(_stop[0] if _stop else int(signal.SIGINT)) if interrupted_code else 0
     finally:
         if node is not None:
             finish = getattr(node, "finish", None)
-            if finish is not None:
-                finish()
+            try:
+                if finish is not None:
+                    finish()
+            except Exception as exc:  # shutting down: one line, never a traceback
+                print(error_line(name or "node", f"while finishing: {exc}".splitlines()[0]),
+                      file=sys.stderr, flush=True)
             node.destroy_node()
         rclpy.try_shutdown()
+        # stopping anyway: a stop signal arriving during interpreter exit must not turn the exit code
+        # into "killed by signal" (Python restores the default handlers while finalising)
+        for s in STOP_SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
     return code
+
+
+def signal_exit_code(signum: int) -> int:
+    """128 + signal number (130 SIGINT, 143 SIGTERM, 129 SIGHUP): the shell's convention."""
+    return 128 + int(signum)

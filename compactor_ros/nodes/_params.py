@@ -76,9 +76,37 @@ _COMMON = (
              "message objects; same decoded values, less CPU per step"),
     RosParam("topics.ack", "/run/ack", "std_msgs/msg/Header readiness/progress acks of paced nodes"),
     _topic("status", "plant run state"),
+    RosParam("topics.config", "/run/config", "std_msgs/msg/String resolved run configuration (JSON), "
+             "latched: published by the plant, read by nodes given no config_path/overrides"),
 )
 
+#: Consumers (controller, metrics, recorder): how they learn the scenario and when they end.
+_FOLLOWER = (
+    RosParam("config_timeout", 0.0, "wall time to wait for the plant's configuration on topics.config "
+             "when no config_path/overrides are given; 0 = no limit", "s", (0.0, 3600.0)),
+    RosParam("exit_on_finish", True, "end (exit code 0) once the plant's run has finished and this node "
+             "is done; false keeps the node alive for the next run or live data"),
+)
+
+_SCENARIO = (
+    RosParam("model", "", "vehicle model, one of 1d|2d|3d; '' = run.model of config_path/overrides",
+             choices=("", "1d", "2d", "3d")),
+    RosParam("seat", "", "seat suspension, one of passive|nss|sac|sac+nss; '' = run.seat of "
+             "config_path/overrides", choices=("", "passive", "nss", "sac", "sac+nss")),
+    RosParam("duration_s", -1.0, "recorded duration; < 0 = run.duration_s of config_path/overrides", "s",
+             (-1.0, 1.0e6)),
+    RosParam("warmup_s", -1.0, "simulated, unrecorded warm-up; < 0 = run.warmup_s of "
+             "config_path/overrides", "s", (-1.0, 1.0e6)),
+    RosParam("seed", -1, "terrain seed; < 0 = run.seed of config_path/overrides", "", (-1, 2**31 - 1)),
+)
+
+#: sensor_qos choices: auto = reliable in lock-step with a plant, sensor-data QoS (best effort) in live mode.
+_SENSOR_QOS = RosParam("sensor_qos", "auto", "QoS of the sensor subscriptions: auto = reliable no-loss in "
+                       "lock-step with the plant, best effort (accepts reliable and best-effort publishers, "
+                       "ROS sensor-data QoS) in live mode", choices=("auto", "reliable", "best_effort"))
+
 _PLANT = (
+    *_SCENARIO,
     _topic("clock", "published"), _topic("seat_imu", "published"), _topic("floor_imu", "published"),
     _topic("suspension", "published"), _topic("command", "subscribed in lock-step"),
     RosParam("reply_timeout", 1.0, "lock-step: wall time to wait for the controller's reply per step",
@@ -86,14 +114,18 @@ _PLANT = (
     RosParam("fallback", "zero", "command when a reply times out: zero force (passive) or hold last",
              choices=("zero", "hold")),
     RosParam("wait_for", [""], "nodes (by ack name) whose readiness ack the plant waits for before "
-             "the first step (e.g. controller, metrics, recorder)"),
+             "the first step; [] = automatic: the controller when the seat has one, plus every node "
+             "publishing on topics.ack that is discovered within discovery_s"),
     RosParam("pace", [""], "nodes (by ack name) whose progress acks pace the plant: it never leads "
-             "them by more than max_lead_steps (recorder, metrics: no message lost)"),
-    RosParam("start_timeout", 20.0, "wall time to wait for the nodes in wait_for and topic matches",
+             "them by more than max_lead_steps (no message lost); [] = automatic: every discovered "
+             "ack publisher except the controller (metrics, recorder)"),
+    RosParam("discovery_s", 1.0, "wall time the plant looks for nodes publishing on topics.ack before the "
+             "first step (automatic wait_for/pace)", "s", (0.0, 60.0)),
+    RosParam("start_timeout", 30.0, "wall time to wait for the nodes in wait_for and their topic matches",
              "s", (0.0, 600.0)),
     RosParam("max_lead_steps", 400, "largest number of steps the plant may run ahead of a paced node; "
              "must stay below the sensor QoS depth", "", (1, 900)),
-    RosParam("ack_timeout", 5.0, "wall time without progress of a paced node before it is dropped",
+    RosParam("ack_timeout", 10.0, "wall time without progress of a paced node before it is dropped",
              "s", (0.01, 600.0)),
     RosParam("progress_period", 2.0, "wall period of progress log lines (sim time, RTF); 0 = off",
              "s", (0.0, 3600.0)),
@@ -107,12 +139,13 @@ _PLANT = (
 )
 
 _CONTROLLER = (
+    *_FOLLOWER, _SENSOR_QOS,
     _topic("suspension", "subscribed"), _topic("command", "published"), _topic("rules", "published"),
     RosParam("rules_decimation", 100, "publish the fired rules every N steps", "", (1, 1_000_000)),
     RosParam("command_subscribers", 1, "matched subscribers of the command topic before readiness is acked "
              "(the plant, plus the recorder when it records commands)", "", (0, 100)),
     RosParam("deflection_source", "sensor", "e, e' from the suspension deflection sensor (topics.suspension) "
-             "or estimated from the seat and floor IMUs (issue 7)", choices=("sensor", "estimate")),
+             "or estimated from the seat and floor IMUs (docs/sensors.md)", choices=("sensor", "estimate")),
     _topic("seat_imu", "subscribed when deflection_source is estimate"),
     _topic("floor_imu", "subscribed when deflection_source is estimate"),
     RosParam("topics.diagnostics", "/diagnostics", "diagnostic_msgs/msg/DiagnosticArray sensor-fault state "
@@ -122,16 +155,24 @@ _CONTROLLER = (
 )
 
 _METRICS = (
-    _topic("seat_imu", "subscribed"), _topic("floor_imu", "subscribed"), _topic("metrics", "published"),
-    RosParam("publish_period", 1.0, "sim-time period of the running metrics", "s", (0.01, 3600.0)),
-    RosParam("summary_path", "", "write the final summary JSON here ('' = do not write)"),
+    *_FOLLOWER, _SENSOR_QOS,
+    _topic("seat_imu", "subscribed"),
+    _topic("floor_imu", "subscribed; optional in live mode (without it SEAT is not evaluated)"),
+    _topic("metrics", "published"),
+    RosParam("publish_period", 1.0, "period of the running metrics (data time)", "s", (0.01, 3600.0)),
+    RosParam("summary_path", "", "write the final summary JSON here ('' = do not write); the summary is "
+             "also logged, and made at the plant's finish, on SIGINT/SIGTERM/SIGHUP or on the "
+             "~/summary service (std_srvs/srv/Trigger)"),
     RosParam("ack_every", 50, "ack progress every N processed steps", "", (1, 10_000)),
-    RosParam("resample_hz", 0.0, "0 = lock-step pairing of seat and floor samples by stamp on the exchange "
-             "grid; > 0 = wall-clock mode: real sensors resampled by their stamps onto this rate (issue 7)",
-             "Hz", (0.0, 100_000.0)),
+    RosParam("resample_hz", 0.0, "live mode: the rate the sensor stamps are resampled onto; 0 = the "
+             "sensor's median rate from its first samples. Lock-step: 0 (samples paired by stamp on the "
+             "exchange grid); > 0 forces wall-clock mode on a plant's data too", "Hz", (0.0, 100_000.0)),
 )
 
 _RECORDER = (
+    *_FOLLOWER,
+    RosParam("linger_s", 1.0, "with exit_on_finish: wall time to keep recording after the plant's "
+             "'finished' status (the final /metrics and diagnostics)", "s", (0.0, 60.0)),
     RosParam("bag_path", "", "bag directory to create (must not exist)"),
     RosParam("record", list(TOPICS), "logical topics to record (keys of compactor_ros.bag.schema.TOPICS)"),
     RosParam("chunk_size", 1 << 20, "MCAP chunk size; a full chunk is on disk at once", "bytes",
@@ -221,8 +262,11 @@ def declare(node: Node, table: Sequence[RosParam] | str) -> dict[str, Any]:
 
 def load_node_config(values: dict[str, Any]) -> Config:
     """The product Config named by the ``config_path`` and ``overrides`` parameters (one loader)."""
+    from compactor_ros.nodes._scenario import scenario_overrides
+
     path = values.get("config_path") or None
-    overrides = list(values.get("overrides") or [])
+    # the plant's scenario parameters (model, seat, ...) apply last, over config_path and overrides
+    overrides = list(values.get("overrides") or []) + scenario_overrides(values)
     try:
         default_config_path()
     except ConfigError:
@@ -299,10 +343,25 @@ def usage(node: str) -> str:
             extra.append(f"range [{p.range[0]}, {p.range[1]}]")
         if p.choices:
             extra.append("one of " + "|".join(p.choices))
+        if p.name in _PACKAGED:
+            extra.append(f"packaged config: {_packaged(p.name)}")
         tail = f" ({'; '.join(extra)})" if extra else ""
         lines.append(f"  {p.name} = {_clean(p.default)!r}{tail}\n      {p.description}")
-    lines.append("Model numbers come only from config_path (+ overrides): see config/compactor.yaml.")
+    lines.append("Model numbers come only from config_path (+ overrides): see config/compactor.yaml; "
+                 "docs/graph.md describes the graph.")
     return "\n".join(lines)
+
+
+#: Scenario parameters whose '' / -1 default means "the configuration's value" (shown in --help).
+_PACKAGED = {"model": "run.model", "seat": "run.seat", "duration_s": "run.duration_s",
+             "warmup_s": "run.warmup_s", "seed": "run.seed"}
+
+
+def _packaged(name: str) -> Any:
+    try:
+        return load_node_config({}).get(_PACKAGED[name])
+    except ConfigError:
+        return "?"
 
 
 def wants_help(argv: Sequence[str]) -> bool:

@@ -1,6 +1,6 @@
 """Named QoS profiles of the graph, built from the plain dicts in ``compactor_ros.bag.schema`` (one source).
 
-Step, sensor and command topics are reliable and volatile (spec/ros2.md §7: a lost best-effort message
+Step, sensor and command topics are reliable and volatile (docs/graph.md, QoS: a lost best-effort message
 stalls the lock-step loop); the readiness/ack topic is transient-local so a late joiner sees the last value.
 """
 
@@ -13,7 +13,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from compactor_ros.bag import schema
 
 __all__ = ["ACK_QOS", "ACK_READER_QOS", "COMMAND_QOS", "RECORDER_DEPTH", "SENSOR_QOS", "STATUS_QOS",
-           "profile", "topic_qos"]
+           "profile", "sensor_reliability", "topic_qos"]
 
 _HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
 _RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}
@@ -33,6 +33,14 @@ def profile(qos: dict[str, Any], *, depth: int | None = None, reliability: str |
 def topic_qos(key: str, **kw: Any) -> QoSProfile:
     """The profile offered on the logical topic ``key`` (schema.TOPICS)."""
     return profile(schema.topic(key).qos, **kw)
+
+
+def sensor_reliability(choice: str, lockstep: bool) -> str:
+    """Reliability of a sensor subscription: ``sensor_qos`` auto = reliable (no loss) in lock-step with the
+    plant, best effort in live mode (ROS sensor-data QoS: matches reliable and best-effort drivers)."""
+    if choice == "auto":
+        return "reliable" if lockstep else "best_effort"
+    return choice
 
 
 SENSOR_QOS = profile(schema.SENSOR_QOS)

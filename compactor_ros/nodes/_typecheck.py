@@ -1,12 +1,12 @@
-"""Topic-type guard: a subscription remapped onto a topic of another type is a one-line error (issue 7).
+"""Topic-type guard: a subscription remapped onto a topic of another type is a one-line error.
 
 rclpy never matches a subscription with a publisher of another type and says nothing, so a wrong
 ``-r /seat/imu:=/seat/suspension`` (or a ``topics.*`` parameter pointing at the wrong topic) would leave
 a node silently waiting. :class:`TopicTypeGuard` compares, from a steady-clock timer, the graph's types of
 every subscribed topic (after remapping) with the type the node expects. The first conflict prints one
 stderr line naming the node, the topic and both types (the ``spin_main`` error format), sets the node's
-``exit_code`` to 2 and shuts its context down, so ``spin_main`` returns 2. (Raising from the callback
-would make the EventsExecutor log a multi-line traceback first.)
+``exit_code`` to 2 and ``done``, so ``spin_main`` returns 2. (Raising from the callback would make the
+EventsExecutor log a multi-line traceback first.)
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 
 from compactor_ros.errors import ConfigError
+from compactor_ros.nodes import error_line
 
 __all__ = ["TopicTypeGuard", "type_conflicts"]
 
@@ -67,10 +68,10 @@ class TopicTypeGuard:
         clash = type_conflicts(self.node, self.endpoints)
         if clash:
             self.timer.cancel()
-            self.error = ConfigError(f"{self.node.get_name()}: topic type mismatch: {clash[0]}")
-            print(f"[ERROR] {self.error}", file=sys.stderr, flush=True)
+            self.error = ConfigError(f"topic type mismatch: {clash[0]}")
+            print(error_line(self.node.get_name(), str(self.error)), file=sys.stderr, flush=True)
             self.node.exit_code = 2
-            self.node.context.try_shutdown()
+            self.node.done = True  # spin_main (or the plant's loop) ends the node
         if self._left > 0:
             self._left -= 1
             if self._left == 0:

@@ -6,17 +6,23 @@ echoes that stamp; the fired fuzzy rules go out on /controller/rules every ``rul
 Readiness is acked on /run/ack only once the command publisher is matched, so the plant's first step is
 never answered into the void.
 
-Real sensors (issue 7): every input stream goes through a ``sensing.SensorMonitor`` (``SeatInputs``): NaN/Inf,
-a stale stream (no message for ``sensing.monitor.stale_after_s``), out-of-order or repeated stamps,
+Real sensors (docs/sensors.md): each input stream goes through a ``sensing.SensorMonitor`` (``SeatInputs``):
+NaN/Inf, a stale stream (no message for ``sensing.monitor.stale_after_s``), out-of-order or repeated stamps,
 saturated or stuck values put the controller in its safe state — zero command, i.e. the passive seat —
 until ``recover_after_n`` good samples arrive; then the law is reset (no integral or dt bridges the fault).
 Each episode is logged once when it starts (warning) and once when it ends (info), and the monitors'
 state goes out on ``topics.diagnostics`` (diagnostic_msgs/DiagnosticArray, 'controller/sensors') at each
 event and every ``diagnostics_period``. Every sample is answered (the lock-step plant waits for it).
 ``deflection_source`` sensor: e, ė from /seat/suspension; estimate: from the seat and floor IMUs
-(``sensing.DeflectionEstimator``, passive until it has settled). Stale checks run on the node clock: sim
-time with ``use_sim_time`` (a steady clock would call the stream stale whenever the plant pauses), else
-the steady clock (wall-clock mode: any sensor rate, dt from the stamps).
+(``sensing.DeflectionEstimator``, passive until it has settled).
+
+Lock-step or live: given no ``config_path``/``overrides`` the node waits for the plant's configuration on
+``topics.config`` and runs in lock-step with it; so it does with ``use_sim_time``. Lock-step: reliable
+no-loss subscriptions, stale checks on sim time (or the stamps: a plant's pause is not a stale sensor), and
+the node ends (exit 0) at the plant's 'finished' or 'interrupted' status (``exit_on_finish``), or with one
+line and exit 1 when the plant vanishes mid-run. Live (a configuration given, ``use_sim_time`` false: a real
+seat): sensor-data QoS (best effort: reliable and best-effort drivers both match), stale checks on the
+steady clock, any sensor rate, dt from the stamps; it runs until stopped (docs/sensors.md).
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes._params import declare, load_node_config, timing
+from compactor_ros.nodes._scenario import explicit, wait_config
 from compactor_ros.nodes._typecheck import TopicTypeGuard
 
 __all__ = ["ControllerNode", "main"]
@@ -46,7 +53,16 @@ class ControllerNode(cv.ImuCallbacks, Node):
         super().__init__("controller", **kwargs)
         v = declare(self, "controller")
         self.executor_kind = v["executor"]
+        # the ack publisher first: a plant discovers this node by it while it still waits for a config
+        self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
+                                              _qos.ACK_QOS)
         self.cfg = load_node_config(v)
+        self.from_plant = not explicit(v)
+        if self.from_plant:
+            self.cfg = wait_config(self, v["topics.config"], self.cfg, float(v["config_timeout"]))
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.lockstep = self.from_plant or self.sim_time
+        self.exit_on_finish = bool(v["exit_on_finish"])
         self.timing = timing(self.cfg)
         if controller is None:
             from compactor_ros.control import make_controller
@@ -70,10 +86,12 @@ class ControllerNode(cv.ImuCallbacks, Node):
         self.fast = bool(v["fast_cdr"])
         self.deflection_source = str(v["deflection_source"])
         js, imu = cv.MSG_CLASSES["sensor_msgs/msg/JointState"], cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
+        self.sensor_qos = _qos.sensor_reliability(str(v["sensor_qos"]), self.lockstep)
+        q = self.sensor_qos
         if self.deflection_source == "sensor":
             subs = [(self.create_subscription(js, v["topics.suspension"],
                                               self._on_suspension_raw if self.fast else self._on_suspension,
-                                              _qos.topic_qos("suspension"), raw=self.fast),
+                                              _qos.topic_qos("suspension", reliability=q), raw=self.fast),
                      "sensor_msgs/msg/JointState")]
         else:
             if str(self.cfg.get("controller.law")) == "skyhook":
@@ -82,28 +100,35 @@ class ControllerNode(cv.ImuCallbacks, Node):
             # estimate mode: the IMUs instead of /seat/suspension; each seat sample is answered
             subs = [(self.create_subscription(imu, v["topics.seat_imu"],
                                               self._on_seat_raw if self.fast else self._on_seat,
-                                              _qos.topic_qos("seat_imu"), raw=self.fast),
+                                              _qos.topic_qos("seat_imu", reliability=q), raw=self.fast),
                      "sensor_msgs/msg/Imu"),
                     (self.create_subscription(imu, v["topics.floor_imu"],
                                               self._on_floor_raw if self.fast else self._on_floor,
-                                              _qos.topic_qos("floor_imu"), raw=self.fast),
+                                              _qos.topic_qos("floor_imu", reliability=q), raw=self.fast),
                      "sensor_msgs/msg/Imu")]
         status = self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
                                           v["topics.status"], self._on_status, _qos.topic_qos("status"))
+        self._status_sub = status
         self.exit_code = 0
+        self.done = False
+        self._plant_seen = self.from_plant
         # a wrong -r remapping: one error line, exit 2
         self._type_guard = TopicTypeGuard(self, [*subs, (status, "diagnostic_msgs/msg/DiagnosticArray")])
         self._init_inputs(v, subs)
-        self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
-                                              _qos.ACK_QOS)
         self._ready = False
         # steady clock: with use_sim_time a ROS-clock timer would not fire before the first /clock
         self._ready_timer = self.create_timer(0.02, self._check_ready,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.finished = False
         self.cpu = CpuMeter()
+        if self.lockstep:  # a plant vanished mid-run: say so once and stop
+            self.create_timer(0.5, self._watch_plant, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        mode = "lock-step with the plant" if self.lockstep else "live (wall clock from the stamps)"
+        self.get_logger().info(f"{self.cfg.run.seat} controller, {mode}, deflection from "
+                               f"{self.deflection_source}: {', '.join(s.topic_name for s, _ in subs)} "
+                               f"({self.sensor_qos}) -> {self.cmd_pub.topic_name}")
 
-    # --- sensor supervision (issue 7) -------------------------------------------------------------------
+    # --- sensor supervision (docs/sensors.md) ---------------------------------------------------------
     def _init_inputs(self, v: dict[str, Any], subs: list[tuple[Any, str]]) -> None:
         from compactor_ros.sensing import DeflectionEstimator, MonitorLimits, SeatInputs
 
@@ -115,9 +140,10 @@ class ControllerNode(cv.ImuCallbacks, Node):
         else:
             names = [v["topics.suspension"], *names]
         self.inputs = SeatInputs(lim, est, names=(names[0], names[1], names[2]))
-        self.sim_time = bool(self.get_parameter("use_sim_time").value)
-        # sim time: the plant's pauses are not staleness; wall-clock mode: the steady clock
+        # sim time: the plant's pauses are not staleness; lock-step without sim time: the stamps
+        # themselves; live: the steady clock
         self._rx = self.get_clock() if self.sim_time else Clock(clock_type=ClockType.STEADY_TIME)
+        self._t_rx = -1.0  # lock-step without sim time: latest stamp [s] = receive time
         self.n_safe = 0            # samples answered with the safe (zero) command
         self.fault_log: list[str] = []
         self._diag_pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
@@ -130,10 +156,16 @@ class ControllerNode(cv.ImuCallbacks, Node):
 
     def _now(self, stamp_s: float | None = None) -> float:
         """Receive time [s]. Sim time: never before the stamp (/clock and data are not ordered)."""
+        if self.lockstep and not self.sim_time:
+            if stamp_s is not None and stamp_s > self._t_rx:
+                self._t_rx = stamp_s
+            return self._t_rx
         now = self._rx.now().nanoseconds / 1e9
         return max(now, stamp_s) if self.sim_time and stamp_s is not None else now
 
     def _tick(self) -> None:
+        if self.finished:
+            return  # the run is over: a silent stream is no fault
         now = self._now()
         if self._t_last >= 0:  # a stream is stale only once data has started (not while waiting for it)
             self._log(self.inputs.tick(now))
@@ -231,10 +263,26 @@ class ControllerNode(cv.ImuCallbacks, Node):
         self.rules_pub.publish(cv.diagnostic_array(t_ns, "controller/rules", values,
                                                    message=f"{len(rules)} rules fired"))
 
+    def _watch_plant(self) -> None:
+        if self.finished or self.done:
+            return
+        if self._status_sub.get_publisher_count() > 0:
+            self._plant_seen = True
+        elif self._plant_seen:
+            self.get_logger().error(f"the plant is gone (no publisher on {self._status_sub.topic_name}) "
+                                    f"before its run finished (last sample t = {self._t_last / 1e9:.3f} s); "
+                                    "stopping")
+            self.exit_code, self.done = 1, True
+
     def _on_status(self, msg: Any) -> None:
         _name, state, _values = cv.diagnostic_values(msg)
         if state == "running":
             self.cpu.start()
+            self._plant_seen = True
+        if state == "interrupted" and not self.finished:
+            self.finished = True
+            self.get_logger().warning("the plant was interrupted; stopping")
+            self.done = self.exit_on_finish
         if state == "finished" and not self.finished:
             self.finished = True
             stats = self.ctrl.stats() if hasattr(self.ctrl, "stats") else {}
@@ -243,6 +291,7 @@ class ControllerNode(cv.ImuCallbacks, Node):
             self.get_logger().info("controller stats: " + json.dumps(stats, default=str))
             self._publish_diagnostics()
             self.get_logger().info(self.cpu.report(self.timing.n_total))
+            self.done = self.exit_on_finish
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -1,28 +1,34 @@
 """metrics: the streaming ISO 2631-1 evaluator (``comfort.ComfortAccumulator``) on /seat/imu + /cab_floor/imu.
 
-Seat and floor samples are paired by ``header.stamp`` (never ``now()``), gravity is subtracted (REP-145,
-spec/ros2.md §10) and warm-up stamps are ignored (docs/architecture.md), so the filter starts from rest at
-the first recorded sample exactly as ``compactor analyze`` does on the bag. Running a_w, VDV, MTVV and crest
-factor go out on /metrics (diagnostic_msgs/DiagnosticArray, keys with units) every ``publish_period`` of
-sim time; when the plant's 'finished' status arrives and every sample is in, the final summary is published,
-logged as JSON and written to ``summary_path``.
+Lock-step (a plant drives the run): seat and floor samples are paired by ``header.stamp`` (never ``now()``),
+gravity is subtracted (REP-145) and warm-up stamps are ignored, so the filter starts from rest at the first
+recorded sample exactly as ``compactor analyze`` does on the bag. Running a_w, VDV, MTVV and crest factor go
+out on /metrics (diagnostic_msgs/DiagnosticArray, keys with units) every ``publish_period`` of data time;
+when the plant's 'finished' status arrives and every sample is in, the final summary is published, logged
+as JSON and written to ``summary_path``, and the node ends (``exit_on_finish``).
 
-Real sensors (issue 7): each IMU stream goes through a ``sensing.SensorMonitor`` (NaN/Inf, out-of-order or
-repeated stamps, saturated or stuck values; in wall-clock mode also a stale stream). A fault episode is
-logged once when it starts and once when it ends; its samples are marked invalid and left out of every
-metric (``ComfortAccumulator.add(..., valid=False)``: the filter is fed the last valid input, T counts valid
-samples only). The final summary reports the excluded intervals and seconds and carries a warning.
-``resample_hz`` 0 (lock-step, sim time): samples paired by stamp on the exchange grid, as above.
-``resample_hz`` > 0 (wall-clock mode, real sensors at any rate with jittered stamps): both streams are
-resampled by their stamps onto that rate (``sensing.MetricsInputs``) and evaluated from the first sample;
-stale checks run on the steady clock; the summary is final at the plant's 'finished' status or shutdown.
+Which mode: given ``config_path``/``overrides`` the node is in lock-step (``resample_hz`` > 0: wall-clock
+mode on that configuration). Given none, it waits: the plant's configuration on ``topics.config`` makes it
+lock-step on the plant's scenario; a publisher on the seat topic with no plant in the graph makes it live.
+
+Live (a real seat IMU, docs/sensors.md): sensor-data QoS (best effort; reliable drivers match too), samples
+resampled by their stamps onto ``resample_hz`` (0: the median rate of the first 0.5 s), the floor IMU
+optional (without one SEAT is not evaluated), stale checks on the steady clock. The summary (labelled with
+the topic actually subscribed, no model/seat labels) is made at SIGINT/SIGTERM/SIGHUP, on the ``~/summary``
+service (std_srvs/srv/Trigger; the JSON is the response message) and at a plant's finish.
+
+Sensor faults (``sensing.SensorMonitor`` per stream): a fault episode is logged once when it starts and once
+when it ends; its samples are left out of every metric (``ComfortAccumulator.add(..., valid=False)``). The
+final summary reports the excluded intervals and seconds and carries a warning.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
+import statistics
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,10 +36,12 @@ from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes._params import declare, load_node_config, timing
+from compactor_ros.nodes._scenario import CONFIG_QOS, config_from_text, explicit
 from compactor_ros.nodes._typecheck import TopicTypeGuard
 
 __all__ = ["RUNNING_KEYS", "MetricsNode", "main"]
@@ -51,82 +59,182 @@ RUNNING_KEYS = {
     "duration_s": "duration [s]",
 }
 
+#: Live mode: seat stamps buffered before the rate (and whether a floor IMU exists) is settled [s].
+LIVE_PROBE_S = 0.5
+
 
 class MetricsNode(cv.ImuCallbacks, Node):
-    """Streaming comfort evaluation of the recorded interval; see the module docstring."""
+    """Streaming comfort evaluation (lock-step or live); see the module docstring."""
 
     def __init__(self, accumulator: Any = None, **kwargs: Any) -> None:
         super().__init__("metrics", **kwargs)
         v = declare(self, "metrics")
+        self.params = v
         self.executor_kind = v["executor"]
+        # the ack publisher first: a plant discovers this node by it while it still waits for a mode
+        self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
+                                              _qos.ACK_QOS)
         self.cfg = load_node_config(v)
         self.timing = timing(self.cfg)
-        self.g = float(self.cfg.gravity)
+        self._accumulator = accumulator
         self.resample_hz = float(v["resample_hz"])
-        self.wall = self.resample_hz > 0
-        fs = self.resample_hz if self.wall else 1e9 / self.timing.dt_ns
-        if accumulator is None:
-            from compactor_ros.comfort import ComfortAccumulator
-
-            accumulator = ComfortAccumulator(fs, cfg=self.cfg, with_floor=True)
-        self.acc = accumulator
-        self.fs = fs
         self.summary_path = v["summary_path"]
+        self.exit_on_finish = bool(v["exit_on_finish"])
+        self.exit_code = 0
+        self.done = False
+        self.mode: str | None = None  # lockstep | wall | live
+        self.summary: dict[str, Any] | None = None
+        self.cpu = CpuMeter()
+        self.fault_log: list[str] = []
+        self._finished_status = False
+        self._plant_seen = False
+        da = "diagnostic_msgs/msg/DiagnosticArray"
+        self._status_sub = self.create_subscription(cv.MSG_CLASSES[da], v["topics.status"], self._on_status,
+                                                    _qos.topic_qos("status"))
+        self.seat_topic = self.resolve_topic_name(v["topics.seat_imu"])
+        self.floor_topic = self.resolve_topic_name(v["topics.floor_imu"])
+        self.pub = self.create_publisher(cv.MSG_CLASSES[da], v["topics.metrics"], _qos.topic_qos("metrics"))
+        from std_srvs.srv import Trigger
+
+        self.create_service(Trigger, "~/summary", self._on_trigger)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._steady = steady
+        self._pending_config: str | None = None
+        self._config_sub = None
+        self._probe: list[tuple[int, int, float, float]] = []  # live: (stream, t_ns, z, rx) before setup
+        self._no_plant_since: float | None = None
+        if explicit(v):
+            self._setup("wall" if self.resample_hz > 0 else "lockstep")
+        else:
+            self._config_sub = self.create_subscription(String, v["topics.config"], self._on_config,
+                                                        CONFIG_QOS)
+            self._decide_timer = self.create_timer(0.1, self._decide, clock=steady)
+            self.get_logger().info(f"no config_path/overrides: lock-step with a plant's configuration on "
+                                   f"{self._config_sub.topic_name}, or live on {self.seat_topic}")
+        self.create_timer(0.5, self._watch_plant, clock=steady)
+
+    # --- which mode ----------------------------------------------------------------------------------
+    def _on_config(self, msg: Any) -> None:
+        self._pending_config = msg.data
+
+    def _decide(self) -> None:
+        if self.mode is not None:
+            self._decide_timer.cancel()
+            return
+        if self._pending_config is not None:
+            self.cfg = config_from_text(self._pending_config, self.cfg)
+            self.timing = timing(self.cfg)
+            self._plant_seen = True
+            self._setup("wall" if self.resample_hz > 0 else "lockstep")
+            return
+        plant = self._config_sub is not None and self._config_sub.get_publisher_count() > 0
+        sensor = self.count_publishers(self.seat_topic) > 0
+        now = self._steady.now().nanoseconds / 1e9
+        if plant or not sensor:
+            self._no_plant_since = None
+        elif self._no_plant_since is None:
+            self._no_plant_since = now
+        elif now - self._no_plant_since >= 0.5:  # a sensor, and no plant for 0.5 s: a real seat IMU
+            self._setup("live")
+
+    def _setup(self, mode: str) -> None:
+        """Create the sensor subscriptions (QoS by mode) and, except in live mode, the evaluator."""
+        v = self.params
+        self.mode = mode
+        self.wall = mode != "lockstep"
+        self.live = mode == "live"
+        if self._config_sub is not None:
+            self.destroy_subscription(self._config_sub)
+            self._config_sub = None
+        self.g = float(self.cfg.gravity)
         self._period_ns = round(float(v["publish_period"]) * 1e9)
         self._next_pub = self.timing.first_ns + self._period_ns
         self._ack_every_ns = int(v["ack_every"]) * self.timing.dt_ns
-        self._seat: dict[int, float] = {}
-        self._floor: dict[int, float] = {}
+        self._seat: dict[int, tuple[float, bool]] = {}
+        self._floor: dict[int, tuple[float, bool]] = {}
         self._next = self.timing.first_ns  # next stamp to evaluate
         self._last_seat = cv.ACK_NONE_NS
         self._last_floor = cv.ACK_NONE_NS
         self._acked = cv.ACK_NONE_NS
-        self._finished_status = False
-        self.summary: dict[str, Any] | None = None
-        self.cpu = CpuMeter()
-        self.seat_topic = v["topics.seat_imu"]
-        imu = cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
-        fast = bool(v["fast_cdr"])
-        da = "diagnostic_msgs/msg/DiagnosticArray"
-        seat = self.create_subscription(imu, v["topics.seat_imu"],
-                                        self._on_seat_raw if fast else self._on_seat,
-                                        _qos.topic_qos("seat_imu"), raw=fast)
-        floor = self.create_subscription(imu, v["topics.floor_imu"],
-                                         self._on_floor_raw if fast else self._on_floor,
-                                         _qos.topic_qos("floor_imu"), raw=fast)
-        status = self.create_subscription(cv.MSG_CLASSES[da], v["topics.status"], self._on_status,
-                                          _qos.topic_qos("status"))
-        subs = [(seat, "sensor_msgs/msg/Imu"), (floor, "sensor_msgs/msg/Imu"), (status, da)]
-        self.exit_code = 0
-        self._type_guard = TopicTypeGuard(self, subs)  # a wrong -r remapping: one error line, exit 2
-        self._init_inputs(seat.topic_name, floor.topic_name)
-        self.pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
-                                         v["topics.metrics"], _qos.topic_qos("metrics"))
-        self._ack_pub = self.create_publisher(cv.MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
-                                              _qos.ACK_QOS)
-        self._ack(cv.ACK_NONE_NS)
-
-    # --- sensor supervision (issue 7) ----------------------------------------------------------------
-    def _init_inputs(self, seat: str, floor: str) -> None:
-        from compactor_ros.sensing import MetricsInputs, MonitorLimits
-
-        lim = MonitorLimits.from_config(self.cfg)
-        self.inputs = MetricsInputs(lim, self.g, self.resample_hz if self.wall else None, names=(seat, floor))
-        self.mon_seat, self.mon_floor = self.inputs.monitors
-        self.fault_log: list[str] = []
         self._wall_first: float | None = None
         self._wall_last: float | None = None
         self._wall_next_pub = -math.inf
+        self.acc: Any = None
+        self.inputs: Any = None
+        self.sensor_qos = _qos.sensor_reliability(str(v["sensor_qos"]), not self.live)
+        imu = cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
+        fast = bool(v["fast_cdr"])
+        q = self.sensor_qos
+        seat = self.create_subscription(imu, v["topics.seat_imu"],
+                                        self._on_seat_raw if fast else self._on_seat,
+                                        _qos.topic_qos("seat_imu", reliability=q), raw=fast)
+        floor = self.create_subscription(imu, v["topics.floor_imu"],
+                                         self._on_floor_raw if fast else self._on_floor,
+                                         _qos.topic_qos("floor_imu", reliability=q), raw=fast)
+        self.seat_topic, self.floor_topic = seat.topic_name, floor.topic_name  # after remapping
+        subs = [(seat, "sensor_msgs/msg/Imu"), (floor, "sensor_msgs/msg/Imu"),
+                (self._status_sub, "diagnostic_msgs/msg/DiagnosticArray")]
+        self._type_guard = TopicTypeGuard(self, subs)  # a wrong -r remapping: one error line, exit 2
+        from compactor_ros.sensing import MonitorLimits
+
+        self._limits = MonitorLimits.from_config(self.cfg)
         if self.wall:
             self._rx = Clock(clock_type=ClockType.STEADY_TIME)
-            self.create_timer(lim.stale_after_s / 5.0, self._tick, clock=self._rx)
+            self.create_timer(self._limits.stale_after_s / 5.0, self._tick, clock=self._rx)
+        if not self.live:
+            self._build(self.resample_hz if self.wall else None, True)
+            self._ack(cv.ACK_NONE_NS)  # ready
+            what = (f"wall-clock mode at {self.resample_hz:g} Hz" if self.wall else
+                    f"lock-step, {self.timing.n_record} samples from t = {self.timing.first_ns / 1e9:g} s")
+        else:
+            what = "live: rate and floor IMU settled from the first 0.5 s of data"
+        self.get_logger().info(f"metrics on {self.seat_topic} + {self.floor_topic} ({q}), {what}")
 
+    def _build(self, rate_hz: float | None, with_floor: bool) -> None:
+        from compactor_ros.comfort import ComfortAccumulator
+        from compactor_ros.sensing import MetricsInputs
+
+        self.fs = rate_hz if rate_hz is not None else 1e9 / self.timing.dt_ns
+        self.with_floor = with_floor
+        acc = self._accumulator
+        if acc is None:
+            acc = ComfortAccumulator(self.fs, cfg=self.cfg, with_floor=with_floor)
+        self.acc = acc
+        self.inputs = MetricsInputs(self._limits, self.g, rate_hz,
+                                    names=(self.seat_topic, self.floor_topic if with_floor else None))
+        self.mon_seat = self.inputs.monitors[0]
+        self.mon_floor = self.inputs.monitors[1] if with_floor else None
+
+    def _live_probe(self, stream: int, t_ns: int, z: float) -> None:
+        """Live mode, before the evaluator exists: buffer, then settle rate and floor, then replay."""
+        self._probe.append((stream, t_ns, z, self._now()))
+        seat = [t for s, t, *_ in self._probe if s == 0]
+        if len(seat) < 3 or (seat[-1] - seat[0]) / 1e9 < LIVE_PROBE_S:
+            return
+        rate = self.resample_hz
+        how = "resample_hz"
+        if rate <= 0:
+            dt = statistics.median(b - a for a, b in itertools.pairwise(seat) if b > a) / 1e9
+            rate = float(round(1.0 / dt))
+            how = "the median rate of the first stamps"
+        with_floor = any(s == 1 for s, *_ in self._probe)
+        self._build(rate, with_floor)
+        self.live_rate_source = how
+        self.get_logger().info(f"live: {self.seat_topic} resampled at {rate:g} Hz ({how}); "
+                               + (f"floor IMU {self.floor_topic}" if with_floor else
+                                  f"no floor IMU on {self.floor_topic}: seat only, SEAT not evaluated"))
+        probe, self._probe = self._probe, []
+        for s, t, zz, rx in probe:
+            out = self.inputs.seat(t / 1e9, zz, rx) if s == 0 else self.inputs.floor(t / 1e9, zz, rx)
+            self._wall_samples(out)
+
+    # --- sensor supervision ----------------------------------------------------------------------------
     def _now(self) -> float:
         return self._rx.now().nanoseconds / 1e9
 
     def _tick(self) -> None:
-        if self._wall_first is not None:  # stale only once data has started
-            self._log(self.inputs.tick(self._now()))
+        if self._wall_first is not None and self.inputs is not None and not self._finished_status:
+            self._log(self.inputs.tick(self._now()))  # stale only once data has started
             self.inputs.pop_events()
 
     def _log(self, events: Any) -> None:
@@ -142,12 +250,13 @@ class MetricsNode(cv.ImuCallbacks, Node):
 
     def _wall_samples(self, out: list[tuple[float, float, float, bool]]) -> None:
         self._log(self.inputs.pop_events())
+        floor = self.with_floor
         for t, a_s, a_f, ok in out:
             if self._wall_first is None:
                 self._wall_first = t
                 self._wall_next_pub = t + self._period_ns / 1e9
             self._wall_last = t
-            self.acc.add(a_s, floor=a_f, valid=ok)
+            self.acc.add(a_s, floor=a_f if floor else None, valid=ok)
             if t >= self._wall_next_pub:
                 self._publish_running(round(t * 1e9))
                 self._wall_next_pub += self._period_ns / 1e9
@@ -155,6 +264,9 @@ class MetricsNode(cv.ImuCallbacks, Node):
     # --- inputs ------------------------------------------------------------------------------------
     def _seat_sample(self, t: int, z: float) -> None:
         if self.wall:
+            if self.inputs is None:
+                self._live_probe(0, t, z)
+                return
             self._wall_samples(self.inputs.seat(t / 1e9, z, self._now()))
             return
         self._last_seat = max(self._last_seat, t)
@@ -162,6 +274,9 @@ class MetricsNode(cv.ImuCallbacks, Node):
 
     def _floor_sample(self, t: int, z: float) -> None:
         if self.wall:
+            if self.inputs is None:
+                self._live_probe(1, t, z)
+                return
             self._wall_samples(self.inputs.floor(t / 1e9, z, self._now()))
             return
         self._last_floor = max(self._last_floor, t)
@@ -181,13 +296,41 @@ class MetricsNode(cv.ImuCallbacks, Node):
         _name, state, _values = cv.diagnostic_values(msg)
         if state == "running":
             self.cpu.start()
+            self._plant_seen = True
+        if self.mode is None:
+            return
+        if state == "interrupted" and not self._finished_status:
+            self._finished_status = True
+            self.get_logger().warning("the plant was interrupted; final summary of what arrived")
+            self._finalise(complete=False)
+            self.done = self.exit_on_finish
         if state == "finished":
             self._finished_status = True
             if self.wall:
                 if self.summary is None:
                     self._finalise(complete=True)
+                self.done = self.exit_on_finish
                 return
             self._advance()
+
+    def _watch_plant(self) -> None:
+        if self._finished_status or self.done or self.mode is None:
+            return
+        if self._status_sub.get_publisher_count() > 0:
+            self._plant_seen = True
+        elif self._plant_seen:
+            self.get_logger().error(f"the plant is gone (no publisher on {self._status_sub.topic_name}) "
+                                    "before its run finished; final summary of what arrived, stopping")
+            self._finished_status = True
+            self._finalise(complete=False)
+            self.exit_code, self.done = 1, True
+
+    def _on_trigger(self, _request: Any, response: Any) -> Any:
+        """~/summary (std_srvs/Trigger): the summary so far (also written to summary_path)."""
+        s = self._finalise(complete=False, final=False) if self.summary is None else self.summary
+        response.success = s is not None
+        response.message = json.dumps(s, default=_json_default, sort_keys=True) if s else "no samples yet"
+        return response
 
     # --- evaluation --------------------------------------------------------------------------------
     def _advance(self) -> None:
@@ -198,7 +341,7 @@ class MetricsNode(cv.ImuCallbacks, Node):
             t = self._next
             a_s, ok_s = seat.pop(t)
             a_f, ok_f = floor.pop(t)
-            # a fault interval of either stream is left out of every metric (issue 7)
+            # a fault interval of either stream is left out of every metric
             self.acc.add(a_s, floor=a_f, valid=ok_s and ok_f)
             self._next = t + dt
             if self._next >= self._next_pub:
@@ -207,6 +350,7 @@ class MetricsNode(cv.ImuCallbacks, Node):
         if self._next > tm.last_ns:  # every recorded sample evaluated
             if self.summary is None and self._finished_status:
                 self._finalise(complete=True)
+                self.done = self.exit_on_finish
             done = tm.final_ns if self._finished_status else tm.final_ns - 1
         else:
             done = min(self._last_seat, self._last_floor, self._next - dt)
@@ -220,22 +364,33 @@ class MetricsNode(cv.ImuCallbacks, Node):
         self.pub.publish(cv.diagnostic_array(t_ns, "metrics/running", values, message="running",
                                              hardware_id=self.seat_topic))
 
-    def _finalise(self, complete: bool) -> None:
+    def _finalise(self, complete: bool, final: bool = True) -> dict[str, Any] | None:
+        """Build, log, publish and write the summary (``final`` False: an on-request snapshot)."""
         tm = self.timing
-        n = int(getattr(self.acc, "samples", 0))
+        n = int(getattr(self.acc, "samples", 0)) if self.acc is not None else 0
         if n < 2:
-            self.get_logger().warning(f"only {n} samples evaluated; no summary")
-            return
+            if final:
+                self.get_logger().warning(f"only {n} samples evaluated on {self.seat_topic}; no summary")
+            return None
         res = self.acc.result().to_dict()
         n_all = n + int(getattr(self.acc, "excluded_samples", 0))
         if self.wall:
             first, last = self._wall_first, self._wall_last
         else:
             first, last = tm.first_ns / 1e9, (tm.first_ns + (n_all - 1) * tm.dt_ns) / 1e9
-        summary = {
+        if self.live:
+            mode = (f"live, resampled at {self.fs:g} Hz ({self.live_rate_source})"
+                    + ("" if self.with_floor else ", seat IMU only (no floor: SEAT not evaluated)"))
+        elif self.wall:
+            mode = f"wall-clock, resampled at {self.resample_hz:g} Hz"
+        else:
+            mode = "lock-step"
+        summary: dict[str, Any] = {
             "complete": complete,
-            "mode": f"wall-clock, resampled at {self.resample_hz:g} Hz" if self.wall else "lock-step",
+            "final": final,
+            "mode": mode,
             "topic": self.seat_topic,
+            "floor_topic": self.floor_topic if self.with_floor else None,
             "samples": n,
             "fs_hz": self.fs,
             "t_first_s": first,
@@ -244,41 +399,46 @@ class MetricsNode(cv.ImuCallbacks, Node):
             "excluded_intervals": [[a, b] for a, b in self.inputs.intervals()],
             "fault_episodes": sum(len(m.episodes) for m in self.inputs.monitors),
             "sensor_faults": {m.name: [ep.to_dict() for ep in m.episodes] for m in self.inputs.monitors},
-            "config_digest": self.cfg.digest(),
-            "model": str(self.cfg.run.model),
-            "seat": str(self.cfg.run.seat),
-            "seed": int(self.cfg.run.seed),
         }
+        if not self.live:  # a simulated run: what was simulated
+            summary.update({"config_digest": self.cfg.digest(), "model": str(self.cfg.run.model),
+                            "seat": str(self.cfg.run.seat), "seed": int(self.cfg.run.seed)})
         summary.update(res)
-        if res.get("warning"):
+        if final and res.get("warning"):
             self.get_logger().warning("metrics: " + res["warning"] + "; intervals [s] "
                                       + json.dumps(summary["excluded_intervals"]))
-        self.summary = summary
-        self.pub.publish(cv.diagnostic_array(
-            tm.final_ns, "metrics/final",
-            {k: v for k, v in summary.items() if isinstance(v, (int, float, str, bool)) or v is None},
-            message="final" if complete else "final (incomplete run)", hardware_id=self.seat_topic))
+        if final:
+            self.summary = summary
+        t_pub = tm.final_ns if not self.wall else round(float(last or 0.0) * 1e9)
+        if self.context.ok():
+            self.pub.publish(cv.diagnostic_array(
+                t_pub, "metrics/final" if final else "metrics/summary",
+                {k: v for k, v in summary.items() if isinstance(v, (int, float, str, bool)) or v is None},
+                message=("final" if complete else "final (incomplete run)") if final else "on request",
+                hardware_id=self.seat_topic))
         text = json.dumps(summary, default=_json_default, sort_keys=True)
-        self.get_logger().info("comfort summary: " + text)
-        self.get_logger().info(self.cpu.report(tm.n_total))
+        self.get_logger().info(("comfort summary: " if final else "comfort summary (on request): ") + text)
+        if final and not self.live:
+            self.get_logger().info(self.cpu.report(tm.n_total))
         if self.summary_path:
             p = Path(self.summary_path)
             p.parent.mkdir(parents=True, exist_ok=True)
             tmp = p.with_name(p.name + ".tmp")
             tmp.write_text(text + "\n")
             os.replace(tmp, p)
+            if final:
+                self.get_logger().info(f"summary written to {p}")
+        return summary
 
     def _ack(self, t_ns: int) -> None:
         self._acked = t_ns
         self._ack_pub.publish(cv.ack_msg(self.get_name(), t_ns))
 
     def finish(self) -> None:
-        """On shutdown: an interrupted run still gets a (marked incomplete) summary of what arrived."""
-        if self.summary is None and not getattr(self, "exit_code", 0):
-            try:
-                self._finalise(complete=False)
-            except Exception as exc:  # shutting down: log, never raise from here
-                self.get_logger().warning(f"no summary at shutdown: {exc}")
+        """On a stop signal (the context is still valid): the summary of what arrived; in lock-step it is
+        marked incomplete unless the run had finished."""
+        if self.summary is None and self.mode is not None and self.exit_code != 2:
+            self._finalise(complete=self.live and self.acc is not None)
 
 
 def _json_default(v: Any) -> Any:

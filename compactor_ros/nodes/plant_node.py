@@ -6,6 +6,13 @@ controller's command stamped t_k, else hold the fallback and count the miss; the
 with that command held. Paced consumers (recorder, metrics) ack their progress on /run/ack and the plant
 never leads them by more than ``max_lead_steps`` (below the sensor QoS depth: nothing is lost). At the end
 a 'finished' /run/status (latched) lets metrics and recorder finalise; the plant exits 0.
+
+The scenario is plain ROS parameters (``model``, ``seat``, ``duration_s``, ``warmup_s``, ``seed`` over
+``config_path`` + ``overrides``); the resolved configuration goes out latched on ``topics.config`` for the
+nodes that were given none. With ``wait_for``/``pace`` empty (the default) the plant waits for the
+controller when its seat has one and for every node it discovers publishing on ``topics.ack`` within
+``discovery_s`` (bounded by ``start_timeout``), and paces on the discovered ones other than the controller.
+A stop signal ends the run at the next step: an 'interrupted' status, exit 128 + signal (docs/graph.md).
 """
 
 from __future__ import annotations
@@ -17,18 +24,22 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from std_msgs.msg import String
 
 from compactor_ros.bag.simbag import cdr_clock, cdr_imu, cdr_joint_state
 from compactor_ros.errors import CompactorError
 from compactor_ros.nodes import _convert as cv
-from compactor_ros.nodes import _qos, make_executor
-from compactor_ros.nodes._params import declare, load_node_config, timing, usage, wants_help
+from compactor_ros.nodes import _qos, signal_exit_code, spin_main, stop_signal
+from compactor_ros.nodes._params import declare, load_node_config, timing
+from compactor_ros.nodes._scenario import CONFIG_QOS, config_text
 from compactor_ros.nodes._typecheck import TopicTypeGuard
 
 __all__ = ["LISTENERS", "PlantNode", "main"]
+
+class _Stopped(Exception):
+    """A stop signal arrived during the run."""
+
 
 #: Which plant topics each known consumer subscribes (used to wait for the topic matches at start).
 LISTENERS: dict[str, tuple[str, ...]] = {
@@ -49,9 +60,10 @@ class PlantNode(Node):
         self.cfg = load_node_config(v)
         self.timing = timing(self.cfg)
         if plant is None:
+            from compactor_ros.bag.rig_samples import load_rig_samples
             from compactor_ros.model.plant import Plant
 
-            plant = Plant(self.cfg)
+            plant = Plant(self.cfg, floor=load_rig_samples(self.cfg))
         self.plant = plant
         n_w, n_r = getattr(plant, "n_warmup", None), getattr(plant, "n_record", None)
         if (n_w, n_r) != (None, None) and (n_w, n_r) != (self.timing.n_warmup, self.timing.n_record):
@@ -86,12 +98,19 @@ class PlantNode(Node):
         self.acks: dict[str, int] = {}
         ack_sub = self.create_subscription(cv.MSG_CLASSES["std_msgs/msg/Header"], t["topics.ack"],
                                            self._on_ack, _qos.ACK_READER_QOS)
+        self._ack_topic = ack_sub.topic_name
+        # the resolved configuration, latched: nodes started without one take it (nodes/_scenario.py)
+        self._config_pub = self.create_publisher(String, t["topics.config"], CONFIG_QOS)
+        self._config_pub.publish(String(data=config_text(self.cfg)))
         guarded = [(ack_sub, "std_msgs/msg/Header")]
         if self._cmd_sub is not None:
             guarded.append((self._cmd_sub, "sensor_msgs/msg/JointState"))
         self._type_guard = TopicTypeGuard(self, guarded)  # a wrong -r remapping: one error line, exit 2
         self.wait_for = list(v["wait_for"])
         self.pace = list(v["pace"])
+        self._auto_wait, self._auto_pace = not self.wait_for, not self.pace
+        if self._auto_wait and self.lockstep:
+            self.wait_for.append("controller")
         self.max_lead_ns = int(v["max_lead_steps"]) * self.timing.dt_ns
         self.misses = 0
         self.dropped_pace: list[str] = []
@@ -99,6 +118,7 @@ class PlantNode(Node):
         self._cmd: float | None = None
         self._last_warn = -1e9
         self.exit_code = 0
+        self.done = False
 
     # --- callbacks ---------------------------------------------------------------------------------
     def _on_command(self, msg: Any) -> None:
@@ -139,15 +159,40 @@ class PlantNode(Node):
             out.append(f"{self._cmd_sub.topic_name} (no publisher)")
         return out
 
+    def _discover(self) -> None:
+        """Automatic wait_for/pace: the nodes publishing on the ack topic (their readiness/progress)."""
+        for info in self.get_publishers_info_by_topic(self._ack_topic):
+            n = info.node_name
+            if self._auto_wait and n not in self.wait_for:
+                self.wait_for.append(n)
+                self.get_logger().info(f"found node {n}: waiting for it before the first step")
+            if self._auto_pace and n != "controller" and n not in self.pace:
+                self.pace.append(n)
+
     def wait_ready(self, executor: Any) -> bool:
         """Wait (bounded by start_timeout) for the wait_for nodes' readiness and the topic matches."""
-        deadline = time.monotonic() + float(self.params["start_timeout"])
+        t0 = time.monotonic()
+        deadline = t0 + float(self.params["start_timeout"])
+        auto = self._auto_wait or self._auto_pace
+        discover_until = t0 + float(self.params["discovery_s"]) if auto else t0
+        waiting_logged = False
         while True:
+            if stop_signal() or self.done:
+                raise _Stopped()
+            if auto:
+                self._discover()
             missing = self._missing()
-            if not missing:
+            now = time.monotonic()
+            if not missing and now >= discover_until:
                 return True
-            if time.monotonic() >= deadline:
+            if missing and not waiting_logged and now >= t0 + 2.0:
+                waiting_logged = True
+                self.get_logger().info("waiting for " + ", ".join(missing) +
+                                       f" (start_timeout {self.params['start_timeout']} s)")
+            if now >= deadline and missing:
                 self.get_logger().warning("start timeout; going on without: " + ", ".join(missing))
+                # a node that never became ready is not paced on either
+                self.pace = [n for n in self.pace if n in self.acks]
                 return False
             executor.spin_once(timeout_sec=0.02)
 
@@ -161,6 +206,8 @@ class PlantNode(Node):
         executor.spin_once(timeout_sec=0.0)
         deadline = None
         while True:
+            if stop_signal() or self.done:
+                raise _Stopped()
             slow = [n for n in self.pace if t_ns - self.acks.get(n, cv.ACK_NONE_NS) > self.max_lead_ns]
             if not slow:
                 return
@@ -188,6 +235,8 @@ class PlantNode(Node):
                            f"(u = {u:g} N) from t = {t_ns / 1e9:.3f} s, {self.misses} missed so far")
                 return u
         while self._cmd is None:
+            if stop_signal() or self.done:
+                raise _Stopped()
             now = time.monotonic()
             if deadline is None:
                 deadline = now + float(self.params["reply_timeout"])
@@ -233,24 +282,45 @@ class PlantNode(Node):
 
     # --- the run -----------------------------------------------------------------------------------
     def run(self, executor: Any) -> int:
-        """Simulate the whole run (warm-up + recorded interval); returns the process exit code."""
+        """Simulate the whole run (warm-up + recorded interval); returns the process exit code.
+
+        A stop signal (SIGINT/SIGTERM/SIGHUP) ends it at the next step with an 'interrupted' status
+        and exit code 128 + signal number.
+        """
+        self._k = 0
+        self._t0 = time.monotonic()
+        try:
+            return self._run(executor)
+        except _Stopped:
+            sig = stop_signal()
+            tm = self.timing
+            if self.done:  # the topic-type guard: its error line is printed
+                self._status(self._k * tm.dt_ns, "interrupted", self._k, time.monotonic() - self._t0)
+                return int(self.exit_code)
+            self._status(self._k * tm.dt_ns, "interrupted", self._k, time.monotonic() - self._t0)
+            self.get_logger().warning(f"interrupted by signal {sig} at t = {self._k * tm.dt_ns / 1e9:.3f} s "
+                                      f"(step {self._k} of {tm.n_total}); {self.misses} missed replies")
+            return signal_exit_code(sig)
+
+    def _run(self, executor: Any) -> int:
         tm = self.timing
         log = self.get_logger()
         self.wait_ready(executor)
         plant = self.plant
         m = plant.reset()
         self._status(0, "running", 0, 0.0)
-        t0 = time.monotonic()
+        t0 = self._t0 = time.monotonic()
         cpu0 = time.process_time()
         period = float(self.params["progress_period"])
         next_log = t0 + period if period > 0 else float("inf")
         u = 0.0
-        ctx = self.context
+        stop = stop_signal
         clock_every = int(self.params["clock_every"])
         log.info(f"running {self.cfg.run.model} / {self.cfg.run.seat}: {tm.n_total} steps of "
                  f"{tm.dt_ns / 1e6:g} ms ({tm.n_warmup} warm-up), "
                  f"{'lock-step with the controller' if self.lockstep else 'free-running'}")
         for k in range(tm.n_total):
+            self._k = k
             t_ns = k * tm.dt_ns
             self._pace(executor, t_ns)
             if self.lockstep:
@@ -259,8 +329,8 @@ class PlantNode(Node):
             self._publish(t_ns, m, k % clock_every == 0 or k == tm.n_total - 1)
             if self.lockstep:
                 u = self._wait_command(executor, t_ns, u)
-            elif (k & 127) == 0 and not ctx.ok():
-                raise ExternalShutdownException()
+            elif (k & 127) == 0 and (stop() or self.done):
+                raise _Stopped()
             if k < tm.n_total - 1:
                 m = plant.step(u)  # [t_k, t_k+1) with u_k held (zero-order hold)
             now = time.monotonic()
@@ -275,6 +345,8 @@ class PlantNode(Node):
         # let paced consumers finish (bounded); they ack the final stamp once everything is in
         deadline = time.monotonic() + float(self.params["ack_timeout"])
         while any(self.acks.get(n, cv.ACK_NONE_NS) < tm.final_ns for n in self.pace):
+            if stop_signal():
+                break  # the run itself is complete: exit 0 with what the consumers have
             if time.monotonic() >= deadline:
                 late = [n for n in self.pace if self.acks.get(n, cv.ACK_NONE_NS) < tm.final_ns]
                 log.warning("final ack missing from " + ", ".join(late))
@@ -287,34 +359,14 @@ class PlantNode(Node):
         log.info("finished: " + json.dumps(summary))
         if self.params["summary_path"]:
             Path(self.params["summary_path"]).write_text(json.dumps(summary) + "\n")
+        self.done = True
         return 0
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Console script ``plant``: run the simulation once and exit (0 done, 2 bad config, 130 interrupted)."""
-    argv = list(args) if args is not None else sys.argv
-    if wants_help(argv):
-        print(usage("plant"))
-        return 0
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = PlantNode()
-        executor = make_executor(node.executor_kind)
-        executor.add_node(node)
-        return node.run(executor)
-    except CompactorError as err:
-        print(f"[ERROR] [plant]: {err}", file=sys.stderr)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        if node is not None and node.exit_code == 2:
-            return 2  # shut down by the topic-type guard (its error line is printed)
-        print("[WARN] [plant]: interrupted", file=sys.stderr)
-        return 130
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Console script ``plant``: run the simulation once and exit (0 done, 2 bad config, 128 + signal
+    number when stopped by SIGINT/SIGTERM/SIGHUP: 130/143/129)."""
+    return spin_main(PlantNode, args, "plant", interrupted_code=signal_exit_code)
 
 
 if __name__ == "__main__":

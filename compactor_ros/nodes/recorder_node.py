@@ -1,9 +1,12 @@
 """recorder: raw (serialized) subscriptions of every topic of the run → a rosbag2-conformant MCAP bag.
 
 log_time = publish_time = the message's own sim stamp (header.stamp; Clock.clock), read straight from the CDR
-bytes (spec/ros2.md §9); warm-up stamps are not recorded. The bag is finalised on the end of spin
-(SIGINT/SIGTERM or shutdown); full chunks are on disk as soon as they fill, so SIGKILL loses at most the
-last one. The recorder acks its progress on /run/ack so the plant never outruns it (counts = steps).
+bytes (docs/graph.md, "Bag metadata"); warm-up stamps are not recorded. The bag is finalised when the node
+ends: ``linger_s`` after the plant's 'finished' or 'interrupted' status (``exit_on_finish``), when the
+plant vanishes mid-run (one line, exit 1), or on SIGINT/SIGTERM/SIGHUP; full chunks are on disk as soon
+as they fill, so SIGKILL loses at most the last one. The recorder acks its progress on /run/ack so the
+plant never outruns it (counts = steps). Given no ``config_path``/``overrides`` it takes the plant's
+configuration from ``topics.config``.
 """
 
 from __future__ import annotations
@@ -15,14 +18,16 @@ from typing import Any
 
 import rclpy.logging
 import yaml
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from compactor_ros.bag.schema import topic
 from compactor_ros.bag.writer import BagWriter
 from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
-from compactor_ros.nodes._convert import ACK_NONE_NS, MSG_CLASSES, ack_msg, stamp_from_cdr
+from compactor_ros.nodes._convert import ACK_NONE_NS, MSG_CLASSES, ack_msg, diagnostic_values, stamp_from_cdr
 from compactor_ros.nodes._params import declare, load_node_config, timing
+from compactor_ros.nodes._scenario import explicit, wait_config
 from compactor_ros.nodes._typecheck import TopicTypeGuard
 
 __all__ = ["RecorderNode", "main"]
@@ -38,14 +43,28 @@ class RecorderNode(Node):
         super().__init__("recorder", **kwargs)
         v = declare(self, "recorder")
         self.executor_kind = v["executor"]
-        self.cfg = load_node_config(v)
-        self.timing = timing(self.cfg)
         if not v["bag_path"]:
             raise ConfigError("recorder: parameter bag_path is required")
+        # the ack publisher first: a plant discovers this node by it while it still waits for a config
+        self._ack_pub = self.create_publisher(MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
+                                              _qos.ACK_QOS)
+        self.cfg = load_node_config(v)
+        # the bag is created at start (as ros2 bag record does): a bad bag_path is an error at once
         keys = list(v["record"])
         for k in keys:
             topic(k)  # unknown key -> BagError naming it
         self.bag = BagWriter(v["bag_path"], chunk_size=int(v["chunk_size"]), compression=v["compression"])
+        if not explicit(v):
+            try:
+                self.cfg = wait_config(self, v["topics.config"], self.cfg, float(v["config_timeout"]))
+            except BaseException:
+                self.bag.close({"compactor_source": "graph"})  # stopped before any run: an empty bag
+                raise
+        self.timing = timing(self.cfg)
+        self.exit_on_finish = bool(v["exit_on_finish"])
+        self._linger_s = float(v["linger_s"])
+        self.done = False
+        self._end_timer: Any = None
         step_keys = list(_STEP_TOPICS)
         if self.cfg.run.seat in ("sac", "sac+nss"):
             step_keys.append("command")
@@ -67,8 +86,11 @@ class RecorderNode(Node):
             self._names[k] = sub.topic_name  # after remapping
             self.bag.add_topic(sub.topic_name, spec.msgtype, spec.qos)
             self._subs.append((sub, spec.msgtype))
-        self._ack_pub = self.create_publisher(MSG_CLASSES["std_msgs/msg/Header"], v["topics.ack"],
-                                              _qos.ACK_QOS)
+        self._status_sub = self.create_subscription(MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
+                                                    v["topics.status"], self._on_status,
+                                                    _qos.topic_qos("status"))
+        self._plant_seen = not explicit(v)  # the plant's configuration came in
+        self.create_timer(0.5, self._watch_plant, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.exit_code = 0
         self._type_guard = TopicTypeGuard(self, self._subs)  # a wrong -r remapping: one line, exit 2
         self._ack(ACK_NONE_NS)  # ready
@@ -97,6 +119,30 @@ class RecorderNode(Node):
             self._maybe_ack()
 
         return cb
+
+    def _on_status(self, msg: Any) -> None:
+        _name, state, _values = diagnostic_values(msg)
+        self._plant_seen = True
+        if state in ("finished", "interrupted") and self.exit_on_finish and self._end_timer is None:
+            if state == "interrupted":
+                self.get_logger().warning("the plant was interrupted; closing the bag")
+            # a little longer for the last /metrics and diagnostics, then end (the bag is closed in finish)
+            self._end_timer = self.create_timer(max(self._linger_s, 0.01), self._end,
+                                                clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _end(self) -> None:
+        self._end_timer.cancel()
+        self.done = True
+
+    def _watch_plant(self) -> None:
+        if self._end_timer is not None or self.done:
+            return
+        if self._status_sub.get_publisher_count() > 0:
+            self._plant_seen = True
+        elif self._plant_seen:
+            self.get_logger().error(f"the plant is gone (no publisher on {self._status_sub.topic_name}) "
+                                    "before its run finished; closing the bag")
+            self.exit_code, self.done = 1, True
 
     def _maybe_ack(self) -> None:
         if not self._last:

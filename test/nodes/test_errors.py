@@ -25,7 +25,8 @@ def _run(argv: list[str], timeout: float = 60.0) -> subprocess.CompletedProcess[
 
 
 def _one_line(r: subprocess.CompletedProcess[str]) -> str:
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    # the node's own info log lines (what it waits for, its mode) are not part of the error
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip() and not ln.startswith("[INFO]")]
     assert "Traceback" not in r.stderr, r.stderr
     assert len(lines) == 1, r.stderr
     return lines[0]

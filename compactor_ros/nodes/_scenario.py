@@ -1,0 +1,98 @@
+"""The scenario hand-over: the plant publishes its resolved configuration, the other nodes learn it.
+
+The plant takes the scenario as plain ROS parameters (``model``, ``seat``, ``duration_s``, ``warmup_s``,
+``seed``, applied over ``config_path`` + ``overrides``) and publishes the resolved configuration once on
+``topics.config`` (default ``/run/config``, std_msgs/String, JSON ``{"digest": ..., "values": {dotted key:
+value}}``) with a latched (reliable, transient-local, depth 1) QoS, so a node started later still gets it.
+A controller, metrics or recorder node that is given no configuration (``config_path`` and ``overrides``
+empty) takes the plant's (docs/graph.md, "Run coordination").
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Mapping
+from typing import Any
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from compactor_ros.config import Config
+from compactor_ros.errors import ConfigError
+
+__all__ = ["CONFIG_QOS", "SCENARIO_KEYS", "config_from_text", "config_text", "explicit", "scenario_overrides",
+           "wait_config"]
+
+#: Plant parameter → configuration key.
+SCENARIO_KEYS = {"model": "run.model", "seat": "run.seat", "duration_s": "run.duration_s",
+                 "warmup_s": "run.warmup_s", "seed": "run.seed"}
+
+#: Latched: the last configuration reaches late joiners.
+CONFIG_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: Parameter value meaning "not set: take the configuration's".
+UNSET: dict[str, Any] = {"model": "", "seat": "", "duration_s": -1.0, "warmup_s": -1.0, "seed": -1}
+
+
+def scenario_overrides(values: Mapping[str, Any]) -> list[str]:
+    """``run.*=value`` overrides of the scenario parameters that are set (applied after ``overrides``)."""
+    out = []
+    for p, key in SCENARIO_KEYS.items():
+        v = values.get(p, UNSET[p])
+        if v != UNSET[p]:
+            out.append(f"{key}={v}")
+    return out
+
+
+def explicit(values: Mapping[str, Any]) -> bool:
+    """True when the node was given a configuration of its own (config_path, overrides)."""
+    return bool(values.get("config_path")) or bool(list(values.get("overrides") or []))
+
+
+def config_text(cfg: Config) -> str:
+    """The /run/config payload: digest and every resolved value by dotted key (JSON floats round-trip)."""
+    return json.dumps({"digest": cfg.digest(), "values": cfg.flat()}, sort_keys=True)
+
+
+def config_from_text(text: str, base: Config) -> Config:
+    """The Config of a /run/config payload (validated over ``base``'s schema; digest checked)."""
+    try:
+        doc = json.loads(text)
+        values = dict(doc["values"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(f"run configuration: not a compactor_ros configuration message ({exc})") from None
+    cfg = base.with_overrides(values)
+    if doc.get("digest") and cfg.digest() != doc["digest"]:
+        raise ConfigError("run configuration: digest mismatch (the plant runs another schema version?)")
+    return cfg
+
+
+def wait_config(node: Any, topic: str, base: Config, timeout_s: float) -> Config:
+    """Spin ``node`` alone until the plant's configuration arrives on ``topic`` (bounded by ``timeout_s``,
+    0 = no limit; a stop signal ends the wait). One info line says what the node waits for."""
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+
+    from compactor_ros.nodes import stop_signal
+
+    got: list[str] = []
+    sub = node.create_subscription(String, topic, lambda m: got.append(m.data), CONFIG_QOS)
+    node.get_logger().info(f"no config_path/overrides given: waiting for the plant's configuration on "
+                           f"{sub.topic_name}")
+    ex = SingleThreadedExecutor(context=node.context)
+    ex.add_node(node)
+    deadline = time.monotonic() + timeout_s if timeout_s > 0 else float("inf")
+    try:
+        while not got:
+            if stop_signal() or not node.context.ok():
+                raise KeyboardInterrupt
+            if time.monotonic() >= deadline:
+                raise ConfigError(f"no configuration on {sub.topic_name} within {timeout_s:g} s "
+                                  "(is a plant running? or give config_path/overrides)")
+            ex.spin_once(timeout_sec=0.05)
+    finally:
+        ex.remove_node(node)
+        ex.shutdown()
+        node.destroy_subscription(sub)
+    return config_from_text(got[-1], base)
