@@ -1,4 +1,4 @@
-"""``compactor analyze``: ISO 2631-1 evaluation of seat IMU recordings in rosbag2 MCAP bags.
+"""``compactor analyze``: ISO 2631-1 evaluation of seat IMU recordings in rosbag2 bags (MCAP or sqlite3).
 
 Example::
 
@@ -36,11 +36,12 @@ COMPARED = ("a_w", "a_rms", "vdv", "mtvv", "psd_peak_below_4hz")
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``compactor analyze``."""
     p = subparsers.add_parser(
-        "analyze", help="ISO 2631-1 ride-comfort metrics of seat IMU bags (MCAP)",
-        description="Evaluate the seat IMU of one or more rosbag2 MCAP bags (file or bag directory) by "
+        "analyze", help="ISO 2631-1 ride-comfort metrics of seat IMU bags (MCAP or sqlite3)",
+        description="Evaluate the seat IMU of one or more rosbag2 bags (MCAP or sqlite3, any compression; "
+                    "a bag directory or one .mcap / .db3 file) by "
                     "ISO 2631-1: a_w, VDV, MTVV, crest factor, PSD peaks, comfort class, A(8) with the "
                     "health guidance zone, SEAT value (with a cab-floor IMU).")
-    p.add_argument("bags", nargs="+", metavar="BAG", help="rosbag2 .mcap file or bag directory")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="rosbag2 bag directory, or one .mcap / .db3 file")
     p.add_argument("--topic", default=DEFAULT_TOPIC, help=f"seat IMU topic (default {DEFAULT_TOPIC})")
     p.add_argument("--floor-topic", default=None, metavar="TOPIC",
                    help=f"cab-floor IMU for the SEAT value (default {DEFAULT_FLOOR_TOPIC} when present)")
@@ -85,7 +86,7 @@ def analyze_bag(path: str | Path, *, topic: str = DEFAULT_TOPIC, floor_topic: st
     Parameters
     ----------
     path
-        rosbag2 MCAP file or directory.
+        rosbag2 bag directory, or one .mcap / .db3 file (MCAP or sqlite3 storage).
     topic
         Seat IMU topic (sensor_msgs/msg/Imu, z includes +g).
     floor_topic
