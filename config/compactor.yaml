@@ -15,7 +15,7 @@ run:
   duration_s: {value: 60.0, unit: s, tag: run, limits: [1.0, 3600.0], why: "recorded interval; T >= 60 s gives 11 Welch averages (docs/comfort.md, Welch PSD)"}
   warmup_s: {value: 10.0, unit: s, tag: estimate, limits: [0.0, 600.0], why: "simulated before the recorded interval and left out of every output (docs/model.md (integrator and exchange timing))"}
   dt_exchange: {value: 0.001, unit: s, tag: run, limits: [0.0001, 0.01], why: "control/exchange period (1 kHz lock-step, docs/graph.md (lock-step timing))"}
-  substeps: {value: 10, tag: run, limits: [1, 100], why: "integrator substeps per exchange: dt = 1e-4 s (docs/model.md, integrator and exchange timing)"}
+  substeps: {value: 1, tag: run, limits: [1, 100], why: "RK4 substeps per exchange, dt = dt_exchange/substeps, chosen by measured accuracy (benchmarks/step_accuracy.py): at 1 (dt 1 ms) a_rms, a_w and the PSD peak of the base case, of a seat hitting its end-stops and of the fused SAC+NSS loop differ from a 1e-5 s reference by < 0.02 %; stiffer soils are refused with the needed value (stability check), and a hopping drum is event-limited (10-20 % at any dt <= 1e-4 s) (docs/model.md, integrator and exchange timing)"}
   seed: {value: 0, tag: run, limits: [0, 4294967295], why: "terrain seed; a run is fully defined by config + seed"}
 
 operation:
@@ -91,7 +91,7 @@ soil:
     k_phi: {value: 506000.0, unit: N/m^(n+2), tag: paper, check: nonnegative, why: "Bekker frictional modulus (printed k_theta), Table 5"}
     phi_deg: {value: 28.0, unit: deg, tag: paper, limits: [0.0, 60.0], why: "internal friction angle (printed theta), Table 5; traction only, unused by the vertical model"}
     cohesion: {value: 1300.0, unit: Pa, tag: paper, check: nonnegative, why: "Table 5; traction only, unused by the vertical model"}
-    contact: {value: series, tag: estimate, choices: [series, rigid, parallel], why: "wheel-ground reading (the paper prints no F_w law): series = tyre in series with Table 5's Bekker soil through a tread node; rigid = tyre on rigid ground (a single-drum roller's rear tyres run in the lane the drum has just compacted; Fig 1 and the symbol list put k_w, c_w directly on the road excitation q_w); parallel = tyre and Bekker soil sharing one compression (docs/model.md, wheel-ground)"}
+    contact: {value: rigid, tag: estimate, choices: [series, rigid, parallel], why: "wheel-ground reading (the paper prints no F_w law); default rigid: the rear tyres run in the lane the drum has just compacted and Fig 1 puts k_w, c_w on q_w (series puts the rear-frame bounce at 1.5 Hz on the seat's resonance, rigid at 2.7 Hz). series = tyre in series with Table 5's Bekker soil through a tread node; rigid = tyre on rigid ground; parallel = tyre and Bekker soil sharing one compression (docs/model.md, wheel-ground)"}
 
 terrain:
   iso_class: {value: D, tag: paper, choices: [A, B, C, D, E, F, G, H], why: "'poor' surface (Fig 4) = ISO 8608 class D"}

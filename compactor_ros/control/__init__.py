@@ -31,14 +31,18 @@ from typing import Any
 import numpy as np
 
 from compactor_ros.control import _kernel as _ck
+from compactor_ros.control._kernel import DEPS as _KERNEL_CALLEES
+from compactor_ros.control._kernel import update as kernel_update
 from compactor_ros.control.actuator import IdealActuator, SemiActiveDamper, semi_active_force
 from compactor_ros.control.fuzzy import _CENTRES, _CONSEQUENTS, TABLE3, FiredRule, FuzzyGainScheduler
 from compactor_ros.control.fuzzy_pid import FuzzyPID
 from compactor_ros.control.pid import PID
 from compactor_ros.control.skyhook import Skyhook
 from compactor_ros.errors import ConfigError, ModelError
+from compactor_ros.model.seat import seat_damping
 
 __all__ = [
+    "KERNEL_DEPS",
     "PID",
     "TABLE3",
     "FiredRule",
@@ -48,11 +52,15 @@ __all__ = [
     "SeatController",
     "SemiActiveDamper",
     "Skyhook",
+    "kernel_update",
     "make_controller",
     "semi_active_force",
 ]
 
 _CONTROLLED_SEATS = ("sac", "sac+nss")
+
+#: modules whose source the compiled controller update (kernel_update) is made of, for model.depend_on
+KERNEL_DEPS = ("compactor_ros.control._kernel", *_KERNEL_CALLEES)
 
 
 class SeatController:
@@ -61,14 +69,15 @@ class SeatController:
     Parameters
     ----------
     cfg
-        Configuration; reads ``controller.*``, ``seat.c_s`` and ``run.dt_exchange``.
+        Configuration; reads ``controller.*``, the seat damper c_s of ``run.seat``'s mechanics
+        (:func:`compactor_ros.model.seat.seat_damping`) and ``run.dt_exchange``.
     """
 
     def __init__(self, cfg: Any) -> None:
         c = cfg.controller
         self.law_name = str(c.law)
         self.actuator_name = str(c.actuator)
-        self.c_s = float(cfg.seat.c_s)
+        self.c_s = seat_damping(cfg)  # the damper of the seat mechanics run.seat uses (model.seat)
         self.dt0 = float(cfg.run.dt_exchange)
         if self.law_name == "fuzzy-pid":
             self.law: FuzzyPID | Skyhook = FuzzyPID(cfg)

@@ -1,21 +1,20 @@
 """Fused closed loop: plant exchanges and controller updates in one numba kernel (seats sac, sac+nss).
 
 :func:`run_closed` is the loop of :func:`compactor_ros.sim.loop.simulate` written out in numba: at exchange
-k the controller answers the measurement m_k (``control._kernel.update``, the function
+k the controller answers the measurement m_k (``compactor_ros.control.kernel_update``, the function
 ``SeatController.update`` calls), and the plant integrates [t_k, t_k+1) with u_k held
-(``model._kernel.advance``, the function ``Plant.step`` calls). Same compiled functions, same order, so the
-result is bit-identical to stepping the plant and the controller one call at a time (and to the node graph).
+(``compactor_ros.model.advance``, the function ``Plant.step`` calls). Same compiled functions, same order,
+so the result is bit-identical to stepping the plant and the controller one call at a time (and to the node
+graph).
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-from compactor_ros.control import _kernel as _ck
-from compactor_ros.control._kernel import update
-from compactor_ros.model import _kernel as _mk
-from compactor_ros.model._jitcache import depend_on
-from compactor_ros.model._kernel import IP_SUB, M_LEN, advance
+from compactor_ros.control import KERNEL_DEPS as CONTROL_DEPS
+from compactor_ros.control import kernel_update as update
+from compactor_ros.model import IP_SUB, KERNEL_DEPS, M_LEN, advance, depend_on
 
 
 @njit(cache=True)
@@ -47,4 +46,4 @@ def run_closed(k_start, k_end, n_total, n_warm, y, mi_nnz, mi_idx, mi_val, grav,
 
 
 # recompile when any callee's source changes (numba's cache only watches this file)
-depend_on(run_closed, ("compactor_ros.control._kernel", "compactor_ros.model._kernel", *_ck.DEPS, *_mk.DEPS))
+depend_on(run_closed, (*CONTROL_DEPS, *KERNEL_DEPS))

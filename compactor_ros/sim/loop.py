@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from compactor_ros.errors import ConfigError
-from compactor_ros.model import _kernel as kn
+from compactor_ros.model import M_LEN
 from compactor_ros.model.plant import Plant
 from compactor_ros.sim.result import SimResult
 
@@ -72,7 +72,7 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
     n_tot = n_w + n_r
     if n_r < 2:
         raise ConfigError("run.duration_s: the recorded interval needs at least 2 samples")
-    out = np.zeros((kn.M_LEN, n_r))
+    out = np.zeros((M_LEN, n_r))
     t0 = time.perf_counter()
     m0 = plant.reset()
     if ctrl is None:
@@ -95,7 +95,7 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
 
         ctrl.reset()
         cp, cs, cons, centres = ctrl.kernel_args()
-        meas = np.empty(kn.M_LEN)
+        meas = np.empty(M_LEN)
         meas[:] = (m0.t, m0.seat_acc, m0.floor_acc, m0.e, m0.ec, m0.seat_vel, m0.force, m0.u)
         u_rec = np.zeros(n_r)
         chunk = max(1, n_tot // 100) if progress else n_tot
@@ -115,9 +115,9 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
         stats = dict(ctrl.stats())
     else:
         ctrl.reset()
-        meas = np.empty(kn.M_LEN)
+        meas = np.empty(M_LEN)
         meas[:] = (m0.t, m0.seat_acc, m0.floor_acc, m0.e, m0.ec, m0.seat_vel, m0.force, m0.u)
-        rows = np.zeros((n_r, kn.M_LEN))  # row-major while stepping (cheap row writes)
+        rows = np.zeros((n_r, M_LEN))  # row-major while stepping (cheap row writes)
         u_rec = np.zeros(n_r)
         every = max(1, n_tot // 100)
         update = ctrl.update

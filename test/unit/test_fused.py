@@ -62,12 +62,21 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize(("model", "seat", "law", "actuator", "lag"), CASES)
-def test_fused_equals_per_step(model, seat, law, actuator, lag):
+#: readings that change the plant's element laws: seat friction (all seats) and the wheel-ground contact
+READINGS = [{}, {"seat.friction.force": 30.0, "soil.wheel.contact": "rigid"},
+            {"seat.friction.force": 10.0, "soil.wheel.contact": "parallel"}]
+
+
+@pytest.mark.parametrize(("model", "seat", "law", "actuator", "lag", "reading"),
+                         [(*c, READINGS[0]) for c in CASES]
+                         + [("3d", "sac+nss", "fuzzy-pid", "ideal", 0.0, READINGS[1]),
+                            ("2d", "sac", "fuzzy-pid", "semi-active", 0.0, READINGS[2])])
+def test_fused_equals_per_step(model, seat, law, actuator, lag, reading):
     cfg = load_config(overrides={
         "run.model": model, "run.seat": seat, "controller.law": law, "controller.actuator": actuator,
         "controller.lag_s": lag, "run.duration_s": 1.0 if model == "3d" else 2.0, "run.warmup_s": 0.3,
         "controller.f_max": 500.0,  # lowest allowed limit: the semi-active damper clips (anti-windup)
+        **reading,
     })
     ref, u_ref, ctrl_ref, plant_ref = manual_loop(cfg)
     ctrl = make_controller(cfg)
@@ -189,7 +198,7 @@ def test_kernel_equals_reference_classes(law_name, actuator, lag):
                                  "controller.actuator": actuator, "controller.lag_s": lag,
                                  "controller.f_max": 500.0})
     c = cfg.controller
-    c_s = float(cfg.seat.c_s)
+    c_s = float(cfg.seat.passive.c_s)  # seat 'sac': the passive seat's damper
     fuzzy, semi = law_name == "fuzzy-pid", actuator == "semi-active"
     law = FuzzyPID(cfg) if fuzzy else Skyhook(cfg)
     act = SemiActiveDamper(c.c_min_factor * c_s, c.f_max, lag) if semi else IdealActuator(lag)

@@ -99,7 +99,7 @@ def test_last_rules(cfg):
 def test_semi_active_run_is_dissipative_bounded_and_freezes_integral(cfg, c_min_factor):
     c = cfg.with_overrides({"controller.actuator": "semi-active", "controller.c_min_factor": c_min_factor})
     ctrl = make_controller(c)
-    c_s, f_max = c.seat.c_s, c.controller.f_max
+    c_s, f_max = c.seat.passive.c_s, c.controller.f_max  # seat 'sac': the passive seat's damper
     dt = c.run.dt_exchange
     t = np.arange(0, 4.0, dt)
     e = 0.01 * np.sin(2 * math.pi * 1.3 * t) + 0.002 * np.sin(2 * math.pi * 7 * t)

@@ -27,7 +27,7 @@ G = 9.81
 
 
 #: the reference eigenfrequencies (docs/model.md, linear analysis) assume Table 7's seat spring and damper
-T7_PASSIVE = {"seat.passive.k_s": 5800.0, "seat.passive.c_s": 120.0}
+T7_PASSIVE = {"seat.passive.k_s": 5800.0, "seat.passive.c_s": 120.0, "soil.wheel.contact": "series"}
 
 
 @pytest.fixture(scope="module")

@@ -211,7 +211,8 @@ def test_stiff_soil_makes_the_drum_hop():
     s = 80e6 / (0.34 * 12.5e6)
     for model in ("1d", "3d"):
         cfg = _cfg(**{"run.model": model, "run.duration_s": 2.0, "run.warmup_s": 0.0,
-                      "soil.drum.k_es": 12.5e6 * s, "soil.drum.k_ps": 6.44e6 * s})
+                      "soil.drum.k_es": 12.5e6 * s, "soil.drum.k_ps": 6.44e6 * s,
+                      "run.substeps": 10})  # the stiff layer (tau 0.2 ms) needs dt <= 0.49 ms
         p = Plant(cfg, terrain="flat")
         p.run_open()
         st = p.stats()
@@ -282,6 +283,7 @@ def test_terrain_bump_reaches_drum_then_wheels_after_wheelbase_delay():
     from compactor_ros.model.terrain import make_tracks
 
     cfg = _cfg(**QUIET, **{"run.model": "3d", "run.duration_s": 20.0, "run.warmup_s": 0.0,
+                           "soil.wheel.contact": "series",
                            "operation.speed_kmh": 1.0})
     v0 = 1.0 / 3.6
     base = make_tracks(cfg, 0, 10.0, v0, 2.86)

@@ -111,7 +111,8 @@ def test_progress_is_monotonic_and_completes():
 
 
 def test_coarse_exchange_and_too_short_record():
-    cfg = load_config(overrides={"run.duration_s": 1.0, "run.dt_exchange": 0.01, "run.warmup_s": 0.0})
+    cfg = load_config(overrides={"run.duration_s": 1.0, "run.dt_exchange": 0.01, "run.warmup_s": 0.0,
+                                 "run.substeps": 10})
     res = simulate(cfg)
     assert len(res.t) == 100 and res.fs == 100.0
     with pytest.raises(ConfigError, match="duration"):
