@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from compactor_ros.jsonutil import json_safe
+
 __all__ = ["SimResult", "rms"]
 
 
@@ -109,24 +111,9 @@ class SimResult:
             d = c.to_dict() if hasattr(c, "to_dict") else dict(c)
             for k, v in d.items():
                 key = k if k not in out else f"comfort_{k}"
-                out[key] = _jsonable(v)
-        out["controller"] = _jsonable(self.controller_stats)
-        out["plant"] = _jsonable(self.plant_stats)
+                out[key] = json_safe(v)
+        out["controller"] = json_safe(self.controller_stats)
+        out["plant"] = json_safe(self.plant_stats)
         return out
 
 
-def _jsonable(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return [_jsonable(x) for x in v.tolist()]
-    if isinstance(v, (np.floating, float)):
-        f = float(v)
-        return f if math.isfinite(f) else None
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, np.bool_):
-        return bool(v)
-    return v
