@@ -165,7 +165,7 @@ _METRICS = (
              "~/summary service (std_srvs/srv/Trigger)"),
     RosParam("ack_every", 50, "ack progress every N processed steps", "", (1, 10_000)),
     RosParam("resample_hz", 0.0, "live mode: the rate the sensor stamps are resampled onto; 0 = the "
-             "sensor's median rate from its first samples. Lock-step: 0 (samples paired by stamp on the "
+             "sensor's mean stamp rate over its first 0.5 s. Lock-step: 0 (samples paired by stamp on the "
              "exchange grid); > 0 forces wall-clock mode on a plant's data too", "Hz", (0.0, 100_000.0)),
 )
 

@@ -12,7 +12,7 @@ mode on that configuration). Given none, it waits: the plant's configuration on 
 lock-step on the plant's scenario; a publisher on the seat topic with no plant in the graph makes it live.
 
 Live (a real seat IMU, docs/sensors.md): sensor-data QoS (best effort; reliable drivers match too), samples
-resampled by their stamps onto ``resample_hz`` (0: the median rate of the first 0.5 s), the floor IMU
+resampled by their stamps onto ``resample_hz`` (0: the mean stamp rate of the first 0.5 s), the floor IMU
 optional (without one SEAT is not evaluated), stale checks on the steady clock. The summary (labelled with
 the topic actually subscribed, no model/seat labels) is made at SIGINT/SIGTERM/SIGHUP, on the ``~/summary``
 service (std_srvs/srv/Trigger; the JSON is the response message) and at a plant's finish.
@@ -214,9 +214,8 @@ class MetricsNode(cv.ImuCallbacks, Node):
         rate = self.resample_hz
         how = "resample_hz"
         if rate <= 0:
-            dt = statistics.median(b - a for a, b in itertools.pairwise(seat) if b > a) / 1e9
-            rate = float(round(1.0 / dt))
-            how = "the median rate of the first stamps"
+            rate = float(round(stamp_rate(seat)))
+            how = "the rate of the first stamps"
         with_floor = any(s == 1 for s, *_ in self._probe)
         self._build(rate, with_floor)
         self.live_rate_source = how
@@ -439,6 +438,15 @@ class MetricsNode(cv.ImuCallbacks, Node):
         marked incomplete unless the run had finished."""
         if self.summary is None and self.mode is not None and self.exit_code != 2:
             self._finalise(complete=self.live and self.acc is not None)
+
+
+def stamp_rate(stamps_ns: Sequence[int]) -> float:
+    """Mean sample rate [Hz] of a stamp sequence, gaps (> 3 median periods) left out: the jitter of a
+    stamp only moves the two ends of the span, so the error is ~ jitter / span."""
+    d = [b - a for a, b in itertools.pairwise(stamps_ns) if b > a]
+    med = statistics.median(d)
+    kept = [x for x in d if x <= 3 * med]
+    return 1e9 * len(kept) / sum(kept)
 
 
 def _json_default(v: Any) -> Any:
