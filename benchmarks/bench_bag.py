@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import sys
 import tempfile
-import time
+import timeit
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repo's test/ helpers
@@ -23,13 +23,8 @@ from compactor_ros.cli.analyze import analyze_bag
 from test.unit import test_bag_storage as tb
 
 
-def _best(fn, repeat: int = 2) -> float:
-    out = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return min(out)
+def _best(fn) -> float:
+    return min(timeit.repeat(fn, number=1, repeat=2))
 
 
 def main() -> None:

@@ -1,4 +1,5 @@
-"""Bag reader against bags written by an independent writer (rosbags' rosbag2 Writer, v9, MCAP storage)."""
+"""Bag reader against bags written by an independent writer (rosbags' rosbag2 Writer, v9, MCAP storage).
+Other storages and compressions: test_bag_storage.py."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from compactor_ros.bag import iter_messages, list_topics, read_imu, read_joint_state
+from compactor_ros.bag import iter_messages, list_topics, read_imu, read_joint_state, topic_info
 from compactor_ros.errors import BagError
 
 TS = get_typestore(Stores.ROS2_JAZZY)
@@ -157,6 +158,9 @@ def test_truncated_summary_is_read_with_warning(bag: tuple[Path, dict], tmp_path
     s = read_imu(cut, "/seat/imu")
     assert s.t.size == info["n"]
     assert any("truncated" in w for w in s.warnings)
+    # no summary: topics and counts come from a linear read
+    ti = topic_info(cut)
+    assert ti["/seat/imu"].count == info["n"] + info["dups"] and ti["/empty/imu"].count == 0
     # cut in the middle of the data: the complete chunks are still read
     data = mcap_file(p).read_bytes()
     half = tmp_path / "half.mcap"
@@ -215,16 +219,16 @@ def test_fast_imu_parser_equals_generic_decoder(bag: tuple[Path, dict]) -> None:
 @pytest.mark.parametrize("little", [True, False])
 @pytest.mark.parametrize("frame", ["", "s", "seat_link_12"])
 def test_fast_imu_parser_against_rosbags(little: bool, frame: str) -> None:
-    from compactor_ros.bag.cdr import imu_from_cdr as _imu_fast
+    from compactor_ros.bag.cdr import imu_from_cdr
 
     msg = _imu(1_234_567_890_123, 9.7, frame, x=-0.25)
     data = bytes(TS.serialize_cdr(msg, IMU, little_endian=little))
     ref = TS.deserialize_cdr(data, IMU)
-    got = _imu_fast(data)
+    got = imu_from_cdr(data)
     assert got is not None
     assert (got.sec, got.nanosec, got.frame_id) == (ref.header.stamp.sec, ref.header.stamp.nanosec, frame)
     assert (got.x, got.y, got.z) == (ref.linear_acceleration.x, ref.linear_acceleration.y, 9.7)
-    assert _imu_fast(data[:40]) is None  # short/foreign payloads fall back to the generic decoder
+    assert imu_from_cdr(data[:40]) is None  # short/foreign payloads fall back to the generic decoder
 
 
 def test_iter_raw_round_trips_through_rosbags(bag: tuple[Path, dict]) -> None:
