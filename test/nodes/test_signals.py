@@ -1,0 +1,74 @@
+"""Every stop of a node started by hand is orderly: documented exit code, no traceback (docs/graph.md,
+"Shutdown"). Consumers exit 0 on SIGINT/SIGTERM/SIGHUP; the plant 128 + signal number after an
+'interrupted' status, on which its consumers end on their own (metrics with an incomplete summary)."""
+
+from __future__ import annotations
+
+import json
+import signal
+from pathlib import Path
+
+import pytest
+
+from test.nodes._procs import NodeProc
+
+pytestmark = pytest.mark.graph
+
+
+def _clean(p: NodeProc) -> None:
+    err = p.stderr
+    assert "Traceback" not in err and "context is invalid" not in err, err
+
+
+@pytest.mark.parametrize("node,sig", [("controller", signal.SIGTERM), ("metrics", signal.SIGHUP),
+                                      ("recorder", signal.SIGINT)])
+def test_consumer_waiting_for_a_plant_stops_with_0(tmp_path: Path, node: str, sig: int) -> None:
+    args = ["--ros-args", "-p", f"bag_path:={tmp_path / 'bag'}"] if node == "recorder" else []
+    p = NodeProc(node, args, tmp_path)
+    try:
+        assert p.wait_for_line("/run/config", 60.0), p.stderr
+        p.signal(sig)
+        assert p.wait(15.0) == 0, p.stderr
+        _clean(p)
+    finally:
+        p.stop()
+    if node == "recorder":  # stopped before any run: still a finalised (empty) bag
+        assert (tmp_path / "bag" / "metadata.yaml").is_file()
+
+
+def test_plant_sigterm_mid_run_stops_the_graph_in_order(tmp_path: Path) -> None:
+    summary = tmp_path / "metrics.json"
+    procs = {"metrics": NodeProc("metrics", ["--ros-args", "-p", f"summary_path:={summary}"], tmp_path),
+             "controller": NodeProc("controller", [], tmp_path)}
+    try:
+        for p in procs.values():
+            assert p.wait_for_line("/run/config", 60.0), p.stderr
+        procs["plant"] = NodeProc("plant", ["--ros-args", "-p", "model:=1d", "-p", "seat:=sac",
+                                            "-p", "duration_s:=120.0", "-p", "warmup_s:=0.0",
+                                            "-p", "progress_period:=0.0"], tmp_path)
+        assert procs["plant"].wait_for_line("running 1d / sac", 90.0), procs["plant"].stderr
+        assert procs["metrics"].wait_for_line("lock-step", 30.0)
+        procs["plant"].signal(signal.SIGTERM)
+        codes = {n: p.wait(20.0) for n, p in procs.items()}
+        assert codes == {"metrics": 0, "controller": 0, "plant": 143}, {n: p.stderr for n, p in procs.items()}
+        for p in procs.values():
+            _clean(p)
+        assert "interrupted by signal 15" in procs["plant"].stderr
+        assert "plant was interrupted" in procs["controller"].stderr
+    finally:
+        for p in procs.values():
+            p.stop()
+    s = json.loads(summary.read_text())
+    assert s["complete"] is False and s["samples"] > 0
+
+
+def test_plant_sigint_free_running_exits_130(tmp_path: Path) -> None:
+    p = NodeProc("plant", ["--ros-args", "-p", "model:=1d", "-p", "duration_s:=120.0", "-p", "warmup_s:=0.0",
+                           "-p", "discovery_s:=0.0", "-p", "progress_period:=0.0"], tmp_path)
+    try:
+        assert p.wait_for_line("running 1d / passive", 60.0), p.stderr
+        p.signal(signal.SIGINT)
+        assert p.wait(15.0) == 130, p.stderr
+        _clean(p)
+    finally:
+        p.stop()
