@@ -1,4 +1,4 @@
-"""Wall time and real-time factor of in-process runs (performance target: ≥ 100× real time).
+"""Wall time and real-time factor of in-process runs (target: 3-D 70 s warm ≥ 400× real time).
 
 Measures, for the 3-D model with the NSS seat (60 s recorded + 10 s warm-up, the paper's base case) and a few
 other cases (controlled seats: the fused closed loop of sim/_fused.py, and once the per-step path the node
@@ -9,7 +9,9 @@ graph uses, Plant.step + SeatController.update from Python, for comparison):
 * CPU time of the warm run (``time.process_time``), which is what the machine's other load cannot inflate.
 
 The real-time factor is simulated time (warm-up included) / wall time. Run: ``.venv/bin/python
-benchmarks/bench_sim.py [--quick]``. Each case runs in its own subprocess so that "cold" is honest.
+benchmarks/bench_sim.py [--quick] [--only 3d/passive,...] [--substeps N] [--config FILE]``; ``--substeps``
+compares integrator steps (the default ``run.substeps`` was chosen by benchmarks/step_accuracy.py). Each
+case runs in its own subprocess so that "cold" is honest.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ from compactor_ros.model.plant import Plant
 from compactor_ros.sim import simulate
 model, seat, dur, mode = sys.argv[1], sys.argv[2], float(sys.argv[3]), sys.argv[4]
 ov = {"run.model": model, "run.seat": seat, "run.duration_s": dur, **json.loads(sys.argv[5])}
-cfg = load_config(overrides=ov)
+cfg = load_config(sys.argv[6] or None, overrides=ov)
 sim_t = float(cfg.run.duration_s) + float(cfg.run.warmup_s)
 
 
@@ -82,8 +84,16 @@ print(json.dumps({"model": model, "seat": seat, "sim_s": sim_t, "cold_s": cold, 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only the 3-D NSS base case")
+    ap.add_argument("--only", default=None, help="comma-separated model/seat[/cache] filter, e.g. 3d/passive")
+    ap.add_argument("--substeps", type=int, default=None, help="override run.substeps")
+    ap.add_argument("--config", default="", help="config file (default config/compactor.yaml)")
     args = ap.parse_args()
     cases = CASES[:2] if args.quick else CASES
+    if args.only:
+        want = [w.split("/") for w in args.only.split(",")]
+        cases = [c for c in cases if any(c[0] == w[0] and c[1] == w[1] and (len(w) < 3 or c[3] == w[2])
+                                         for w in want)]
+    extra = {} if args.substeps is None else {"run.substeps": args.substeps}
     rows = []
     for model, seat, dur, cache, variant in cases:
         t0 = time.perf_counter()
@@ -92,8 +102,8 @@ def main() -> int:
             if cache == "fresh":
                 env["NUMBA_CACHE_DIR"] = tmp
             r = subprocess.run([sys.executable, "-c", _CHILD, model, seat, str(dur), cache,
-                                json.dumps(_VARIANTS[variant])], capture_output=True, text=True, timeout=900,
-                               env=env)
+                                json.dumps({**_VARIANTS[variant], **extra}), args.config],
+                               capture_output=True, text=True, timeout=900, env=env)
         if r.returncode != 0:
             print(r.stderr, file=sys.stderr)
             return 1
