@@ -37,7 +37,7 @@ from mcap.records import Channel, Chunk, Schema, Statistics
 from mcap.stream_reader import CRCValidationError
 from mcap_ros2.decoder import DecoderFactory
 
-from compactor_ros.bag.cdr import imu_accel_from_cdr, imu_from_cdr
+from compactor_ros.bag.cdr import imu_accel_from_cdr, imu_from_cdr, joint_state_from_cdr
 from compactor_ros.errors import BagError
 
 __all__ = [
@@ -884,37 +884,51 @@ class JointStateSeries:
         return {"position": self.position[:, j], "velocity": self.velocity[:, j], "effort": self.effort[:, j]}
 
 
-def read_joint_state(path: str | Path, topic: str = "/seat/suspension") -> JointStateSeries:
-    """All ``sensor_msgs/msg/JointState`` messages of ``topic``; joints matched by name."""
-    msgs: list[Any] = []
+def _js_fast(data: bytes) -> tuple[int, list[str], tuple, tuple, tuple] | None:
+    try:
+        return joint_state_from_cdr(data)
+    except (ValueError, struct.error, UnicodeDecodeError):
+        return None
+
+
+def read_joint_state(path: str | Path, topic: str = "/seat/suspension", *, fast: bool = True
+                     ) -> JointStateSeries:
+    """All ``sensor_msgs/msg/JointState`` messages of ``topic``; joints matched by name.
+
+    ``fast`` parses the CDR bytes directly (``compactor_ros.bag.cdr``); False uses mcap_ros2's decoder.
+    """
+    msgs: list[tuple[int, list[str], Any, Any, Any]] = []  # (stamp ns, name, position, velocity, effort)
     logs: list[int] = []
 
     def sink(m: Any, log_ns: int, _pub_ns: int) -> None:
+        if type(m) is not tuple:
+            st = m.header.stamp
+            m = (st.sec * 1_000_000_000 + st.nanosec, [str(x) for x in m.name], m.position, m.velocity,
+                 m.effort)
         msgs.append(m)
         logs.append(log_ns)
 
-    _n, scan = _collect(path, topic, JOINT_STATE_TYPE, sink)
+    _n, scan = _collect(path, topic, JOINT_STATE_TYPE, sink, _js_fast if fast else None)
     names: list[str] = []
     for m in msgs:
-        for nm in m.name:
+        for nm in m[1]:
             if nm not in names:
-                names.append(str(nm))
+                names.append(nm)
     n, k = len(msgs), len(names)
-    arrs = {f: np.full((n, k), np.nan) for f in ("position", "velocity", "effort")}
+    arrs = [np.full((n, k), np.nan) for _ in range(3)]  # position, velocity, effort
+    col = {nm: j for j, nm in enumerate(names)}
     for i, m in enumerate(msgs):
-        for f, arr in arrs.items():
-            vals = list(getattr(m, f))
-            for j, nm in enumerate(m.name[: len(vals)]):
-                arr[i, names.index(nm)] = vals[j]
-    stamp = np.fromiter((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs),
-                        dtype=np.int64, count=n)
+        for arr, vals in zip(arrs, m[2:], strict=True):
+            for nm, v in zip(m[1], vals, strict=False):
+                arr[i, col[nm]] = v
+    stamp = np.fromiter((m[0] for m in msgs), dtype=np.int64, count=n)
     log_ns = np.asarray(logs, dtype=np.int64)
     warns = list(scan.warnings)
     stamp = _stamps(stamp, log_ns, warns, topic)
     idx, ooo, dup = _order(stamp)
     s0 = int(stamp[idx[0]])
     return JointStateSeries(path=str(path), topic=topic, names=names, stamp0_ns=s0,
-                            t=(stamp[idx] - s0) * 1e-9, position=arrs["position"][idx],
-                            velocity=arrs["velocity"][idx], effort=arrs["effort"][idx],
+                            t=(stamp[idx] - s0) * 1e-9, position=arrs[0][idx],
+                            velocity=arrs[1][idx], effort=arrs[2][idx],
                             log_time=(log_ns[idx] - s0) * 1e-9, count=n, out_of_order=ooo,
                             duplicates=dup, warnings=warns)

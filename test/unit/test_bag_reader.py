@@ -140,13 +140,17 @@ def test_uniform_stamps_are_not_resampled(tmp_path: Path) -> None:
 
 
 def test_iter_messages_and_joint_state(bag: tuple[Path, dict]) -> None:
-    p, _ = bag
+    p, info = bag
     got = list(iter_messages(p, ["/seat/suspension"]))
     assert got and all(t == "/seat/suspension" and ty == JS for t, ty, _, _ in got)
     assert list(got[0][3].name) == ["seat_suspension", "seat_heave"]
     js = read_joint_state(p, "/seat/suspension")
     assert js.names == ["seat_suspension", "seat_heave"] and js.t.size == len(got)
     np.testing.assert_allclose(js.joint("seat_heave")["velocity"], 0.2)
+    generic = read_joint_state(p, "/seat/suspension", fast=False)  # mcap_ros2's decoder
+    for f in ("t", "position", "velocity", "effort"):
+        np.testing.assert_array_equal(getattr(js, f), getattr(generic, f))
+    np.testing.assert_array_equal(js.joint("seat_suspension")["position"], 0.01 * info["t"][::10])
     with pytest.raises(BagError, match="joint 'nope'"):
         js.joint("nope")
 

@@ -220,6 +220,23 @@ def test_out_of_order_log_times_are_replayed_in_order(tmp_path: Path) -> None:
     assert [r[2] for r in iter_raw(p)] == [m[0] for m in msgs]
 
 
+def test_split_bag_of_several_files(tmp_path: Path) -> None:
+    """A bag split into files (metadata order, or every storage file of a directory without metadata):
+    read_imu sees all messages, iter_raw merges the files in log-time order."""
+    msgs = _messages()[:2000]
+    a = _rosbags(tmp_path / "a", StoragePlugin.MCAP, msgs[0::2])  # interleaved in time
+    b = _rosbags(tmp_path / "b", StoragePlugin.SQLITE3, msgs[1::2])
+    split = tmp_path / "split"
+    split.mkdir()
+    shutil.copy(next(a.glob("*.mcap")), split / "part_0.mcap")
+    shutil.copy(next(b.glob("*.db3")), split / "part_1.db3")
+    s = read_imu(split)
+    assert s.t.size == 2000 and s.duplicates == 0
+    np.testing.assert_array_equal(s.az, [TS.deserialize_cdr(d, IMU).linear_acceleration.z for _, d in msgs])
+    assert [r[2] for r in iter_raw(split)] == [m[0] for m in msgs]
+    assert topic_info(split)["/seat/imu"].count == 2000
+
+
 def _one_line_error(capsys: pytest.CaptureFixture[str], path: Path) -> str:
     capsys.readouterr()
     assert cli_main(["analyze", str(path)]) == 2
