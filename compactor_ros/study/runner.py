@@ -27,6 +27,7 @@ import numpy as np
 
 from compactor_ros.config import Config, load_config
 from compactor_ros.errors import CompactorError, ConfigError
+from compactor_ros.jsonutil import json_safe
 
 __all__ = [
     "Progress",
@@ -245,18 +246,6 @@ class SimTask:
         return cls(cfg.flat(), cfg.digest(), float(psd_fmax))
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
-
-
 def run_sim_task(task: SimTask) -> dict[str, Any]:
     """Simulate one configuration and evaluate the seat by ISO 2631-1 (worker entry point).
 
@@ -286,8 +275,8 @@ def run_sim_task(task: SimTask) -> dict[str, Any]:
     comfort = res.comfort() if hasattr(res, "comfort") else None  # SimResult caches its evaluation
     if comfort is None:
         comfort = evaluate(seat, fs, floor=np.asarray(res.floor_acc, dtype=float), cfg=cfg)
-    metrics = _jsonable(comfort.to_dict())
-    summary = _jsonable(res.summary()) if hasattr(res, "summary") else {}
+    metrics = json_safe(comfort.to_dict())
+    summary = json_safe(res.summary()) if hasattr(res, "summary") else {}
     summary = {k: v for k, v in summary.items() if k not in metrics and not k.startswith("comfort_")}
     out: dict[str, Any] = {
         "digest": task.digest,
