@@ -1,15 +1,19 @@
 """Launch the compactor_ros graph with full ROS 2 (``ros2 launch compactor_ros compactor.launch.py``).
 
-For users with a ROS 2 Jazzy install (the launch wheels do not exist for pip users: they use
-``compactor run``). Same nodes and parameters as ``compactor run``: ROS-level knobs from config/graph.yaml,
-model numbers from ``config_path`` + ``overrides``. The launch ends when the plant has finished.
+For users with a ROS 2 Jazzy install and the launch packages (pip users start the same graph with
+``compactor run``, or node by node as README "Use the nodes yourself" shows). The nodes, their parameters
+and order come from ``compactor_ros.nodes.graph.graph_nodes``, the description ``compactor run`` uses too
+(test/graph/test_colcon.py compares both): the scenario is resolved once into a configuration file that
+every node reads, ROS-level knobs come from config/graph.yaml. The launch ends when the plant has finished.
 
     ros2 launch compactor_ros compactor.launch.py model:=3d seat:=sac+nss duration:=60.0 bag:=bags/run1
 """
 
 import os
+import tempfile
 import time
 
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
 from launch.event_handlers import OnProcessExit
@@ -17,6 +21,8 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from compactor_ros.config import load_config
+from compactor_ros.nodes.graph import graph_nodes
 from launch import LaunchDescription
 
 ARGS = {
@@ -33,31 +39,27 @@ ARGS = {
 
 def _setup(context, *_args, **_kwargs):
     arg = {k: LaunchConfiguration(k).perform(context) for k in ARGS}
-    share = get_package_share_directory("compactor_ros")
-    graph = os.path.join(share, "config", "graph.yaml")
-    overrides = [f"run.model={arg['model']}", f"run.seat={arg['seat']}", f"run.duration_s={arg['duration']}",
-                 f"run.warmup_s={arg['warmup']}", f"run.seed={arg['seed']}"]
-    common = {"config_path": arg["config_path"], "overrides": overrides}
-    bag = arg["bag"] or os.path.join(
-        "bags", f"{arg['model']}_{arg['seat']}_{time.strftime('%Y%m%d-%H%M%S')}")
-    controlled = arg["seat"] in ("sac", "sac+nss")
-    waits = ["metrics", "recorder"] + (["controller"] if controlled else [])
-    nodes = [
-        Node(package="compactor_ros", executable="recorder", name="recorder", output="screen",
-             parameters=[graph, common, {"bag_path": os.path.abspath(bag)}]),
-        Node(package="compactor_ros", executable="metrics", name="metrics", output="screen",
-             parameters=[graph, common, {"summary_path": arg["summary_path"]}]),
-    ]
-    if controlled:
-        nodes.append(Node(package="compactor_ros", executable="controller", name="controller",
-                          output="screen", parameters=[graph, common]))
-    plant = Node(package="compactor_ros", executable="plant", name="plant", output="screen",
-                 parameters=[graph, common, {"wait_for": waits, "pace": ["metrics", "recorder"]}])
-    nodes.append(plant)
+    graph = os.path.join(get_package_share_directory("compactor_ros"), "config", "graph.yaml")
+    cfg = load_config(arg["config_path"] or None,
+                      [f"run.model={arg['model']}", f"run.seat={arg['seat']}",
+                       f"run.duration_s={arg['duration']}", f"run.warmup_s={arg['warmup']}",
+                       f"run.seed={arg['seed']}"])
+    cfg_file = os.path.join(tempfile.mkdtemp(prefix="compactor-launch-"), "config.yaml")
+    with open(cfg_file, "w") as fh:
+        yaml.safe_dump(cfg.to_dict(), fh, sort_keys=True)  # resolved once, read by every node
+    bag = arg["bag"] or os.path.join("bags", f"{arg['model']}_{arg['seat']}_{time.strftime('%Y%m%d-%H%M%S')}")
+    actions = []
+    plant = None
+    for spec in graph_nodes(str(cfg.run.seat), cfg_file, os.path.abspath(bag), arg["summary_path"]):
+        node = Node(package="compactor_ros", executable=spec.executable, name=spec.name, output="screen",
+                    parameters=[graph, spec.params], remappings=list(spec.remaps.items()))
+        actions.append(node)
+        if spec.name == "plant":
+            plant = node
     # the plant is the time master: when it is done, stop the graph (SIGINT finalises the bag)
-    nodes.append(RegisterEventHandler(OnProcessExit(target_action=plant,
-                                                    on_exit=[EmitEvent(event=Shutdown())])))
-    return nodes
+    actions.append(RegisterEventHandler(OnProcessExit(target_action=plant,
+                                                      on_exit=[EmitEvent(event=Shutdown())])))
+    return actions
 
 
 def generate_launch_description():

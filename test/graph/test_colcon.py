@@ -2,24 +2,153 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
-import py_compile
 import shutil
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 COLCON = Path(sys.executable).parent / "colcon"
 NODES = ("plant", "controller", "metrics", "recorder")
 
 
-def test_launch_file_compiles(tmp_path: Path) -> None:
-    """No launch wheels here: the launch file can only be checked for syntax."""
-    py_compile.compile(str(ROOT / "launch" / "compactor.launch.py"), cfile=str(tmp_path / "l.pyc"),
-                       doraise=True)
+class _Recorded:
+    """A stand-in for a launch / launch_ros action: keeps its constructor arguments."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.args, self.kwargs = args, kwargs
+
+
+class _LaunchConfiguration:
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def perform(self, context: dict) -> str:
+        return context[self.name]
+
+
+def _stub_launch_modules(monkeypatch) -> None:
+    """The launch wheels do not exist for pip: minimal stand-ins that record what the file declares."""
+    mods = {
+        "launch": {"LaunchDescription": _Recorded},
+        "launch.actions": {n: type(n, (_Recorded,), {}) for n in
+                           ("DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler")},
+        "launch.event_handlers": {"OnProcessExit": _Recorded},
+        "launch.events": {"Shutdown": _Recorded},
+        "launch.substitutions": {"LaunchConfiguration": _LaunchConfiguration},
+        "launch_ros": {}, "launch_ros.actions": {"Node": type("Node", (_Recorded,), {})},
+        "ament_index_python": {},
+        "ament_index_python.packages": {"get_package_share_directory": lambda pkg: str(ROOT)},
+    }
+    for name, attrs in mods.items():
+        m = types.ModuleType(name)
+        for k, v in attrs.items():
+            setattr(m, k, v)
+        monkeypatch.setitem(sys.modules, name, m)
+
+
+def _launch_nodes(monkeypatch, context: dict) -> dict[str, dict]:
+    """Run the launch file's description on ``context`` (launch arguments); its Node actions by name."""
+    _stub_launch_modules(monkeypatch)
+    spec = importlib.util.spec_from_file_location("compactor_launch", ROOT / "launch" / "compactor.launch.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    ld = mod.generate_launch_description()
+    actions = ld.args[0]
+    declared = {a.args[0]: a.kwargs["default_value"] for a in actions
+                if type(a).__name__ == "DeclareLaunchArgument"}
+    fn = next(a for a in actions if type(a).__name__ == "OpaqueFunction").kwargs["function"]
+    out = fn({**declared, **context})
+    nodes = {}
+    for a in out:
+        if type(a).__name__ != "Node":
+            continue
+        params: dict = {}
+        files = []
+        for p in a.kwargs["parameters"]:
+            if isinstance(p, dict):
+                params.update(p)
+            else:
+                files.append(str(p))
+        nodes[a.kwargs["name"]] = {"executable": a.kwargs["executable"], "params": params, "files": files,
+                                   "remaps": dict(a.kwargs.get("remappings") or [])}
+    assert any(type(a).__name__ == "RegisterEventHandler" for a in out)  # ends with the plant
+    return nodes
+
+
+def _run_nodes(monkeypatch, cfg, bag: Path) -> dict[str, dict]:
+    """The command lines `compactor run` starts for ``cfg`` (processes faked: nothing is run)."""
+    import compactor_ros.cli.run as run_mod
+
+    started: list[list[str]] = []
+
+    class FakePopen:
+        def __init__(self, cmd, **_kw) -> None:
+            started.append(list(cmd))
+            self.pid, self.returncode = 1, 0
+
+        def poll(self) -> int:
+            return 0
+
+        def wait(self, timeout=None) -> int:
+            return 0
+
+        def send_signal(self, sig) -> None:
+            pass
+
+    monkeypatch.setattr(run_mod.subprocess, "Popen", FakePopen)
+    run_mod.run_graph(cfg, bag, quiet=True, analyze=False, keep_logs=True)  # keeps its config file
+    nodes = {}
+    for cmd in started:
+        exe = Path(cmd[0]).name
+        rest = cmd[cmd.index("--ros-args") + 1:]
+        params: dict = {}
+        files, remaps = [], {}
+        for flag, item in zip(rest[::2], rest[1::2], strict=True):
+            if flag == "--params-file":
+                files.append(item)
+            elif flag == "-p":
+                k, _, v = item.partition(":=")
+                params[k] = yaml.safe_load(v) if v else ""
+            elif flag == "-r":
+                a, _, b = item.partition(":=")
+                remaps[a] = b
+        nodes[exe] = {"executable": exe, "params": params, "files": files, "remaps": remaps}
+    return nodes
+
+
+@pytest.mark.parametrize("seat", ["sac+nss", "passive"])
+def test_launch_file_starts_the_graph_of_compactor_run(monkeypatch, tmp_path: Path, seat: str) -> None:
+    """The launch file's nodes, parameters, params files and remappings equal `compactor run`'s."""
+    from compactor_ros.config import load_config
+
+    scenario = {"model": "2d", "seat": seat, "duration": "4.0", "warmup": "1.5", "seed": "3"}
+    launch = _launch_nodes(monkeypatch, {**scenario, "bag": str(tmp_path / "lbag"),
+                                         "summary_path": str(tmp_path / "s.json")})
+    cfg = load_config(None, ["run.model=2d", f"run.seat={seat}", "run.duration_s=4.0", "run.warmup_s=1.5",
+                             "run.seed=3"])
+    run = _run_nodes(monkeypatch, cfg, tmp_path / "rbag")
+    assert list(launch) == list(run)  # the same nodes, started in the same order
+    assert ("controller" in run) == (seat == "sac+nss")
+    paths = {"config_path", "bag_path", "summary_path"}  # files of each run: compared by content/kind
+    for name in run:
+        lo, ro = launch[name], run[name]
+        assert lo["executable"] == ro["executable"] == name
+        assert lo["remaps"] == ro["remaps"]
+        assert [Path(f).resolve() for f in lo["files"]] == [Path(f).resolve() for f in ro["files"]]
+        assert set(lo["params"]) == set(ro["params"]), name
+        for k, v in ro["params"].items():
+            if k not in paths:
+                assert lo["params"][k] == v, (name, k)
+        # one resolved configuration, the same for both
+        assert yaml.safe_load(Path(lo["params"]["config_path"]).read_text()) == \
+            yaml.safe_load(Path(ro["params"]["config_path"]).read_text())
 
 
 @pytest.mark.graph
@@ -45,13 +174,14 @@ def test_colcon_build_installs_runnable_nodes(tmp_path: Path) -> None:
     assert (share / "ament_index" / "resource_index" / "packages" / "compactor_ros").is_file()
     assert (share / "compactor_ros" / "config" / "graph.yaml").is_file()
     assert (share / "compactor_ros" / "launch" / "compactor.launch.py").is_file()
-    setup = tmp_path / "install" / "setup.sh"
-    # from the installed tree (after sourcing setup.sh): --help, then a short free-running plant run
+    setup = tmp_path / "install" / "setup.bash"  # colcon-bash (requirements.txt)
+    assert setup.is_file() and (tmp_path / "install" / "setup.sh").is_file()
+    # from the installed tree (after sourcing setup.bash): --help, then a short free-running plant run
     script = (
-        f". {setup}\n"
+        f"source {setup}\n"
         f"{lib / 'plant'} --help || exit 11\n"
-        f"{lib / 'plant'} --ros-args -p 'overrides:=[run.seat=passive,run.model=1d,run.duration_s=1.0,"
-        "run.warmup_s=0.0]' -p progress_period:=0.0 || exit 12\n"
+        f"{lib / 'plant'} --ros-args -p model:=1d -p seat:=passive -p duration_s:=1.0 -p warmup_s:=0.0 "
+        "-p discovery_s:=0.0 -p progress_period:=0.0 || exit 12\n"
         "python3 -c 'import compactor_ros; print(\"MODULE\", compactor_ros.__file__)'\n"
     )
     env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"

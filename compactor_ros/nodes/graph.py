@@ -1,0 +1,72 @@
+"""The node graph of one run as data: which nodes, in which order, with which parameters and remappings.
+
+One description for every way of starting the graph: ``compactor run`` turns it into command lines,
+``launch/compactor.launch.py`` into ``launch_ros`` Node actions, and test/graph/test_colcon.py checks that
+both start the same graph. Pure Python (no rclpy, no launch): importable from a launch file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["CONTROLLED_SEATS", "NODE_ORDER", "NodeSpec", "graph_nodes", "ros_args"]
+
+#: Start order: the consumers first (they wait for the plant), the plant (time master) last.
+NODE_ORDER = ("recorder", "metrics", "controller", "plant")
+#: Seats with a controller in the loop (lock-step).
+CONTROLLED_SEATS = ("sac", "sac+nss")
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node: console script / executable, ROS parameters, remappings (from → to)."""
+
+    name: str
+    params: dict[str, Any]
+    remaps: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def executable(self) -> str:
+        return self.name
+
+
+def graph_nodes(seat: str, config_path: str, bag_path: str, summary_path: str = "",
+                plant_summary_path: str = "", without: Sequence[str] = ()) -> list[NodeSpec]:
+    """The nodes of a run of ``seat`` on the resolved configuration file ``config_path``.
+
+    Every node reads the same resolved configuration; the plant waits for every other node and paces on
+    metrics and recorder (no message lost), the controller acks once both the plant and the recorder
+    subscribe its commands. ``without``: nodes not to start (benchmarks).
+    """
+    names = [n for n in NODE_ORDER
+             if (seat in CONTROLLED_SEATS or n != "controller") and n not in without]
+    per_node: dict[str, dict[str, Any]] = {
+        "recorder": {"bag_path": bag_path},
+        "metrics": {"summary_path": summary_path},
+        "controller": {"command_subscribers": 2 if "recorder" in names else 1},
+        "plant": {"wait_for": [n for n in names if n != "plant"],
+                  "pace": [n for n in ("metrics", "recorder") if n in names],
+                  "summary_path": plant_summary_path},
+    }
+    return [NodeSpec(n, {"config_path": config_path, **per_node[n]}) for n in names]
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (list, tuple)):
+        # an empty string array must be [''] on the command line (an empty list has no type)
+        return "[" + ",".join(str(x) for x in v) + "]" if v else "['']"
+    return str(v)
+
+
+def ros_args(spec: NodeSpec) -> list[str]:
+    """``-p name:=value`` and ``-r from:=to`` items of ``spec`` (after ``--ros-args``)."""
+    out: list[str] = []
+    for k, v in spec.params.items():
+        out += ["-p", f"{k}:={_value(v)}"]
+    for a, b in spec.remaps.items():
+        out += ["-r", f"{a}:={b}"]
+    return out
