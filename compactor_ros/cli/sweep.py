@@ -19,14 +19,16 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from compactor_ros.config import load_config
+from compactor_ros.cli._args import add_config_args, load_cli_config
 from compactor_ros.errors import ConfigError
-from compactor_ros.study.grid import Grid, build_grid
-from compactor_ros.study.runner import Progress, default_workers, run_configs
+from compactor_ros.jsonutil import json_safe
+
+if TYPE_CHECKING:
+    from compactor_ros.study.grid import Grid
 
 __all__ = ["add_parser", "aggregate", "point_rows", "run_sweep", "seed_spread"]
 
@@ -38,9 +40,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Run a grid of seats × parameters × terrain seeds in parallel and write every ISO 2631-1 "
                     "metric per point (CSV/JSON), mean and spread over seeds, and plots like the paper's "
                     "Fig 12.")
-    p.add_argument("--config", metavar="FILE", help="user YAML over config/compactor.yaml")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one parameter (repeatable)")
+    add_config_args(p)
     p.add_argument("--model", choices=("1d", "2d", "3d"), help="vehicle model (run.model)")
     p.add_argument("--seats", metavar="LIST", help="comma list of passive,sac,nss,sac+nss (default run.seat)")
     p.add_argument("--param", dest="params", action="append", default=[], metavar="KEY=LO:HI:STEP",
@@ -58,14 +58,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _base_overrides(args: argparse.Namespace) -> list[str]:
-    ov = list(args.sets)
+def _named_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The named options given, as configuration key → value (applied after ``--set``)."""
+    ov: dict[str, Any] = {}
     if args.model:
-        ov.append(f"run.model={args.model}")
+        ov["run.model"] = args.model
     if args.duration is not None:
-        ov.append(f"run.duration_s={args.duration}")
+        ov["run.duration_s"] = args.duration
     if args.warmup is not None:
-        ov.append(f"run.warmup_s={args.warmup}")
+        ov["run.warmup_s"] = args.warmup
     return ov
 
 
@@ -125,7 +126,9 @@ def seed_spread(agg: list[dict[str, Any]]) -> dict[str, float]:
 
 def run_sweep(grid: Grid, workers: int = 1, dask: str | None = None, progress: bool = False
               ) -> list[dict[str, Any]]:
-    """Simulate every grid point; results in point order (see :func:`run_configs`)."""
+    """Simulate every grid point; results in point order (see ``study.runner.run_configs``)."""
+    from compactor_ros.study.runner import Progress, run_configs
+
     cfgs = [grid.config(p) for p in grid.points]
     bar = Progress(len(cfgs), "sweep", enabled=progress)
     return run_configs(cfgs, workers=workers, dask=dask, progress=bar)
@@ -195,7 +198,10 @@ def _table(grid: Grid, agg: list[dict[str, Any]]) -> str:
 
 def main(args: argparse.Namespace) -> int:
     """Entry point of ``compactor sweep``."""
-    base = load_config(args.config, _base_overrides(args))
+    from compactor_ros.study.grid import build_grid
+    from compactor_ros.study.runner import default_workers
+
+    base = load_cli_config(args, _named_options(args))
     if not args.params and not args.seats and args.seeds == 1:
         raise ConfigError("nothing to sweep: give --param KEY=LO:HI:STEP, --seats or --seeds N")
     grid = build_grid(base, args.params, seats=args.seats, seeds=args.seeds)
@@ -228,7 +234,7 @@ def main(args: argparse.Namespace) -> int:
                         "seeds": list(grid.seeds), "points": len(grid)},
                "base_digest": base.digest(), "points": rows, "aggregates": agg, "wall_s": wall,
                "files": written, "cache": "none (every point simulated)", "seed_spread": spread}
-        print(json.dumps(_nan_to_none(doc), indent=1, allow_nan=False))
+        print(json.dumps(json_safe(doc), indent=1, allow_nan=False))
     elif args.csv != "-":
         print(_table(grid, agg), end="")
         print(f"# {len(grid)} points ({sim_s:.0f} s simulated) in {wall:.1f} s wall with "
@@ -239,13 +245,3 @@ def main(args: argparse.Namespace) -> int:
                   f"{spread['a_w_cv_pct_median']:.1f} %, max {spread['a_w_cv_pct_max']:.1f} %; a_rms median "
                   f"{spread['a_rms_cv_pct_median']:.1f} %, max {spread['a_rms_cv_pct_max']:.1f} %")
     return 0
-
-
-def _nan_to_none(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _nan_to_none(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_nan_to_none(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
