@@ -65,9 +65,12 @@ def simulate(cfg: Any, progress: Callable[[float], None] | None = None,
     """
     ctrl = controller if controller is not None else make_seat_controller(cfg)
     if plant is None:
-        from compactor_ros.bag.rig_samples import load_rig_samples  # a seat rig's recorded floor (file I/O)
+        floor = None
+        if str(cfg.rig.kind) == "samples":  # a seat rig replaying a recorded floor (file I/O)
+            from compactor_ros.bag.rig_samples import load_rig_samples
 
-        plant = Plant(cfg, floor=load_rig_samples(cfg))
+            floor = load_rig_samples(cfg)
+        plant = Plant(cfg, floor=floor)
     n_w, n_r = plant.n_warmup, plant.n_record
     n_tot = n_w + n_r
     if n_r < 2:
