@@ -146,7 +146,7 @@ class Plant:
         self.n_total = self.n_warmup + self.n_record
         self.speed = float(cfg.operation.speed_kmh) / 3.6
         t_end = self.n_total * self.dt + 1.0
-        # --- terrain (model.md §6): drum at x = v0 t on tracks 0/1, wheels at x − L
+        # --- terrain (docs/model.md, terrain): drum at x = v0 t on tracks 0/1, wheels at x − L
         if self.rig or (isinstance(terrain, str) and terrain == "flat"):
             self.tracks = None
             tr_q, x0, dxg = np.zeros((2, 2)), 0.0, 1.0
@@ -252,7 +252,7 @@ class Plant:
 
         RK4 is stable for λh in roughly [−2.78, 0] (decay) and |ωh| < 2.83 (oscillation); keep a margin: the
         stiffest undamped mode (linearised, soil at k_ps) needs ω_max h < 2.5 and the drum-soil layer's
-        relaxation (τ = c_es/(k_es + k_ps), model.md §3) needs h/τ < 2.5.
+        relaxation (τ = c_es/(k_es + k_ps), docs/model.md drum on soil) needs h/τ < 2.5.
         """
         from compactor_ros.model.geometry import linear_matrices
 
