@@ -1,7 +1,7 @@
 """Topic names, message types, full ros2msg definitions, RIHS01 hashes and QoS metadata of a run.
 
-Everything a rosbag2-conformant MCAP writer needs besides the CDR bytes (docs/graph.md, bags), built from the
-installed ``share/<pkg>/msg/*.msg`` and ``*.json`` files exactly as rosbag2's
+Everything a rosbag2-conformant MCAP writer needs besides the CDR bytes (docs/graph.md, bag metadata), built
+from the installed ``share/<pkg>/msg/*.msg`` and ``*.json`` files exactly as rosbag2's
 ``LocalMessageDefinitionSource`` does. No rclpy here: QoS profiles are plain dicts, which
 ``compactor_ros.nodes._qos`` turns into ``rclpy.qos.QoSProfile`` objects.
 """
