@@ -1,11 +1,11 @@
 """Actuators between the control law and the seat: ideal force, or a semi-active (MR) damper; optional lag.
 
-Sign convention (eq. 18, model.md §8): the seat equation is m_s z''_s = ... - c_s ec - u_c, so a force F
-acting "like a damper" enters as -F and a damper is dissipative when F ec >= 0.
+Sign convention (eq. 18; docs/model.md, controlled seat): the seat equation is m_s z''_s = ... - c_s ec - u_c,
+so a force F acting "like a damper" enters as -F and a damper is dissipative when F ec >= 0.
 
 * **ideal** -- the paper's force actuator: u_c = demanded force, any sign, no limit.
 * **semi-active** -- one controllable damper replaces the passive c_s plus the actuator. From the desired
-  damper force F* the realisable force is (model.md §8)
+  damper force F* the realisable force is (docs/model.md, controlled seat)
 
       F_D = sgn(ec) min(max(|F*|, c_min |ec|), max(F_max, c_min |ec|))   if F* ec > 0,
       F_D = c_min ec                                                     otherwise (off state),
@@ -40,7 +40,7 @@ __all__ = ["FirstOrderLag", "IdealActuator", "SemiActiveDamper", "damper_clipped
 
 @njit(cache=True, nogil=True)
 def semi_active_force(f_star: float, ec: float, c_min: float, f_max: float) -> float:
-    """Realisable damper force for the desired force ``f_star`` (model.md §8 rule, module docstring).
+    """Realisable damper force for the desired force ``f_star`` (the rule of the module docstring).
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """Message <-> numbers at the node boundary (REP-103 SI units, REP-145 IMU convention, sim-time stamps).
 
 The plant publishes the specific force ``z'' + g`` on ``linear_acceleration.z`` (a sensor at rest reads +g);
-consumers subtract g (spec/ros2.md §10). Times: ``t_ns = k * dt_ns`` exactly, ``t = t_ns / 1e9`` (the
+consumers subtract g (docs/graph.md, topics). Times: ``t_ns = k * dt_ns`` exactly, ``t = t_ns / 1e9`` (the
 in-process loop uses the same arithmetic, so both paths see bit-identical times).
 """
 

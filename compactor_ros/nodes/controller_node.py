@@ -1,10 +1,10 @@
 """controller: the seat controller (``control.make_controller``) answering every suspension sample.
 
-t comes from ``header.stamp`` of the message it answers, never from ``now()`` (spec/ros2.md §6: the /clock
-and data writers are not ordered). The command (sensor_msgs/JointState 'seat_actuator', effort [u_c] N)
-echoes that stamp; the fired fuzzy rules go out on /controller/rules every ``rules_decimation`` steps.
-Readiness is acked on /run/ack only once the command publisher is matched, so the plant's first step is
-never answered into the void.
+t comes from ``header.stamp`` of the message it answers, never from ``now()`` (the /clock and data
+writers are not ordered; docs/graph.md, lock-step timing). The command (sensor_msgs/JointState
+'seat_actuator', effort [u_c] N) echoes that stamp; the fired fuzzy rules go out on /controller/rules every
+``rules_decimation`` steps. Readiness is acked on /run/ack only once the command publisher is matched, so the
+plant's first step is never answered into the void.
 
 Real sensors (docs/sensors.md): each input stream goes through a ``sensing.SensorMonitor`` (``SeatInputs``):
 NaN/Inf, a stale stream (no message for ``sensing.monitor.stale_after_s``), out-of-order or repeated stamps,
@@ -244,7 +244,7 @@ class ControllerNode(cv.ImuCallbacks, Node):
             u = 0.0  # safe state: zero command (passive seat); still answered, the plant waits for it
             self.n_safe += 1
         else:
-            # t from the stamp of the sample answered, never now() (ros2.md §6)
+            # t from the stamp of the sample answered, never now() (docs/graph.md, lock-step timing)
             u = self.ctrl.update(t_ns / 1e9, got[0], got[1], seat_vel)
         if self.fast:
             self.cmd_pub.publish(cdr_joint_state(t_ns, cv.ACTUATOR_JOINTS, (), (), (u,)))

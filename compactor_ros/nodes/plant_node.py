@@ -1,11 +1,11 @@
 """plant: the time master. Steps ``model.plant.Plant`` one exchange at a time and publishes the sensors.
 
-At each exchange k (t_k = k·dt_ns, spec/ros2.md §7): publish /clock(t_k), /cab_floor/imu and /seat/imu
-(REP-145: z'' + g), /seat/suspension, all stamped t_k; for the sac / sac+nss seats wait (bounded) for the
-controller's command stamped t_k, else hold the fallback and count the miss; then integrate [t_k, t_k+1)
-with that command held. Paced consumers (recorder, metrics) ack their progress on /run/ack and the plant
-never leads them by more than ``max_lead_steps`` (below the sensor QoS depth: nothing is lost). At the end
-a 'finished' /run/status (latched) lets metrics and recorder finalise; the plant exits 0.
+At each exchange k (t_k = k·dt_ns; docs/graph.md, lock-step timing): publish /clock(t_k), /cab_floor/imu and
+/seat/imu (REP-145: z'' + g), /seat/suspension, all stamped t_k; for the sac / sac+nss seats wait (bounded)
+for the controller's command stamped t_k, else hold the fallback and count the miss; then integrate [t_k,
+t_k+1) with that command held. Paced consumers (recorder, metrics) ack their progress on /run/ack and the
+plant never leads them by more than ``max_lead_steps`` (below the sensor QoS depth: nothing is lost). At the
+end a 'finished' /run/status (latched) lets metrics and recorder finalise; the plant exits 0.
 
 The scenario is plain ROS parameters (``model``, ``seat``, ``duration_s``, ``warmup_s``, ``seed`` over
 ``config_path`` + ``overrides``); the resolved configuration goes out latched on ``topics.config`` for the
@@ -325,7 +325,7 @@ class PlantNode(Node):
             self._pace(executor, t_ns)
             if self.lockstep:
                 self._want, self._cmd = t_ns, None
-            # /clock first, then the stamped sensors (ros2.md §7 step 1)
+            # /clock first, then the stamped sensors (docs/graph.md, lock-step timing)
             self._publish(t_ns, m, k % clock_every == 0 or k == tm.n_total - 1)
             if self.lockstep:
                 u = self._wait_command(executor, t_ns, u)
