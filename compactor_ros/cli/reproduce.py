@@ -1,24 +1,26 @@
 """``compactor reproduce``: run every case the paper reports; write reproduction/REPORT.md, JSON, figures.
 
-The paper's numbers are only compared with, never fed into the model (compactor_ros/study/paper.py).
+By default the base parameter set (``--config``/``--set``, else the packaged defaults) is shown side by side
+with config/paper.yaml (the paper's machine as best read) and config/calibrated.yaml (a calibration of it
+by ``compactor calibrate``; its fitted quantities are in-sample, everything else out of sample). The
+paper's numbers are only compared with, never fed into the model (compactor_ros/study/paper.py). Module
+level imports no numerics.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
-from compactor_ros.config import load_config
-from compactor_ros.errors import ConfigError
-from compactor_ros.jsonutil import json_safe
-from compactor_ros.study.cases import Plan, with_plan_overrides
-from compactor_ros.study.reproduce import reproduce
-from compactor_ros.study.runner import default_workers
+from compactor_ros.cli._args import add_config_args, load_cli_config
 
-__all__ = ["add_parser", "main"]
+__all__ = ["DEFAULT_COMPARE", "add_parser", "main"]
+
+_CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+#: Parameter sets compared with the base by default (those that exist and differ from the base).
+DEFAULT_COMPARE = (_CONFIG_DIR / "paper.yaml", _CONFIG_DIR / "calibrated.yaml")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -26,9 +28,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "reproduce", help="run every case the paper reports and compare (REPORT.md, JSON, figures)",
         description="Run the paper's cases (Table 6/Fig 8c, Table 8/Fig 11b, the experiment check, "
-                    "Fig 12a/b) plus a one-at-a-time sensitivity study of the estimated parameters, and "
-                    "write "
-                    "REPORT.md, reproduction.json, runs.json and PNG figures.")
+                    "Fig 12a/b) plus a one-at-a-time sensitivity study of the estimated parameters, for the "
+                    "base parameter set and (side by side) config/paper.yaml and config/calibrated.yaml; "
+                    "write REPORT.md, reproduction.json, runs.json and PNG figures.")
     p.add_argument("--out", default="reproduction", metavar="DIR", help="output directory (reproduction/)")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON on stdout")
     p.add_argument("--quick", action="store_true", help="shorter runs (20 s) and coarser grids, for tests")
@@ -38,21 +40,28 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, metavar="S", help="recorded interval per run [s]")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the one-at-a-time sensitivity runs")
     p.add_argument("--no-figures", action="store_true", help="write no PNG figures")
-    p.add_argument("--config", metavar="FILE", help="user YAML over config/compactor.yaml")
-    p.add_argument("--calibrated", metavar="FILE",
-                   help="also run the whole plan with this user config (e.g. config/calibrated.yaml, with "
-                        "the same --set overrides) and report both parameter sets side by side; its own "
-                        "full report goes to DIR/calibrated/")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one parameter (repeatable; the report lists every change)")
+    p.add_argument("--compare", action="append", default=None, metavar="FILE",
+                   help="also run the whole plan with this user config (same --set) and report it side by "
+                        "side, its own report in DIR/<file stem>/ (repeatable; default: config/paper.yaml "
+                        "and config/calibrated.yaml)")
+    p.add_argument("--no-compare", action="store_true", help="run the base parameter set only")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    add_config_args(p, set_example="seat.mass=90")
     p.set_defaults(func=main)
     return p
 
 
 def main(args: argparse.Namespace) -> int:
     """Entry point of ``compactor reproduce``."""
-    cfg = load_config(args.config, args.sets)
+    import json
+
+    from compactor_ros.errors import ConfigError
+    from compactor_ros.jsonutil import json_safe
+    from compactor_ros.study.cases import Plan, with_plan_overrides
+    from compactor_ros.study.reproduce import fitted_quantities, profile_label, reproduce
+    from compactor_ros.study.runner import default_workers
+
+    cfg = load_cli_config(args)
     plan = Plan.quick() if args.quick else Plan()
     if args.seeds is not None and args.seeds < 1:
         raise ConfigError(f"--seeds: must be a positive integer, got {args.seeds}")
@@ -61,24 +70,41 @@ def main(args: argparse.Namespace) -> int:
     workers = args.workers if args.workers is not None else default_workers()
     if workers < 1:
         raise ConfigError(f"--workers: must be a positive integer, got {workers}")
-    other = None
-    if args.calibrated:
-        cal = load_config(args.calibrated, args.sets)
-        other = reproduce(cal, plan, out=Path(args.out) / "calibrated", workers=workers, dask=args.dask,
-                          progress=not args.no_progress, figures=not args.no_figures)
-    comp = reproduce(cfg, plan, out=args.out, workers=workers, dask=args.dask,
-                     progress=not args.no_progress, figures=not args.no_figures, compare_with=other)
+    if args.no_compare:
+        files: list[Path] = []
+    elif args.compare:
+        files = [Path(f) for f in args.compare]
+    else:
+        base_src = Path(cfg.source).resolve()
+        files = [f for f in DEFAULT_COMPARE if f.exists() and f.resolve() != base_src]
+    label = profile_label(cfg)
+    others, fitted, seen = [], {}, {label}
+    for f in files:
+        other = load_cli_config(args, path=str(f))
+        lab = profile_label(other)
+        if lab in seen:
+            raise ConfigError(f"--compare {f}: a second parameter set named '{lab}'")
+        seen.add(lab)
+        others.append((lab, reproduce(other, plan, out=Path(args.out) / lab, workers=workers, dask=args.dask,
+                                      progress=not args.no_progress, figures=not args.no_figures,
+                                      label=lab)))
+        q = fitted_quantities(f)
+        if q:
+            fitted[lab] = q
+    comp = reproduce(cfg, plan, out=args.out, workers=workers, dask=args.dask, progress=not args.no_progress,
+                     figures=not args.no_figures, compare_with=others, label=label, fitted=fitted)
     if args.json:
         print(json.dumps(json_safe(comp), indent=1, allow_nan=False))
     else:
         held = sum(1 for o in comp["orderings"].values() if o["holds"])
         print(f"wrote {comp['paths']['report']} ({comp['n_runs']} runs, {comp['n_unique']} distinct, "
-              f"{comp['wall_s']:.1f} s); paper orderings holding here: {held}/{len(comp['orderings'])}")
+              f"{comp['wall_s']:.1f} s); paper orderings holding with {label}: "
+              f"{held}/{len(comp['orderings'])}")
         for o in comp["orderings"].values():
-            print(f"  {'holds' if o['holds'] else 'FAILS'}: {o['claim']} ({o['source']})")
-        if other is not None:
+            print(f"  {'holds' if o['holds'] else 'FAILS'}: {o['claim']} ({o['source']}): {o['mechanism']}")
+        if others:
             sbs = comp["side_by_side"]
-            print(f"calibrated set ({args.calibrated}): {other['paths']['report']}; orderings holding "
-                  f"{sbs['held']['calibrated']}/{sbs['n_orderings']} (base {sbs['held']['base']})")
+            print("side by side, orderings holding: " + ", ".join(
+                f"{lab} {sbs['held'][lab]}/{sbs['n_orderings']}" for lab in sbs["labels"]))
     sys.stdout.flush()
     return 0

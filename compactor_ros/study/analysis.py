@@ -205,7 +205,70 @@ def analyse(cfg: Config, plan: Plan, cases: Sequence[Case], results: Sequence[di
     out["orderings"] = {c.id: {"claim": c.text, "source": c.source, **orderings[c.id]}
                         for c in paper.ORDERINGS if c.id in orderings}
     out["seed_spread"] = _seed_spread(t6, t8)
+    for cid, o in out["orderings"].items():
+        o["mechanism"] = mechanism(cid, out, base)
     return out
+
+
+def _nss_tangent_stiffness(cfg: Config) -> float:
+    from compactor_ros.model.seat import seat_params
+
+    try:
+        return float(seat_params(cfg.with_overrides({"run.seat": "nss"}), "nss").k_tan)
+    except Exception:  # an inadmissible NSS reading: no number to quote
+        return math.nan
+
+
+def mechanism(cid: str, comp: dict[str, Any], cfg: Config) -> str:
+    """One line: the physical mechanism behind a claim's outcome here, with this run's numbers.
+
+    The mechanisms are the model's (docs/reproduction.md): the isolator lumping and the wheel-ground
+    reading for the model ordering, the printed Fuzzy-PID acting as an added spring for SAC, the NSS seat's
+    quasi-zero tangent stiffness, the contradiction between Table 6 and Table 8, and the road's speed law.
+    """
+    t6 = comp.get("table6", {}).get("models", {})
+    t8 = comp.get("table8", {})
+
+    def m6(m: str, k: str) -> float:
+        return t6.get(m, {}).get("ours", {}).get(k, {}).get("mean", math.nan)
+
+    def m8(seat: str, k: str) -> float:
+        return t8.get(f"{seat}/ideal", {}).get("ours", {}).get(k, {}).get("mean", math.nan)
+
+    o = comp["orderings"][cid]
+    if cid in ("models_aws", "models_psd"):
+        k = "a_rms" if cid == "models_aws" else "psd_peak"
+        v = ", ".join(f"{MODEL_LABEL[m]} {m6(m, k):.3g}" for m in ("1d", "2d", "3d") if m in t6)
+        f = ", ".join(f"{m6(m, 'psd_peak_hz'):.2f}" for m in t6)
+        return (f"{v}; peaks {f} Hz: the 1-D model has no wheels and lumps the drum isolators "
+                f"('{cfg.get('vehicle.drum_isolator.lumping_1d')}'), the 2-D/3-D cab floor rides the "
+                f"rear-frame bounce on the wheel-ground reading '{cfg.get('soil.wheel.contact')}'")
+    if cid in ("seats_aws", "seats_psd", "fig12_order"):
+        k = "a_rms" if cid != "seats_psd" else "psd_peak_below_4hz"
+        sps, sac, nss = m8("passive", k), m8("sac", k), m8("nss", k)
+        line = (f"SAC {sac:.3g} vs SPS {sps:.3g}: the printed Fuzzy-PID acts on the deflection with the "
+                f"eq 18 sign, i.e. as an added spring, not a damper; NSS {nss:.3g} with a quasi-zero tangent "
+                f"stiffness of {_nss_tangent_stiffness(cfg):.0f} N/m")
+        if cid == "seats_psd":
+            line += (f"; and Table 8's SPS value ({paper.TABLE8_PSD_BELOW_4HZ['passive'].value}, below "
+                     "4 Hz) exceeds Table 6's whole-band maximum "
+                     f"({paper.TABLE6['3d']['psd_peak'].value}) of "
+                     "the same case: the two tables are not one run")
+        return line
+    if cid in ("mass_falls", "mass_most_sps", "sacnss_flattest"):
+        rng = o.get("range_a_rms") or {s: v.get("slope") for s, v in (o.get("per_seat") or {}).items()}
+        what = "range" if "range_a_rms" in o else "slope"
+        v = ", ".join(f"{SEAT_LABEL.get(s, s)} {x:.3g}" for s, x in rng.items() if x is not None)
+        return (f"a_rms {what} over the driver mass: {v}; a heavier driver lowers the seat frequency "
+                "sqrt(k/m), which reduces transmission only where the floor excitation lies above it; the "
+                f"NSS preload is '{cfg.get('seat.nss.preload')}' (re-balanced for every mass when "
+                "'adjusted')")
+    if cid == "speed_rises":
+        per = o.get("per_seat") or {}
+        v = ", ".join(f"{SEAT_LABEL.get(s, s)} {x['slope']:.3g}" for s, x in per.items())
+        return (f"a_rms slope per km/h: {v}; the road's temporal frequencies scale with the speed and its "
+                "spectrum is fixed in space, so more of it reaches the 1-10 Hz band as the speed rises")
+    return ""
 
 
 def _fig12_orderings(fig12: dict[str, Any], orderings: dict[str, Any]) -> None:
@@ -409,31 +472,40 @@ def _mean(d: dict[str, Any] | None, *path: str) -> float | None:
     return d
 
 
-def side_by_side(a: dict[str, Any], b: dict[str, Any], labels: tuple[str, str] = ("base", "calibrated")
-                 ) -> dict[str, Any]:
-    """Key numbers of two reproductions (two parameter sets) beside the paper's.
+def side_by_side(comps: Sequence[dict[str, Any]], labels: Sequence[str],
+                 fitted: dict[str, set[tuple[str, str, str]]] | None = None) -> dict[str, Any]:
+    """Key numbers of several reproductions (parameter sets) beside the paper's.
 
     Parameters
     ----------
-    a, b
-        Two :func:`analyse` results (e.g. the default and the calibrated configuration).
+    comps
+        :func:`analyse` results of the same plan (e.g. the default, the paper profile, a calibration).
     labels
-        Column names of ``a`` and ``b``.
+        Column name of each.
+    fitted
+        label → the (model, seat, metric) quantities its calibration fitted (a calibrated profile): rows
+        of those quantities are marked in-sample for that label, every other row is out of sample.
 
     Returns
     -------
     dict
-        ``labels``, ``sources`` (config files), ``rows`` (item, unit, paper, one value per label; means over
-        seeds, every number taken from the two results), ``orderings`` (claim → holds per label),
-        ``held`` (label → count) and ``changes`` (``b``'s calibration changes).
+        ``labels``, ``sources`` (config files), ``rows`` (item, unit, paper, one value per label, means over
+        seeds, every number taken from the results; ``fitted_by``: labels for which the row is in-sample),
+        ``orderings`` (claim → holds per label, ``mechanism`` per label), ``held`` (label → count) and
+        ``changes`` (label → its changes against the defaults).
     """
+    labels = list(labels)
+    fitted = fitted or {}
+    a = comps[0]
     rows: list[dict[str, Any]] = []
 
-    def row(item: str, unit: str, ref: float | None, *path: str) -> None:
-        va, vb = _mean(a, *path), _mean(b, *path)
-        if (va is None and vb is None) or any(r["item"] == item for r in rows):
+    def row(item: str, unit: str, ref: float | None, *path: str, quantity: tuple[str, str, str] | None = None
+            ) -> None:
+        vals = {lab: _mean(c, *path) for lab, c in zip(labels, comps, strict=True)}
+        if all(v is None for v in vals.values()) or any(r["item"] == item for r in rows):
             return  # absent, or already listed (the 3-D SPS is both Table 6's and Table 8's case)
-        rows.append({"item": item, "unit": unit, "paper": ref, labels[0]: va, labels[1]: vb})
+        by = [lab for lab in labels if quantity is not None and quantity in fitted.get(lab, ())]
+        rows.append({"item": item, "unit": unit, "paper": ref, **vals, "fitted_by": by})
 
     for m in ("1d", "2d", "3d"):
         if m not in a.get("table6", {}).get("models", {}):
@@ -441,12 +513,13 @@ def side_by_side(a: dict[str, Any], b: dict[str, Any], labels: tuple[str, str] =
         ml = MODEL_LABEL[m]
         ref6 = paper.TABLE6.get(m, {})
         row(f"{ml} SPS: PSD peak frequency", "Hz", ref6["psd_peak_hz"].value if ref6 else None,
-            "table6", "models", m, "ours", "psd_peak_hz")
+            "table6", "models", m, "ours", "psd_peak_hz", quantity=(m, "passive", "psd_peak_hz"))
         row(f"{ml} SPS: max PSD", "m² s⁻³", ref6["psd_peak"].value if ref6 else None,
-            "table6", "models", m, "ours", "psd_peak")
+            "table6", "models", m, "ours", "psd_peak", quantity=(m, "passive", "psd_peak"))
         row(f"{ml} SPS: a_rms (eq 23)", "m/s²", paper.implied_aws()["models"].get(m),
-            "table6", "models", m, "ours", "a_rms")
-        row(f"{ml} SPS: a_w (Wk)", "m/s²", None, "table6", "models", m, "ours", "a_w")
+            "table6", "models", m, "ours", "a_rms", quantity=(m, "passive", "a_rms"))
+        row(f"{ml} SPS: a_w (Wk)", "m/s²", None, "table6", "models", m, "ours", "a_w",
+            quantity=(m, "passive", "a_w"))
     for pk, e in a.get("table6", {}).get("pairs", {}).items():
         x, y = pk.split(">")
         row(f"{MODEL_LABEL[x]} over {MODEL_LABEL[y]}: a_ws excess", "%", e["paper_aws_pct"],
@@ -457,12 +530,16 @@ def side_by_side(a: dict[str, Any], b: dict[str, Any], labels: tuple[str, str] =
         seat, act = r8["seat"], r8["actuator"]
         name = f"3-D {SEAT_LABEL.get(seat, seat)}{' (semi-active)' if act != 'ideal' else ''}"
         ideal = act == "ideal"
+
+        def q(metric: str, seat: str = seat, ideal: bool = ideal) -> tuple[str, str, str] | None:
+            return ("3d", seat, metric) if ideal else None
+
         row(f"{name}: max PSD < 4 Hz", "m² s⁻³",
             paper.TABLE8_PSD_BELOW_4HZ[seat].value if ideal and seat in paper.TABLE8_PSD_BELOW_4HZ else None,
-            "table8", key, "ours", "psd_peak_below_4hz")
+            "table8", key, "ours", "psd_peak_below_4hz", quantity=q("psd_peak_below_4hz"))
         row(f"{name}: a_rms (eq 23)", "m/s²", paper.implied_aws()["seats"].get(seat) if ideal else None,
-            "table8", key, "ours", "a_rms")
-        row(f"{name}: a_w (Wk)", "m/s²", None, "table8", key, "ours", "a_w")
+            "table8", key, "ours", "a_rms", quantity=q("a_rms"))
+        row(f"{name}: a_w (Wk)", "m/s²", None, "table8", key, "ours", "a_w", quantity=q("a_w"))
         if seat != "passive":
             red = r8.get("reduction_vs_sps") or {}
             row(f"{name}: a_ws reduction vs SPS", "%", red.get("paper_aws_pct"),
@@ -471,14 +548,20 @@ def side_by_side(a: dict[str, Any], b: dict[str, Any], labels: tuple[str, str] =
                 "table8", key, "reduction_vs_sps", "psd_pct")
     if a.get("experiment"):
         row("NSS seat a_rms vs the measurement (0.2385)", "m/s²", a["experiment"]["measured"],
-            "experiment", "ours_a_rms")
-    orderings = {cid: {"claim": o["claim"], labels[0]: o["holds"],
-                       labels[1]: b.get("orderings", {}).get(cid, {}).get("holds")}
-                 for cid, o in a.get("orderings", {}).items()}
+            "experiment", "ours_a_rms", quantity=("3d", "nss", "a_rms"))
+    orderings = {}
+    for cid, o in a.get("orderings", {}).items():
+        entry: dict[str, Any] = {"claim": o["claim"], "source": o["source"], "mechanism": {}}
+        for lab, c in zip(labels, comps, strict=True):
+            entry[lab] = c.get("orderings", {}).get(cid, {}).get("holds")
+            entry["mechanism"][lab] = c.get("orderings", {}).get(cid, {}).get("mechanism")
+        orderings[cid] = entry
     held = {lab: sum(1 for o in orderings.values() if o[lab] is True) for lab in labels}
-    return {"labels": list(labels), "rows": rows, "orderings": orderings, "held": held,
-            "n_orderings": len(orderings), "changes": b.get("calibration", {}).get("changes", []),
-            "sources": {labels[0]: a.get("settings", {}).get("config_source"),
-                        labels[1]: b.get("settings", {}).get("config_source")}}
+    pairs = list(zip(labels, comps, strict=True))
+    return {"labels": labels, "rows": rows, "orderings": orderings, "held": held,
+            "n_orderings": len(orderings),
+            "changes": {lab: c.get("calibration", {}).get("changes", []) for lab, c in pairs},
+            "fitted": {lab: sorted("/".join(x) for x in v) for lab, v in fitted.items()},
+            "sources": {lab: c.get("settings", {}).get("config_source") for lab, c in pairs}}
 
 

@@ -118,7 +118,8 @@ def _residual(targets: Targets, metrics: dict[str, dict[str, float]]) -> np.ndar
     r = []
     for t in targets.fitted:
         v = metrics[t.case][t.metric]
-        r.append(math.sqrt(t.weight) * (v - t.value) / t.value if math.isfinite(v) else 10.0)
+        # log ratio: ≈ the relative error when small, symmetric and bounded when a start is far off
+        r.append(math.sqrt(t.weight) * math.log(v / t.value) if math.isfinite(v) and v > 0 else 10.0)
     return np.asarray(r, dtype=float)
 
 

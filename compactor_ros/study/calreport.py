@@ -26,16 +26,24 @@ def _yaml_scalar(v: Any) -> str:
     return json.dumps(v)
 
 
+def _rel(path: Any) -> str:
+    """A path relative to the working directory when it lies below it (files stay portable)."""
+    try:
+        return str(Path(str(path)).resolve().relative_to(Path.cwd()))
+    except (ValueError, OSError):
+        return str(path)
+
+
 def calibrated_yaml(cfg: Config, res: dict[str, Any]) -> str:
     """A user config: the base's own changes (``--config``/``--set``, run settings excluded) + the fit.
 
     Every fitted entry carries its start value, range, standard error and the fit's source on its line;
     loading the file with ``--config`` reproduces the fitted parameter set.
     """
-    src = res.get("targets_file") or res.get("bag")
+    src = _rel(res.get("targets_file") or res.get("bag"))
     lines = [
         f"# Fitted by `compactor calibrate` ({res['mode']} mode) from {src}.",
-        f"# Base configuration: {res.get('config_source')}; {res['evaluations']} evaluations, "
+        f"# Base configuration: {_rel(res.get('config_source'))}; {res['evaluations']} evaluations, "
         f"cost {res['residual']['cost_initial']:.4g} -> {res['residual']['cost']:.4g}.",
         "# See docs/calibration.md. Values outside the fit are the base configuration's own.",
     ]
@@ -45,6 +53,9 @@ def calibrated_yaml(cfg: Config, res: dict[str, Any]) -> str:
         lines.append(f"# Fitted targets: {', '.join(fitted)}.")
         if held:
             lines.append(f"# Held-out targets (not fitted): {', '.join(held)}.")
+        q = sorted({f"{t['model']}/{t['seat']}/{t['metric']}" for t in res["targets"]
+                    if t["role"] == "fitted"})
+        lines.append(f"# fitted-quantities: {', '.join(q)}")  # read by compactor reproduce
     values: dict[str, tuple[Any, str]] = {}
     for key, p in cfg.params.items():
         v = cfg.get(key)
@@ -87,7 +98,7 @@ def _fmt(x: Any, nd: int = 4) -> str:
 def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     L: list[str] = []
     w = L.append
-    src = res.get("targets_file") or res.get("bag")
+    src = _rel(res.get("targets_file") or res.get("bag"))
     w(f"# Calibration report ({res['mode']} mode)\n")
     w(
         f"Source: `{src}`; base configuration `{res.get('config_source')}`; optimiser seed {res['seed']}; "

@@ -59,7 +59,7 @@ def modal_table(cfg: Config, model: str | None = None, n: int = 8) -> list[dict[
     out = []
     for i in range(min(n, nd)):
         v = phi[:, i]
-        ke = v * (M @ v)  # modal kinetic-energy split (sums to 1 for M-normalised shapes)
+        ke = np.abs(v * (M @ v))  # modal kinetic-energy split; |.|: M couples DOFs in 3-D (signed terms)
         ke = ke / ke.sum()
         j = int(np.argmin(np.abs(wn / (2 * np.pi) - f[i])))
         floor = float(vm.seat_base_row @ v)

@@ -100,23 +100,39 @@ def _headlines(c: dict[str, Any]) -> list[str]:
 
 
 def _markdown_side_by_side(s: dict[str, Any], w: Any) -> None:
-    la, lb = s["labels"]
-    w(f"\n## Parameter sets side by side: {la} and {lb}\n")
-    w(f"Both columns come from complete runs of the same plan: `{la}` = {s['sources'].get(la)}, `{lb}` = "
-      f"{s['sources'].get(lb)} (its own full report: `{lb}/REPORT.md`). The {lb} set changes:\n")
-    for ch in s["changes"]:
-        w(f"- `{ch['key']}` {ch['default']} → {ch['value']} ({ch['tag']}; admissible: "
-          f"{fmt(ch['admissible'])}, {ch.get('basis', '')})")
-    w(f"\n| item | unit | paper | {la} | {lb} |\n|---|---|---|---|---|")
+    labs = s["labels"]
+    w(f"\n## Parameter sets side by side: {', '.join(labs)}\n")
+    w("Every column comes from a complete run of the same plan: "
+      + "; ".join(f"`{lab}` = {s['sources'].get(lab)}" for lab in labs)
+      + " (each compared set has its own full report: "
+      + ", ".join(f"`{lab}/REPORT.md`" for lab in labs[1:]) + ").")
+    for lab in labs[1:]:
+        ch = s["changes"].get(lab, [])
+        if ch:
+            w(f"\n`{lab}` changes against the defaults: " + "; ".join(
+                f"`{c['key']}` {c['default']} → {c['value']} ({c['tag']}, "
+                f"{'admissible' if c['admissible'] else 'NOT admissible'})" for c in ch) + ".")
+        if s.get("fitted", {}).get(lab):
+            w(f"\n`{lab}` is a calibration fitted to {', '.join(s['fitted'][lab])}; rows marked *fit* are "
+              "those quantities (in-sample), every other number in its column is out of sample.")
+    w("\n| item | unit | paper | " + " | ".join(labs) + " |\n|---|---|---" + "|---" * len(labs) + "|")
     for r in s["rows"]:
         nd = 4 if r["unit"] == "m/s²" else 3
-        w(f"| {r['item']} | {r['unit']} | {fmt(r['paper'], nd)} | {fmt(r[la], nd)} | {fmt(r[lb], nd)} |")
-    w(f"\n| paper's claim | holds: {la} | holds: {lb} |\n|---|---|---|")
+        cells = [fmt(r[lab], nd) + (" *fit*" if lab in r.get("fitted_by", []) else "") for lab in labs]
+        w(f"| {r['item']} | {r['unit']} | {fmt(r['paper'], nd)} | " + " | ".join(cells) + " |")
+    w("\n| paper's claim | " + " | ".join(f"holds: {lab}" for lab in labs) + " |\n|---"
+      + "|---" * len(labs) + "|")
     for o in s["orderings"].values():
-        w(f"| {o['claim']} | {fmt(o[la])} | {fmt(o[lb])} |")
-    w(f"\nOrderings holding: {la} {s['held'][la]}/{s['n_orderings']}, {lb} {s['held'][lb]}/"
-      f"{s['n_orderings']}. Means over the terrain seeds; the paper's a_ws are the implied values "
-      "(model.md §11).\n")
+        w(f"| {o['claim']} | " + " | ".join(fmt(o[lab]) for lab in labs) + " |")
+    w("\nOrderings holding: " + ", ".join(f"{lab} {s['held'][lab]}/{s['n_orderings']}" for lab in labs)
+      + ". Means over the terrain seeds; the paper's a_ws are the implied values (docs/reproduction.md).\n")
+    w("Mechanism of each claim, per parameter set (one line each):\n")
+    for o in s["orderings"].values():
+        w(f"- **{o['claim']}** ({o['source']})")
+        for lab in labs:
+            mech = o.get("mechanism", {}).get(lab) or ""
+            w(f"  - {lab}: {'holds' if o[lab] else 'fails'} — {mech}")
+    w("")
 
 
 def markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
@@ -153,7 +169,8 @@ def markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
         w(f"- {line}")
     if c.get("side_by_side"):
         _markdown_side_by_side(c["side_by_side"], w)
-    w("\n## Orderings the paper claims\n\n| claim | source | holds here | detail |\n|---|---|---|---|")
+    w("\n## Orderings the paper claims\n\n| claim | source | holds here | detail | mechanism |\n"
+      "|---|---|---|---|---|")
     for o in c["orderings"].values():
         det = o.get("seeds_holding") or o.get("points_holding") or ""
         if "seeds_holding" in o:
@@ -168,7 +185,7 @@ def markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
                             for k, v in o["per_seat"].items())
         if "range_a_rms" in o:
             det = ", ".join(f"{SEAT_LABEL.get(k, k)} {v:.3f}" for k, v in o["range_a_rms"].items()) + " m/s²"
-        w(f"| {o['claim']} | {o['source']} | {fmt(o['holds'])} | {det} |")
+        w(f"| {o['claim']} | {o['source']} | {fmt(o['holds'])} | {det} | {o.get('mechanism', '')} |")
 
     t6 = c["table6"]
     w("\n## Table 6 and Fig 8c: passive seat on the 1-D, 2-D and 3-D models\n")

@@ -22,6 +22,7 @@ r.m.s. (eq 23, the primary comparison), ``a_w`` the ISO 2631-1 W_k-weighted valu
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,34 @@ from compactor_ros.study.cases import PSD_FMAX, Plan, build_cases
 from compactor_ros.study.report import write_report
 from compactor_ros.study.runner import Progress, run_configs
 
-__all__ = ["reproduce"]
+__all__ = ["FITTED_TAG", "fitted_quantities", "profile_label", "reproduce"]
+
+#: Comment line of a config written by ``compactor calibrate --out``: the model/seat/metric it was fitted to.
+FITTED_TAG = "# fitted-quantities:"
+
+
+def fitted_quantities(path: str | Path) -> set[tuple[str, str, str]]:
+    """The (model, seat, metric) quantities a calibrated config was fitted to (empty if it is not one)."""
+    try:
+        text = Path(path).read_text()
+    except OSError:
+        return set()
+    out: set[tuple[str, str, str]] = set()
+    for line in text.splitlines():
+        if line.startswith(FITTED_TAG):
+            for item in line[len(FITTED_TAG):].split(","):
+                parts = item.strip().split("/")
+                if len(parts) == 3:
+                    out.add((parts[0], parts[1], parts[2]))
+    return out
+
+
+def profile_label(cfg: Config) -> str:
+    """Column name of a parameter set: 'default' for the packaged defaults, else its file's stem."""
+    from compactor_ros.config import default_config_path
+
+    src = Path(cfg.source)
+    return "default" if src.resolve() == default_config_path().resolve() else src.stem
 
 def reproduce(
     cfg: Config | None = None,
@@ -42,8 +70,9 @@ def reproduce(
     dask: str | Any | None = None,
     progress: bool = False,
     figures: bool = True,
-    compare_with: dict[str, Any] | None = None,
-    labels: tuple[str, str] = ("base", "calibrated"),
+    compare_with: Sequence[tuple[str, dict[str, Any]]] = (),
+    label: str = "base",
+    fitted: dict[str, set[tuple[str, str, str]]] | None = None,
 ) -> dict[str, Any]:
     """Run the whole reproduction and write the report.
 
@@ -60,8 +89,13 @@ def reproduce(
     figures
         Write PNG figures.
     compare_with
-        A finished reproduction of another parameter set (e.g. ``config/calibrated.yaml``): the report gets
-        a side-by-side section (:func:`side_by_side`) with ``labels`` (this run, the other).
+        (label, finished reproduction) of other parameter sets (e.g. config/paper.yaml and
+        config/calibrated.yaml): the report gets a side-by-side section (:func:`side_by_side`).
+    label
+        Column name of this parameter set in that section.
+    fitted
+        label → (model, seat, metric) quantities a calibrated set was fitted to (:func:`fitted_quantities`):
+        those rows are in-sample for it, all others out of sample.
 
     Returns
     -------
@@ -84,8 +118,9 @@ def reproduce(
         "sim_seconds": float(sum(float(c.cfg.get("run.duration_s")) + float(c.cfg.get("run.warmup_s"))
                                  for c in uniq.values())),
     })
-    if compare_with is not None:
-        comp["side_by_side"] = side_by_side(comp, compare_with, labels)
+    if compare_with:
+        comp["side_by_side"] = side_by_side([comp, *(c for _, c in compare_with)],
+                                            [label, *(lab for lab, _ in compare_with)], fitted)
     if out is not None:
         comp["paths"] = write_report(out, comp, cases, results, figures=figures)
     return comp

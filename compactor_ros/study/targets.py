@@ -10,7 +10,8 @@ File format::
     targets:
       - {case: sps_3d, metric: psd_peak_hz, value: 1.899, weight: 1.0, source: "Table 6"}
 
-A target's residual is ``√weight · (fitted − value)/value`` (dimensionless). ``weight: 0`` marks a held-out
+A target's residual is ``√weight · ln(fitted/value)`` (dimensionless; the relative error when small,
+symmetric when it is not). ``weight: 0`` marks a held-out
 target: computed and reported at the start and the end, never fitted. The model never reads this file.
 
 Metrics (:data:`METRICS`): ``a_rms`` (plain r.m.s., paper eq 23) and ``a_w`` (ISO 2631-1 Wk) are means over

@@ -330,11 +330,20 @@ def test_paper_targets_are_the_papers_numbers():
     assert tg.cases["nss_3d"].seat == "nss" and tg.cases["nss_3d"].model == "3d"
 
 
+def _leaves(tree, prefix=""):
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
 def test_calibrated_config_moves_only_estimates_inside_their_ranges():
     cfg = load_config(CALIBRATED)  # the loader rejects unknown keys and out-of-limit values
-    default = load_config()
-    changed = {k for k, p in cfg.params.items() if cfg.get(k) != default.get(k)}
+    base = load_config(ROOT / "config" / "paper.yaml")  # the profile the shipped calibration starts from
+    changed = {k for k, p in cfg.params.items() if cfg.get(k) != base.get(k)}
     assert changed
+    assert set(dict(_leaves(yaml.safe_load(CALIBRATED.read_text())))) >= changed  # each change is written
     for key in changed:
         p = cfg.params[key]
         assert p.tag == "estimate", f"{key} is tagged {p.tag!r}"

@@ -51,7 +51,7 @@ def test_implied_aws_match_the_spec_derivation():
 
 
 def test_no_numeric_module_imports_the_paper_results():
-    for sub in ("model", "control", "comfort", "sim"):
+    for sub in ("model", "control", "comfort", "sim", "sensing"):
         for f in (ROOT / "compactor_ros" / sub).glob("*.py"):
             text = f.read_text()
             assert "study.paper" not in text and "study import paper" not in text, f
@@ -216,7 +216,7 @@ def test_calibration_bookkeeping():
 def test_cli_reproduce_quick_json(capsys, tmp_path):
     rc = cli_main(["reproduce", "--quick", "--duration", "4", "--seeds", "1", "--no-sensitivity",
                    "--no-figures", "--workers", "2", "--json", "--no-progress", "--out", str(tmp_path),
-                   "--calibrated", str(CALIBRATED)])
+                   "--compare", str(CALIBRATED)])
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc["orderings"]) == {c.id for c in paper.ORDERINGS}  # every claim answered
@@ -231,14 +231,24 @@ def test_cli_reproduce_quick_json(capsys, tmp_path):
     sbs = doc["side_by_side"]
     rows = {r["item"]: r for r in sbs["rows"]}
     r = rows["3-D SPS: a_rms (eq 23)"]
-    assert r["base"] == doc["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
+    assert r["default"] == doc["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
     assert r["calibrated"] == cal["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
-    assert r["base"] != r["calibrated"]  # different parameter sets, different runs
+    assert r["default"] != r["calibrated"]  # different parameter sets, different runs
     r = rows["2-D SPS: PSD peak frequency"]
     assert r["paper"] == paper.TABLE6["2d"]["psd_peak_hz"].value
     assert r["calibrated"] == cal["table6"]["models"]["2d"]["ours"]["psd_peak_hz"]["mean"]
     assert sbs["held"]["calibrated"] == sum(o["holds"] for o in cal["orderings"].values())
-    assert {c["key"] for c in sbs["changes"]} == {c["key"] for c in cal["calibration"]["changes"]}
+    keys = {c["key"] for c in cal["calibration"]["changes"]}
+    assert {c["key"] for c in sbs["changes"]["calibrated"]} == keys
+    # every claim carries a one-line mechanism for each parameter set
+    for o in sbs["orderings"].values():
+        assert set(o["mechanism"]) == {"default", "calibrated"} and all(o["mechanism"].values())
+    # a calibrated set's fitted quantities are marked in-sample, the rest is out of sample
+    from compactor_ros.study.reproduce import fitted_quantities
+
+    q = fitted_quantities(CALIBRATED)
+    marked = {r["item"] for r in sbs["rows"] if "calibrated" in r["fitted_by"]}
+    assert bool(marked) == bool(q)
     assert "side by side" in (tmp_path / "REPORT.md").read_text()
 
 
