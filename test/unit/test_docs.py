@@ -222,8 +222,9 @@ def test_every_code_link_names_a_definition_in_that_file(page: str) -> None:
 
 
 #: Element laws whose code a newcomer must reach from docs/model.md in one hop.
-FORCE_LAWS = ("seat_force", "nss_force", "end_stop_force", "nss_static_equilibrium", "drum_soil",
-              "bekker_force", "make_tracks", "build_vehicle", "static_solve", "advance")
+FORCE_LAWS = ("seat_force", "nss_force", "end_stop_force", "friction_force", "nss_static_equilibrium",
+              "drum_soil", "bekker_force", "wheel_ground_force", "semi_active_force", "make_tracks",
+              "build_vehicle", "static_solve", "advance")
 
 
 def test_model_page_links_the_code_of_every_element_law() -> None:
