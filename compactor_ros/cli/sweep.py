@@ -21,8 +21,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from compactor_ros.cli._args import add_config_args, load_cli_config
 from compactor_ros.errors import ConfigError
 from compactor_ros.jsonutil import json_safe
@@ -92,6 +90,8 @@ def point_rows(grid: Grid, results: list[dict[str, Any]]) -> list[dict[str, Any]
 
 def aggregate(grid: Grid, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Mean, sample s.d., min, max over seeds of every numeric metric, per (seat, parameter values)."""
+    import numpy as np
+
     keys = [k for k in grid.labels if k != "seed"]
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for r in rows:
@@ -115,6 +115,8 @@ def aggregate(grid: Grid, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def seed_spread(agg: list[dict[str, Any]]) -> dict[str, float]:
     """Coefficient of variation over seeds [%] of a_w and a_rms: median and maximum over the grid points."""
+    import numpy as np
+
     out: dict[str, float] = {}
     for k in ("a_w", "a_rms"):
         cv = [100 * a[f"{k}_std"] / a[f"{k}_mean"] for a in agg
@@ -145,6 +147,8 @@ def _write_csv(rows: list[dict[str, Any]], stream: Any) -> None:
 
 
 def _plots(grid: Grid, agg: list[dict[str, Any]], out: Path) -> list[str]:
+    import numpy as np
+
     from compactor_ros.plots import plot_metric_lines
 
     if not grid.axes:
