@@ -99,7 +99,10 @@ def spin_main(factory: Callable[[], Any], args: Sequence[str] | None = None, nam
 
     argv = list(args) if args is not None else sys.argv
     if name and wants_help(argv):
-        print(usage(name))
+        try:
+            print(usage(name), flush=True)
+        except BrokenPipeError:  # `plant --help | head`
+            sys.stdout = None  # type: ignore[assignment]
         return 0
     install_stop_handlers()
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)

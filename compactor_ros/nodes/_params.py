@@ -85,7 +85,7 @@ _FOLLOWER = (
     RosParam("config_timeout", 0.0, "wall time to wait for the plant's configuration on topics.config "
              "when no config_path/overrides are given; 0 = no limit", "s", (0.0, 3600.0)),
     RosParam("exit_on_finish", True, "end (exit code 0) once the plant's run has finished and this node "
-             "is done; false keeps the node alive for the next run or live data"),
+             "is done; false keeps it running until it is stopped"),
 )
 
 _SCENARIO = (

@@ -115,6 +115,14 @@ def live(tmp_path_factory) -> dict:
             seat_stamps.append(t_ns)
         wait_until(lambda: (ex.spin_once(timeout_sec=0.01), len(cmds) >= n)[1], 20.0, step=0.0)
         out["wall_s"] = time.monotonic() - t0_mono
+        # the summary on request: std_srvs/srv/Trigger ~/summary of the node (remapped name metrics_be)
+        from std_srvs.srv import Trigger
+
+        client = node.create_client(Trigger, "/metrics_be/summary")
+        assert client.wait_for_service(timeout_sec=20.0)
+        fut = client.call_async(Trigger.Request())
+        wait_until(lambda: (ex.spin_once(timeout_sec=0.01), fut.done())[1], 20.0, step=0.0)
+        out["trigger"] = fut.result()
         t_stop = time.monotonic()
         procs["metrics_be"].signal(signal.SIGINT)
         procs["metrics_rel"].signal(signal.SIGTERM)
@@ -152,6 +160,14 @@ def test_metrics_live_seat_imu_alone_summary_on_signal(live, which: str) -> None
     assert not {"model", "seat", "seed", "config_digest"} & set(s)  # no simulation labels on live data
     assert s["seat_value"] is None and s["samples"] >= 0.95 * DURATION_S * RATE_HZ
     assert "summary written" in err
+
+
+def test_metrics_summary_on_request(live) -> None:
+    r = live["trigger"]
+    assert r is not None and r.success
+    s = json.loads(r.message)
+    assert s["final"] is False and s["topic"] == "/be_seat/imu"
+    assert s["a_w"] == pytest.approx(AMP / math.sqrt(2.0) * wk_magnitude(F_HZ), rel=0.02)
 
 
 def test_controller_live_estimate_answers_every_sample(live) -> None:
