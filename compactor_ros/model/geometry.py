@@ -204,6 +204,10 @@ def build_vehicle(cfg: Any, model: str | None = None, seat_k: float | None = Non
                   seat_c: float | None = None) -> VehicleModel:
     """Assemble the vehicle model of docs/model.md from the configuration (no static solve).
 
+    The rear wheels follow ``soil.wheel.contact`` (docs/model.md, wheel-ground): 'series' adds a tread node
+    per wheel (tyre element + Bekker element), 'rigid' and 'parallel' one ground element per wheel
+    (``KIND_GROUND``: the tyre on rigid ground, or the tyre and the Bekker soil sharing one compression).
+
     Parameters
     ----------
     cfg
