@@ -23,7 +23,7 @@ from compactor_ros.study.runner import SimTask, run_tasks
 __all__ = ["DIAG_VARIANTS", "diagnose", "modal_table", "run_diag", "seat_spring_damper", "transmissibility"]
 
 def modal_table(cfg: Config, model: str | None = None, n: int = 8) -> list[dict[str, Any]]:
-    """Linear modes of the assembled vehicle + passive seat about static equilibrium (model.md §11).
+    """Linear modes of the vehicle + passive seat about static equilibrium (docs/model.md, linear analysis).
 
     Parameters
     ----------
@@ -154,10 +154,10 @@ DIAG_VARIANTS: dict[str, dict[str, Any]] = {
     "envelope_length 0.4 m (range end)": {"terrain.envelope_length": 0.4},
     "softer, wider end-stops (0.08 m, 5e4 N/m; range ends)": {"seat.end_stop.clearance": 0.08,
                                                               "seat.end_stop.k": 5.0e4},
-    "seat damping c_s 400 (zeta 0.28)": {"seat.c_s": 400.0},
+    "passive seat damping c_s 400 (zeta 0.18)": {"seat.passive.c_s": 400.0},
     "I_cy 700": {"vehicle.inertia.cab_pitch": 700.0},
     "Bekker n 1.1": {"soil.wheel.n": 1.1},
-    "seat k_s 15 kN/m, c_s 700 (model.md §7 fallback)": {"seat.k_s": 15000.0, "seat.c_s": 700.0},
+    "passive seat k_s 25 kN/m (range end)": {"seat.passive.k_s": 25000.0},
 }
 
 

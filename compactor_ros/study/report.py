@@ -206,7 +206,7 @@ def markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
               f"{fms(e['aws_pct'], 1)} % | {fms(e['a_w_pct'], 1)} % | {e['paper_psd_pct']:.1f} % | "
               f"{fms(e['psd_pct'], 1)} % |")
     w("\nThe 'implied' a_ws are derived from the paper's percentages and its 0.2157 m/s² NSS simulation "
-      "(model.md §11); the paper prints no absolute a_ws for these cases.")
+      "(docs/reproduction.md); the paper prints no absolute a_ws for these cases.")
     for k in ("fig8c", "fig8d"):
         if k in figs:
             w(f"\n![{k}]({Path(figs[k]).name})")
@@ -227,9 +227,10 @@ def markdown(c: dict[str, Any], figs: dict[str, str]) -> str:
           f"{fmt(cm.get('a_rms_vs_implied', {}).get('paper'))} | {fms(o['a_w'])} | {redtxt} | {psdred} | "
           f"{ctl} |")
     w("\nNote: Table 8's SPS value (0.621) exceeds Table 6's 3-D value (0.480) although Table 6's peak lies "
-      "below 4 Hz: the paper's two tables come from different runs or settings (model.md §11). Compare "
-      "trends and ratios rather than absolute values. 'semi-active' replaces c_s and the ideal actuator "
-      "by one dissipative damper (model.md §8; the paper's controller is the ideal one).")
+      "below 4 Hz: the paper's two tables come from different runs or settings (docs/reproduction.md). "
+      "Compare trends and ratios rather than absolute values. 'semi-active' replaces c_s and the ideal "
+      "actuator by one dissipative damper (docs/model.md, controlled seat; the paper's controller is the "
+      "ideal one).")
     for k in ("fig11b", "fig11c"):
         if k in figs:
             w(f"\n![{k}]({Path(figs[k]).name})")
