@@ -277,3 +277,48 @@ def test_rear_bounce_rises_from_series_to_rigid_to_parallel(cfg):
         f = [_rear_bounce(_vm(cfg, model, **{"soil.wheel.contact": c})) for c in ("series", "rigid",
                                                                                "parallel")]
         assert f[0] < f[1] < f[2], (model, f)
+
+
+@pytest.mark.parametrize("contact", ["series", "rigid", "parallel"])
+def test_rigid_vehicle_bounce_and_pitch_match_the_hand_2dof_formula(cfg, contact):
+    # With the cab mounts, isolators and seat made 1e4× stiffer the 2-D vehicle moves as one rigid body on
+    # two supports: the drum soil (k1 = k_L at x1 = l6 + l8) and the wheel pair (k2 at x2 = −l5, the
+    # reading's ground stiffness). Its two lowest modes are the textbook bounce-pitch pair of a rigid body on
+    # two springs, ω² = ½[(A + C) ∓ √((A − C)² + 4B²)], A = (k1 + k2)/m, C = (k1 a1² + k2 a2²)/I,
+    # B = (k1 a1 + k2 a2)/√(m I), a_i = x_i − x_cg, all written out here from the config numbers
+    c = cfg.with_overrides({"soil.wheel.contact": contact})
+    vm = _vm(c, "2d")
+    for el in vm.elements:
+        if el.name.startswith(("mount", "isolator")):
+            el.k *= 1e4
+    vm.seat_k_lin *= 1e4
+    v, g, ty, sw, sd = c.vehicle, c.vehicle.geometry, c.vehicle.tyre, c.soil.wheel, c.soil.drum
+    x_front, x_cab = g.l6 + g.l8, g.l3 + g.l4
+    bodies = [(c.seat.mass, x_cab - g.l1), (v.mass.cab, x_cab), (v.mass.rear_frame, 0.0),
+              (v.mass.front_frame, x_front), (v.mass.drum, x_front)]
+    if contact == "series":
+        bodies.append((2 * ty.tread_mass, -g.l5))  # massless in the condensed analysis below
+    m = sum(b[0] for b in bodies[:5])
+    x_cg = sum(b[0] * b[1] for b in bodies[:5]) / m
+    inertia = sum(b[0] * (b[1] - x_cg) ** 2 for b in bodies[:5]) + v.inertia.cab_pitch + v.inertia.rear_pitch
+    inertia += v.inertia.front_pitch
+    k1 = sd.k_ps * sd.k_es / (sd.k_ps + sd.k_es)
+    C = _hand_bekker(sw.n, sw.k_c, sw.k_phi, ty.width, ty.diameter)
+    mm = (2 * sw.n + 1) / 2
+    W = support_loads(vm)["bekker" if contact == "series" else "wheel"] / 2
+    if contact == "series":
+        kb = mm * C * ((W / C) ** (1 / mm)) ** (mm - 1)
+        k2 = 2 * ty.k * 2 * kb / (2 * ty.k + 2 * kb)
+    elif contact == "rigid":
+        k2 = 2 * ty.k
+    else:
+        s0 = _bisect(lambda s: ty.k * s + C * s**mm - W, 0.0, W / ty.k)
+        k2 = 2 * ty.k + 2 * mm * C * s0 ** (mm - 1)
+    a1, a2 = x_front - x_cg, -g.l5 - x_cg
+    A, Cc = (k1 + k2) / m, (k1 * a1**2 + k2 * a2**2) / inertia
+    B = (k1 * a1 + k2 * a2) / np.sqrt(m * inertia)
+    w2 = 0.5 * ((A + Cc) + np.array([-1.0, 1.0]) * np.sqrt((A - Cc) ** 2 + 4 * B**2))
+    f_hand = np.sqrt(w2) / (2 * np.pi)
+    _, M, K, _ = linear_matrices(vm, wheels="series")
+    f = eigenfrequencies(M, K)[0]
+    assert f[:2] == pytest.approx(f_hand, rel=2e-3), (contact, f[:2], f_hand)
