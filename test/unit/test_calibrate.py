@@ -128,6 +128,25 @@ def test_fit_is_deterministic_for_a_seed(tmp_path):
     assert runs[0]["evaluations"] == runs[1]["evaluations"]
 
 
+def test_cli_targets_mode_json_out_and_report(tmp_path, capsys):
+    cfg = load_config()
+    tp = _rig_targets(tmp_path, 13000.0, 700.0, float(cfg.get("seat.mass")), freqs=(1.5, 3.0))
+    out = tmp_path / "fit.yaml"
+    rc = cli_main(["calibrate", "--targets", str(tp), "--params", "seat.passive.k_s", "--maxiter", "0",
+                   "--workers", "1", "--json", "--no-progress", "--out", str(out), "--report",
+                   str(tmp_path / "rep"), "--set", "seat.mass=85"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert {"params", "initial", "bounds", "residual", "targets", "evaluations", "wall_s"} <= set(res)
+    assert res["bounds"]["seat.passive.k_s"] == list(cfg.param("seat.passive.k_s").range)
+    assert res["initial"]["seat.passive.k_s"] == cfg.get("seat.passive.k_s")
+    assert res["params"]["seat.passive.k_s"] == pytest.approx(13000.0, rel=0.02)  # polish alone suffices
+    assert load_config(out).get("seat.passive.k_s") == pytest.approx(res["params"]["seat.passive.k_s"])
+    assert "# fitted-quantities: 1d/passive/a_rms" in out.read_text()
+    md = (tmp_path / "rep" / "REPORT.md").read_text()
+    assert "Targets: value, start and fit" in md and (tmp_path / "rep" / "parameters.png").exists()
+
+
 def test_psd_peak_refines_between_bins():
     df = 0.1
     f = np.arange(0, 5, df)
