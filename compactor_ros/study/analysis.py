@@ -30,7 +30,7 @@ from compactor_ros.study.cases import (
 )
 from compactor_ros.study.paper import pct
 
-__all__ = ["SEAT_FALLBACK", "analyse", "calibration_changes", "side_by_side"]
+__all__ = ["analyse", "calibration_changes", "mechanism", "side_by_side"]
 
 def _stat(xs: Sequence[float]) -> dict[str, float]:
     a = np.asarray([x for x in xs if x is not None and math.isfinite(x)], dtype=float)
@@ -390,17 +390,12 @@ def _seed_spread(t6: dict[str, Any], t8: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-#: docs/model.md (passive seat): the seat's k_s, c_s are Table 7 values whose use for a passive seat is an
-#: estimate; k_s up to 15 kN/m with c_s = 600–800 N s/m is the production-seat fallback.
-SEAT_FALLBACK: dict[str, tuple[float, float]] = {"seat.k_s": (3000.0, 15000.0), "seat.c_s": (600.0, 800.0)}
-
-
 def calibration_changes(cfg: Config) -> dict[str, Any]:
-    """Every value that differs from the schema defaults, and whether it is an admissible calibration.
+    """Every value that differs from the schema defaults, and whether it is admissible.
 
-    Admissible (docs/model.md, gaps in the paper): an ``estimate`` inside its config range, or the seat's
-    k_s / c_s inside the production-seat fallback (:data:`SEAT_FALLBACK`; note that they also apply to the NSS
-    and SAC seats).
+    Admissible: an ``estimate`` inside its config range (what ``compactor calibrate`` may move), or another
+    documented choice of a ``design`` reading (e.g. ``vehicle.drum_isolator.lumping_1d``; docs/model.md).
+    A changed ``paper`` value is not admissible: the paper prints it.
     """
     changes = []
     for key, p in cfg.params.items():
@@ -409,17 +404,17 @@ def calibration_changes(cfg: Config) -> dict[str, Any]:
             continue
         num = isinstance(v, (int, float)) and not isinstance(v, bool)
         inside = p.range is None or not num or p.range[0] <= v <= p.range[1]
-        basis = "estimate inside its range" if p.tag == "estimate" and inside else None
-        if basis is None and key in SEAT_FALLBACK and num and inside:
-            lo, hi = SEAT_FALLBACK[key]
-            if lo <= v <= hi:
-                basis = "production-seat fallback, docs/model.md (passive seat) (applies to every seat)"
+        basis = None
+        if p.tag == "estimate" and inside:
+            basis = "estimate inside its range"
+        elif p.tag == "design" and p.choices is not None:
+            basis = "a documented reading (design choice)"
         changes.append({"key": key, "default": p.default, "value": v, "tag": p.tag,
                         "admissible": basis is not None, "basis": basis or "not admissible"})
     return {"performed": bool(changes), "changes": changes,
             "note": "No calibration: every value is the config default" if not changes else
-            "Values differ from the defaults (admissible calibration = an 'estimate' inside its range, or "
-            "the production-seat fallback, docs/model.md (passive seat))"}
+            "Values differ from the defaults (admissible = an 'estimate' inside its range or a documented "
+            "design reading; docs/calibration.md)"}
 
 
 def _code_version() -> str:

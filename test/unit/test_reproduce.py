@@ -196,21 +196,18 @@ def test_report_files(small):
 
 
 def test_calibration_bookkeeping():
-    from compactor_ros.study.analysis import calibration_changes as _calibration
+    from compactor_ros.study.analysis import calibration_changes
 
-    cal = _calibration(load_config(overrides={"soil.wheel.n": 0.9, "seat.k_s": 15000.0,
-                                              "run.duration_s": 30.0}))
+    cal = calibration_changes(load_config(overrides={"seat.passive.k_s": 20000.0, "seat.k_s": 15000.0,
+                                                     "vehicle.drum_isolator.lumping_1d": "single",
+                                                     "run.duration_s": 30.0}))
     ch = {c["key"]: c for c in cal["changes"]}
-    assert set(ch) == {"soil.wheel.n", "seat.k_s"}  # run settings are not calibration
-    assert ch["soil.wheel.n"]["admissible"] is True
-    # docs/model.md (passive seat): k_s (to 15 kN/m) with c_s 600-800 N s/m is the production-seat fallback
-    assert ch["seat.k_s"]["admissible"] is True and "passive seat" in ch["seat.k_s"]["basis"]
-    cal = _calibration(load_config(overrides={"seat.c_s": 300.0, "vehicle.mass.cab": 900.0}))
-    ch = {c["key"]: c for c in cal["changes"]}
-    assert ch["seat.c_s"]["admissible"] is False  # inside the config range but outside 600-800
-    assert ch["vehicle.mass.cab"]["admissible"] is False  # a 'paper' value
-    cal = _calibration(load_config(overrides={"seat.c_s": 700.0}))
-    assert cal["changes"][0]["admissible"] is True
+    assert set(ch) == {"seat.passive.k_s", "seat.k_s", "vehicle.drum_isolator.lumping_1d"}  # no run.*
+    assert ch["seat.passive.k_s"]["admissible"] is True  # an estimate inside its range
+    assert ch["seat.k_s"]["admissible"] is False  # Table 7: a value the paper prints
+    assert ch["vehicle.drum_isolator.lumping_1d"]["admissible"] is True  # a documented reading
+    cal = calibration_changes(load_config(overrides={"vehicle.mass.cab": 900.0}))
+    assert cal["changes"][0]["admissible"] is False  # a 'paper' value
 
 
 def test_cli_reproduce_quick_json(capsys, tmp_path):
