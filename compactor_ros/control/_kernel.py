@@ -25,7 +25,7 @@ from numba import njit
 
 from compactor_ros.control.actuator import damper_clipped, lagged_damper_force, semi_active_force
 from compactor_ros.control.fuzzy import _gains_jit
-from compactor_ros.model._jitcache import depend_on
+from compactor_ros.model import depend_on
 
 # ---- cp (float64): parameters ------------------------------------------------------------------------
 (CP_FUZZY, CP_SEMI, CP_CS, CP_DT0, CP_INV_E, CP_INV_EC, CP_KP_MIN, CP_KP_SPAN, CP_KI_MIN, CP_KI_SPAN,

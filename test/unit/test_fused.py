@@ -146,7 +146,7 @@ def test_cache_recompiles_when_a_callee_module_changes(tmp_path):
     (pkg / "callee.py").write_text(callee.format("1.0"))
     (pkg / "caller.py").write_text(textwrap.dedent("""
         from numba import njit
-        from compactor_ros.model._jitcache import depend_on
+        from compactor_ros.model import depend_on
         from jcpkg.callee import g
 
         @njit(cache=True)
