@@ -132,6 +132,16 @@ def _expected_evaluations(n: int, maxiter: int, popsize: int, polish: int, globa
     return 1 + (npop * (maxiter + 1) if global_search else 0) + (polish + 2) * (n + 1)
 
 
+def _run_fit(batch: Any, specs: Sequence[ParamSpec], bar: Progress, runs_per_eval: int, **opts: Any
+             ) -> FitResult:
+    """:func:`fit` over the specs' ranges from their values, advancing ``bar`` by runs; closes the bar."""
+    try:
+        return fit(batch, [s.x0 for s in specs], [(s.lo, s.hi) for s in specs],
+                   on_batch=lambda k: bar.update(k * runs_per_eval), **opts)
+    finally:
+        bar.close()
+
+
 def _summary(specs: Sequence[ParamSpec], fr: FitResult, ident: dict[str, Any]) -> dict[str, Any]:
     keys = [s.key for s in specs]
     return {
@@ -219,20 +229,8 @@ def calibrate_targets(
         )
         return [_residual(targets, m) for m in ms]
 
-    try:
-        fr = fit(
-            batch,
-            [s.x0 for s in specs],
-            [(s.lo, s.hi) for s in specs],
-            seed=seed,
-            maxiter=maxiter,
-            popsize=popsize,
-            polish_nfev=polish,
-            global_search=global_search,
-            on_batch=lambda k: bar.update(k * per_eval),
-        )
-    finally:
-        bar.close()
+    fr = _run_fit(batch, specs, bar, per_eval, seed=seed, maxiter=maxiter, popsize=popsize,
+                  polish_nfev=polish, global_search=global_search)
     ident = identifiability(fr, [s.key for s in specs], rel_sd=TARGET_REL_SD)
     both = evaluate_targets(cfg, targets, specs, [fr.x0, fr.x], seeds=n_seeds, workers=workers, dask=dask)
     rows = []
@@ -380,20 +378,8 @@ def calibrate_bag(
         )
         return [(s - meas) * norm for s in sims]
 
-    try:
-        fr = fit(
-            batch,
-            [s.x0 for s in specs],
-            [(s.lo, s.hi) for s in specs],
-            seed=seed,
-            maxiter=maxiter,
-            popsize=popsize,
-            polish_nfev=polish,
-            global_search=global_search,
-            on_batch=bar.update,
-        )
-    finally:
-        bar.close()
+    fr = _run_fit(batch, specs, bar, 1, seed=seed, maxiter=maxiter, popsize=popsize, polish_nfev=polish,
+                  global_search=global_search)
     ident = identifiability(fr, [s.key for s in specs], rel_sd=None)
     sims = sysid.run_rig(
         base,
