@@ -29,7 +29,9 @@ def test_ideal_command_is_c_sky_times_absolute_velocity(cfg):
 
 def test_semi_active_skyhook_cases(cfg):
     c = cfg.with_overrides({"controller.actuator": "semi-active"})
-    c_sky, c_s, c_min = c.controller.skyhook_c, c.seat.c_s, c.controller.c_min_factor * c.seat.c_s
+    # seat 'sac' keeps the passive seat's own damper (seat.passive.c_s): the one the damper replaces
+    c_s = c.seat.passive.c_s
+    c_sky, c_min = c.controller.skyhook_c, c.controller.c_min_factor * c_s
     f_max = c.controller.f_max
     ctrl = make_controller(c)
     t = 0.0
@@ -52,7 +54,7 @@ def test_semi_active_skyhook_cases(cfg):
 def test_semi_active_skyhook_never_injects_energy(cfg):
     c = cfg.with_overrides({"controller.actuator": "semi-active", "controller.lag_s": 0.015})
     ctrl = make_controller(c)
-    c_s = c.seat.c_s
+    c_s = c.seat.passive.c_s
     rng = np.random.default_rng(9)
     t = np.arange(0, 3.0, 1e-3)
     ec = 0.2 * np.sin(2 * math.pi * 1.9 * t) + 0.02 * rng.normal(size=t.size)
