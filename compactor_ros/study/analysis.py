@@ -484,8 +484,9 @@ def side_by_side(comps: Sequence[dict[str, Any]], labels: Sequence[str],
     Returns
     -------
     dict
-        ``labels``, ``sources`` (config files), ``rows`` (item, unit, paper, one value per label, means over
-        seeds, every number taken from the results; ``fitted_by``: labels for which the row is in-sample),
+        ``labels``, ``sources`` (config files), ``rows`` (item, unit, ``paper`` = the paper's value,
+        ``values`` = label → ours, means over seeds, every number taken from the results; ``fitted_by``:
+        labels for which the row is in-sample),
         ``orderings`` (claim → holds per label, ``mechanism`` per label), ``held`` (label → count) and
         ``changes`` (label → its changes against the defaults).
     """
@@ -500,7 +501,7 @@ def side_by_side(comps: Sequence[dict[str, Any]], labels: Sequence[str],
         if all(v is None for v in vals.values()) or any(r["item"] == item for r in rows):
             return  # absent, or already listed (the 3-D SPS is both Table 6's and Table 8's case)
         by = [lab for lab in labels if quantity is not None and quantity in fitted.get(lab, ())]
-        rows.append({"item": item, "unit": unit, "paper": ref, **vals, "fitted_by": by})
+        rows.append({"item": item, "unit": unit, "paper": ref, "values": vals, "fitted_by": by})
 
     for m in ("1d", "2d", "3d"):
         if m not in a.get("table6", {}).get("models", {}):

@@ -115,10 +115,12 @@ def _markdown_side_by_side(s: dict[str, Any], w: Any) -> None:
         if s.get("fitted", {}).get(lab):
             w(f"\n`{lab}` is a calibration fitted to {', '.join(s['fitted'][lab])}; rows marked *fit* are "
               "those quantities (in-sample), every other number in its column is out of sample.")
-    w("\n| item | unit | paper | " + " | ".join(labs) + " |\n|---|---|---" + "|---" * len(labs) + "|")
+    w("\n| item | unit | the paper | " + " | ".join(f"ours: {lab}" for lab in labs) + " |\n|---|---|---"
+      + "|---" * len(labs) + "|")
     for r in s["rows"]:
         nd = 4 if r["unit"] == "m/s²" else 3
-        cells = [fmt(r[lab], nd) + (" *fit*" if lab in r.get("fitted_by", []) else "") for lab in labs]
+        fit = r.get("fitted_by", [])
+        cells = [fmt(r["values"][lab], nd) + (" *fit*" if lab in fit else "") for lab in labs]
         w(f"| {r['item']} | {r['unit']} | {fmt(r['paper'], nd)} | " + " | ".join(cells) + " |")
     w("\n| paper's claim | " + " | ".join(f"holds: {lab}" for lab in labs) + " |\n|---"
       + "|---" * len(labs) + "|")

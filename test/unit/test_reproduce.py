@@ -228,12 +228,12 @@ def test_cli_reproduce_quick_json(capsys, tmp_path):
     sbs = doc["side_by_side"]
     rows = {r["item"]: r for r in sbs["rows"]}
     r = rows["3-D SPS: a_rms (eq 23)"]
-    assert r["default"] == doc["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
-    assert r["calibrated"] == cal["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
-    assert r["default"] != r["calibrated"]  # different parameter sets, different runs
+    assert r["values"]["default"] == doc["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
+    assert r["values"]["calibrated"] == cal["table8"]["passive/ideal"]["ours"]["a_rms"]["mean"]
+    assert r["values"]["default"] != r["values"]["calibrated"]  # different parameter sets, different runs
     r = rows["2-D SPS: PSD peak frequency"]
     assert r["paper"] == paper.TABLE6["2d"]["psd_peak_hz"].value
-    assert r["calibrated"] == cal["table6"]["models"]["2d"]["ours"]["psd_peak_hz"]["mean"]
+    assert r["values"]["calibrated"] == cal["table6"]["models"]["2d"]["ours"]["psd_peak_hz"]["mean"]
     assert sbs["held"]["calibrated"] == sum(o["holds"] for o in cal["orderings"].values())
     keys = {c["key"] for c in cal["calibration"]["changes"]}
     assert {c["key"] for c in sbs["changes"]["calibrated"]} == keys
@@ -255,3 +255,18 @@ def test_cli_reproduce_errors(capsys, tmp_path):
     assert cli_main(["reproduce", "--set", "seat.mas=90", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "seat.mas" in err and err.count("\n") == 1
+
+
+def test_side_by_side_keeps_the_papers_value_apart_from_a_profile_named_paper():
+    from compactor_ros.study.analysis import side_by_side
+
+    def comp(f):
+        return {"table6": {"models": {"3d": {"ours": {"psd_peak_hz": {"mean": f}}}}, "pairs": {}},
+                "table8": {}, "orderings": {}}
+
+    s = side_by_side([comp(1.5), comp(2.5)], ["default", "paper"],
+                     {"paper": {("3d", "passive", "psd_peak_hz")}})
+    r = next(r for r in s["rows"] if r["item"] == "3-D SPS: PSD peak frequency")
+    assert r["paper"] == paper.TABLE6["3d"]["psd_peak_hz"].value
+    assert r["values"] == {"default": 1.5, "paper": 2.5}
+    assert r["fitted_by"] == ["paper"]
