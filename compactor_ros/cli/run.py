@@ -2,12 +2,19 @@
 
 The resolved configuration is written once to a YAML file that every node loads through ``config_path``
 (one source of every number); ROS-level knobs come from ``config/graph.yaml``. Children inherit
-``os.environ`` unchanged (the ros-wheels bootstrap re-exec, spec/ros2.md §2) plus
+``os.environ`` unchanged (the ros-wheels bootstrap re-executes with its library path) plus
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a temporary ROS_LOG_DIR unless the user set them; the user's
 ROS_DOMAIN_ID is used as is. The plant's progress lines (sim time, real-time factor) go to stderr. When the
 plant is done the others are stopped by PID with SIGINT, every exit code is checked, and the comfort
-report of the metrics node is printed next to ``compactor analyze`` of the bag. Ctrl-C stops everything,
-leaves a finalised bag and exits 130.
+report of the metrics node is printed next to ``compactor analyze`` of the bag.
+
+Every other end is an orderly one too (:data:`EXIT_CODES`). SIGINT (Ctrl-C), SIGTERM (systemd, docker stop,
+CI timeouts) and SIGHUP (a closed terminal) are handled by the runner whatever disposition it inherited (a
+background job of a non-interactive shell starts with SIGINT ignored); the nodes run in their own sessions,
+so the runner stops them in order — plant first, recorder last, bag finalised — reports what was completed
+and exits 128 + the signal number. A node that dies mid-run (e.g. the recorder by SIGKILL) is named on one
+line, the others are stopped in the same order, and the run exits 1; the recorder's full chunks are on disk,
+so a truncated bag stays readable.
 """
 
 from __future__ import annotations
@@ -21,14 +28,17 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from compactor_ros.config import Config, load_config
+from compactor_ros.cli._args import add_config_args, load_cli_config
+from compactor_ros.config import Config
 from compactor_ros.errors import BagError, CompactorError, ConfigError
 
 __all__ = ["COMPARED", "GraphRun", "add_parser", "graph_params_file", "main", "run_graph"]
@@ -38,6 +48,17 @@ COMPARED = ("a_w", "vdv", "mtvv", "crest_factor", "a_rms", "seat_value", "psd_pe
 
 _NODES = ("recorder", "metrics", "controller", "plant")
 
+#: Exit codes of ``compactor run`` (also in its --help).
+EXIT_CODES = {
+    0: "the run completed and every node exited 0",
+    1: "a node failed or died mid-run (named on stderr); the others were stopped in order",
+    2: "bad option, config or bag path, or the plant exceeded --timeout",
+    128 + signal.SIGHUP: "stopped by SIGHUP (terminal closed); orderly stop, bag finalised, partial report",
+    128 + signal.SIGINT: "stopped by SIGINT (Ctrl-C); orderly stop, bag finalised, partial report",
+    128 + signal.SIGTERM: "stopped by SIGTERM; orderly stop, bag finalised, partial report",
+}
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``compactor run``."""
@@ -45,6 +66,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "run", help="run the ROS 2 node graph (plant, controller, metrics, recorder) and record a bag",
         description="Start the plant, controller, metrics and recorder nodes as separate processes on "
                     "simulated time, record an MCAP bag and print the ride-comfort report.",
+        epilog="SIGINT, SIGTERM and SIGHUP stop the graph in order (plant first, recorder last) with a "
+               "finalised bag and a report of what was completed.\nexit codes:\n"
+               + "\n".join(f"  {c:<4} {t}" for c, t in sorted(EXIT_CODES.items())),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--model", choices=["1d", "2d", "3d"], help="vehicle model (run.model)")
     p.add_argument("--seat", choices=["passive", "nss", "sac", "sac+nss"], help="seat suspension (run.seat)")
@@ -52,9 +77,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--warmup", type=float, metavar="S",
                    help="simulated, unrecorded warm-up [s] (run.warmup_s)")
     p.add_argument("--seed", type=int, metavar="N", help="terrain seed (run.seed)")
-    p.add_argument("--config", metavar="FILE", help="YAML file with parameter values")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any parameter (repeatable), e.g. --set seat.k_s=15000")
+    add_config_args(p)
     p.add_argument("--bag", metavar="DIR",
                    help="bag directory to create (default bags/<model>_<seat>_<time>)")
     p.add_argument("--params-file", metavar="FILE",
@@ -77,8 +100,32 @@ def graph_params_file() -> Path | None:
     return inst if inst.is_file() else None
 
 
+_PROFILE_CODE = """
+import cProfile, importlib, sys, time
+out, mod = sys.argv[1], sys.argv[2]
+sys.argv = [mod] + sys.argv[3:]
+main = importlib.import_module(mod).main
+p = cProfile.Profile(time.thread_time)
+code = 1
+try:
+    code = p.runcall(main)
+finally:
+    p.dump_stats(out)
+sys.exit(code)
+"""
+
+
 def _executable(name: str) -> list[str]:
-    """The node's console script next to this interpreter, else ``python -m``."""
+    """The node's console script next to this interpreter, else ``python -m``.
+
+    With COMPACTOR_PROFILE=DIR every node runs under cProfile on its main thread's CPU clock and writes
+    DIR/<node>.prof (benchmarks: where a node's per-step CPU goes; read it with ``python -m pstats``).
+    """
+    prof = os.environ.get("COMPACTOR_PROFILE")
+    if prof:
+        Path(prof).mkdir(parents=True, exist_ok=True)
+        return [sys.executable, "-c", _PROFILE_CODE, str(Path(prof) / f"{name}.prof"),
+                f"compactor_ros.nodes.{name}_node"]
     exe = Path(sys.executable).parent / name
     if exe.is_file() and os.access(exe, os.X_OK):
         return [str(exe)]
@@ -101,10 +148,13 @@ class GraphRun:
     interrupted: bool = False
     logs: dict[str, Path] = field(default_factory=dict)
     plant: dict[str, Any] | None = None  # the plant's summary: steps, wall_s, real_time_factor, misses
+    signal: int | None = None  # the stop signal (SIGINT/SIGTERM/SIGHUP) that interrupted the run
+    died: str | None = None  # the node that died mid-run (the others were then stopped)
+    bag_counts: dict[str, int] | None = None  # messages per topic in the finalised bag (metadata.yaml)
 
     @property
     def ok(self) -> bool:
-        return not self.interrupted and all(c == 0 for c in self.exit_codes.values())
+        return not self.interrupted and self.died is None and all(c == 0 for c in self.exit_codes.values())
 
 
 def _child_env(run_dir: Path) -> dict[str, str]:
@@ -125,9 +175,13 @@ def _child_setup(nice: int) -> None:
 
     Nodes run in their own sessions (``start_new_session``), so a terminal's Ctrl-C reaches only
     ``compactor run``, which then stops them in order (plant first, recorder last: nothing in flight is
-    lost). PR_SET_PDEATHSIG makes the kernel send SIGTERM to a node whose runner died (even by SIGKILL),
-    so no node outlives it.
+    lost). An ignored SIGINT/SIGTERM/SIGHUP would survive exec: the default disposition is restored, so
+    the runner's SIGINT stops a node even when the runner itself was started with SIGINT ignored.
+    PR_SET_PDEATHSIG makes the kernel send SIGTERM to a node whose runner died (even by SIGKILL), so no
+    node outlives it.
     """
+    for sig in _STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_DFL)
     if nice:
         os.nice(nice)
     try:
@@ -157,10 +211,80 @@ def _stop(procs: dict[str, subprocess.Popen[bytes]], names: list[str], grace: fl
                 pass
 
 
+class _StopSignals:
+    """SIGINT/SIGTERM/SIGHUP → remember the first one; the run loop then stops the graph in order.
+
+    Installed whatever the inherited disposition (``signal.signal`` also replaces SIG_IGN); only in the
+    main thread (elsewhere Ctrl-C still arrives as KeyboardInterrupt). Restored on exit.
+    """
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def _handle(self, signum: int, _frame: Any) -> None:
+        if self.received is None:
+            self.received = signum
+
+    def __enter__(self) -> _StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            for sig in _STOP_SIGNALS:
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old if old is not None else signal.SIG_DFL)
+
+
+def _tee(src: Any, log_fd: int, quiet: bool) -> threading.Thread:
+    """Copy a node's stderr pipe to its log file and (unless quiet) to the runner's stderr."""
+    def run() -> None:
+        for line in iter(src.readline, b""):
+            os.write(log_fd, line)
+            if not quiet:
+                try:
+                    sys.stderr.buffer.write(line)
+                    sys.stderr.flush()
+                except (OSError, ValueError):  # a closed terminal (SIGHUP): the log still has it
+                    quiet_box[0] = True
+        src.close()
+
+    quiet_box = [quiet]
+    th = threading.Thread(target=run, daemon=True)
+    th.start()
+    return th
+
+
+def _describe_exit(code: int | None) -> str:
+    if code is None:
+        return "still running"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+def bag_counts(bag: Path) -> dict[str, int] | None:
+    """Messages per topic from a finalised bag's metadata.yaml (None if there is none)."""
+    meta = bag / "metadata.yaml"
+    if not meta.is_file():
+        return None
+    try:
+        info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+        return {t["topic_metadata"]["name"]: int(t["message_count"])
+                for t in info["topics_with_message_count"]}
+    except (KeyError, TypeError, ValueError, yaml.YAMLError):
+        return None
+
+
 def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Path | None = None,
               executor: str | None = None, timeout: float | None = None, quiet: bool = False,
               keep_logs: bool = False, extra_args: dict[str, list[str]] | None = None,
-              analyze: bool = True, without: tuple[str, ...] = (), consumer_nice: int = 5) -> GraphRun:
+              analyze: bool = True, without: tuple[str, ...] = (), consumer_nice: int = 5,
+              on_start: Callable[[dict[str, int], Path], None] | None = None) -> GraphRun:
     """Run the four-node graph for ``cfg`` and record ``bag``.
 
     Parameters
@@ -188,6 +312,9 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
     consumer_nice
         Scheduling niceness added to metrics and recorder: on few cores the lock-step pair (plant,
         controller) gets the CPU first and the paced consumers catch up in the gaps (0 = off).
+    on_start
+        Called once every node is started, with ``{node: pid}`` and the run directory (benchmarks:
+        per-process CPU from /proc).
     """
     bag = Path(bag)
     if bag.exists():
@@ -226,52 +353,71 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
     files = []
     t0 = time.monotonic()
     interrupted = False
+    died: str | None = None
+    tees: list[threading.Thread] = []
+    stops = _StopSignals().__enter__()
     try:
         for n in names:
+            if stops.received is not None:
+                break
             logs[n] = run_dir / f"{n}.log"
             fh = open(logs[n], "wb")
             files.append(fh)
-            # the plant's progress lines (sim time, RTF) go straight to the user's stderr
-            err = None if (n == "plant" and not quiet) else fh
             nice = consumer_nice if n in ("metrics", "recorder") else 0
+            # every node's stdout and stderr go to its log; the plant's progress lines (sim time, RTF)
+            # also to the user's stderr
             procs[n] = subprocess.Popen(_executable(n) + common + per_node[n], env=env,
-                                        stdout=fh, stderr=err, stdin=subprocess.DEVNULL,
-                                        start_new_session=True,
+                                        stdout=fh, stderr=subprocess.PIPE if n == "plant" else fh,
+                                        stdin=subprocess.DEVNULL, start_new_session=True,
                                         preexec_fn=lambda k=nice: _child_setup(k))
-        plant = procs["plant"]
+            if getattr(procs[n], "stderr", None) is not None:
+                tees.append(_tee(procs[n].stderr, fh.fileno(), quiet))
+        if on_start is not None and stops.received is None:
+            on_start({n: p.pid for n, p in procs.items()}, run_dir)
+        plant = procs.get("plant")
         deadline = t0 + limit
         lost_controller = False
-        while plant.poll() is None:
-            dead = [n for n in names if n != "plant" and procs[n].poll() is not None]
+        while plant is not None and plant.poll() is None and stops.received is None:
+            # exit 0 = a node that ended on its own after the plant's finish (exit_on_finish, docs/graph.md)
+            dead = [n for n in names if n != "plant" and procs[n].poll() not in (None, 0)]
             if "controller" in dead:
-                # fault tolerance (issue 7): the plant applies its fallback after reply_timeout and the
-                # run completes; the controller's exit code is reported (run.ok is False)
+                # fault tolerance (docs/sensors.md): the plant applies its fallback after reply_timeout and
+                # the run completes; the controller's exit code is reported (run.ok is False)
                 if not lost_controller:
                     lost_controller = True
                     print(f"compactor run: controller exited with code {procs['controller'].returncode}; "
                           "the plant goes on with its fallback command", file=sys.stderr)
                 dead.remove("controller")
             if dead:
-                raise CompactorError(f"node {dead[0]} exited early with code {procs[dead[0]].returncode}"
-                                     f" (log: {logs[dead[0]]})")
+                died = dead[0]
+                print(f"compactor run: {died} died mid-run ({_describe_exit(procs[died].returncode)}); "
+                      "stopping the others in order (plant first)", file=sys.stderr)
+                break
             if time.monotonic() > deadline:
                 raise CompactorError(f"the plant did not finish within {limit:.0f} s wall time")
             time.sleep(0.05)
-        if plant.returncode == 0:
+        if plant is not None and plant.returncode == 0 and died is None:
             end = time.monotonic() + 15.0
             while ("metrics" in procs and not summary_file.exists() and time.monotonic() < end
-                   and procs["metrics"].poll() is None):
+                   and procs["metrics"].poll() is None and stops.received is None):
                 time.sleep(0.05)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         # plant first (it is the time master), then the consumers so they see everything
         order = ["plant", *[n for n in names if n not in ("plant", "recorder")], "recorder"]
-        for n in order:
-            if n in procs:
-                _stop(procs, [n])
-        for fh in files:
-            fh.close()
+        try:
+            for n in order:
+                if n in procs:
+                    _stop(procs, [n])
+        finally:
+            stops.__exit__()
+            for th in tees:
+                th.join(timeout=5.0)
+            for fh in files:
+                fh.close()
+    if stops.received is not None:
+        interrupted = True
     wall = time.monotonic() - t0
     codes = {n: p.returncode for n, p in procs.items()}
     plant_summary = None
@@ -289,11 +435,12 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
         logs["run_dir"] = run_dir
     else:
         bad = [n for n, c in codes.items() if c != 0]
-        if bad or interrupted:
+        if bad or interrupted or died:
             logs["run_dir"] = run_dir
         else:
             shutil.rmtree(run_dir, ignore_errors=True)
-    return GraphRun(bag, codes, summary, analysis, wall, interrupted, logs, plant_summary)
+    return GraphRun(bag, codes, summary, analysis, wall, interrupted, logs, plant_summary,
+                    signal=stops.received, died=died, bag_counts=bag_counts(bag))
 
 
 def _rel(a: Any, b: Any) -> float | None:
@@ -332,6 +479,12 @@ def _report(run: GraphRun, cfg: Config) -> str:
             return "n/a" if v is None else (f"{v:.6g}" if isinstance(v, float) else str(v))
         lines.append(f"  {k:<20} {f(row['metrics_node']):>14} {f(row['analyze']):>14} "
                      f"{'n/a' if row['diff_pct'] is None else format(row['diff_pct'], '.3f'):>8}")
+    if run.interrupted or run.died:
+        c = completed(run, cfg)
+        why = f"by {_signame(run.signal)}" if run.interrupted else f"{run.died} died"
+        done = (f"{c['recorded_steps']} of {c['of_steps']} recorded steps in the bag" if c["bag_finalised"]
+                else "bag not finalised")
+        lines.append(f"  stopped      {why}; {done}")
     lines.append(f"  bag          {run.bag}")
     if "run_dir" in run.logs:
         lines.append(f"  node logs    {run.logs['run_dir']}")
@@ -339,28 +492,70 @@ def _report(run: GraphRun, cfg: Config) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Entry of ``compactor run``; 0 ok, 1 a node failed, 130 interrupted (2 for user errors, via main)."""
-    from compactor_ros.cli.sim import build_overrides
+    """Entry of ``compactor run``; exit codes in :data:`EXIT_CODES` (2 for user errors, via the CLI main)."""
+    from compactor_ros.cli.sim import named_options
 
-    cfg = load_config(args.config, build_overrides(args))
+    cfg = load_cli_config(args, named_options(args))
     bag = Path(args.bag) if args.bag else _default_bag(cfg)
     if args.timeout is not None and not args.timeout > 0:
         raise ConfigError(f"--timeout must be > 0 s, got {args.timeout}")
     run = run_graph(cfg, bag, params_file=args.params_file, executor=args.executor, timeout=args.timeout,
                     keep_logs=args.keep_logs)
+    code = exit_code(run)
+    try:
+        if args.json:
+            print(json.dumps({"bag": str(run.bag), "exit_codes": run.exit_codes, "wall_s": run.wall_s,
+                              "plant": run.plant, "interrupted_by": _signame(run.signal),
+                              "died": run.died, "completed": completed(run, cfg), "exit_code": code,
+                              "metrics_node": run.summary, "analyze": run.analysis,
+                              "comparison": comparison(run)}, sort_keys=True, default=str))
+        else:
+            print(_report(run, cfg))
+        if run.interrupted:
+            print(f"compactor run: stopped by {_signame(run.signal) or 'KeyboardInterrupt'}; "
+                  f"{_completed_text(run, cfg)}", file=sys.stderr)
+        elif not run.ok:
+            bad = ", ".join(f"{n} ({_describe_exit(c)})" for n, c in run.exit_codes.items() if c != 0)
+            print(f"compactor run: node(s) failed: {bad or run.died}; {_completed_text(run, cfg)}; "
+                  f"logs in {run.logs.get('run_dir')}", file=sys.stderr)
+    except OSError:  # stdout/stderr gone (terminal closed by SIGHUP, closed pipe): the code still tells
+        pass
+    return code
+
+
+def _signame(sig: int | None) -> str | None:
+    return signal.Signals(sig).name if sig is not None else None
+
+
+def exit_code(run: GraphRun) -> int:
+    """:data:`EXIT_CODES` of a finished run: 128 + signal when stopped by one, 1 when a node failed."""
+    if run.signal is not None:
+        return 128 + int(run.signal)
     if run.interrupted:
-        print(f"compactor run: interrupted; bag {run.bag} finalised" if run.bag.exists()
-              else "compactor run: interrupted", file=sys.stderr)
         return 130
-    if args.json:
-        print(json.dumps({"bag": str(run.bag), "exit_codes": run.exit_codes, "wall_s": run.wall_s,
-                          "plant": run.plant,
-                          "metrics_node": run.summary, "analyze": run.analysis,
-                          "comparison": comparison(run)}, sort_keys=True, default=str))
+    return 0 if run.ok else 1
+
+
+def completed(run: GraphRun, cfg: Config) -> dict[str, Any]:
+    """What an ended run completed: recorded steps in the bag (of how many), metrics samples evaluated."""
+    n_record = round(float(cfg.run.duration_s) / float(cfg.run.dt_exchange))  # as nodes/_params.timing
+    counts = run.bag_counts
+    steps = min((counts.get(t, 0) for t in ("/seat/imu", "/cab_floor/imu")), default=0) if counts else None
+    return {"recorded_steps": steps, "of_steps": n_record, "bag_finalised": counts is not None,
+            "bag_messages": sum(counts.values()) if counts else None,
+            "metrics_samples": (run.summary or {}).get("samples"),
+            "metrics_complete": (run.summary or {}).get("complete")}
+
+
+def _completed_text(run: GraphRun, cfg: Config) -> str:
+    c = completed(run, cfg)
+    if c["bag_finalised"]:
+        bag = f"bag {run.bag} finalised: {c['recorded_steps']} of {c['of_steps']} recorded steps"
+    elif run.bag.exists():
+        bag = f"bag {run.bag} not finalised (truncated; readable up to its last full chunk)"
     else:
-        print(_report(run, cfg))
-    if not run.ok:
-        bad = ", ".join(f"{n} ({c})" for n, c in run.exit_codes.items() if c != 0)
-        print(f"compactor run: node(s) failed: {bad}; logs in {run.logs.get('run_dir')}", file=sys.stderr)
-        return 1
-    return 0
+        bag = "no bag written"
+    m = "" if c["metrics_samples"] is None else (
+        f", metrics summary of {c['metrics_samples']} samples"
+        + ("" if c["metrics_complete"] else " (incomplete)"))
+    return bag + m
