@@ -42,6 +42,7 @@ from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import explicit, wait_config
 from compactor_ros.nodes._typecheck import TopicTypeGuard
+from compactor_ros.nodes._watch import PlantWatch
 
 __all__ = ["ControllerNode", "main"]
 
@@ -106,12 +107,10 @@ class ControllerNode(cv.ImuCallbacks, Node):
                                               self._on_floor_raw if self.fast else self._on_floor,
                                               _qos.topic_qos("floor_imu", reliability=q), raw=self.fast),
                      "sensor_msgs/msg/Imu")]
-        status = self.create_subscription(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
-                                          v["topics.status"], self._on_status, _qos.topic_qos("status"))
-        self._status_sub = status
+        self._watch = PlantWatch(self, v["topics.status"], self._on_status, self._plant_gone)
+        status = self._watch.sub
         self.exit_code = 0
         self.done = False
-        self._plant_seen = self.from_plant
         # a wrong -r remapping: one error line, exit 2
         self._type_guard = TopicTypeGuard(self, [*subs, (status, "diagnostic_msgs/msg/DiagnosticArray")])
         self._init_inputs(v, subs)
@@ -121,8 +120,7 @@ class ControllerNode(cv.ImuCallbacks, Node):
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.finished = False
         self.cpu = CpuMeter()
-        if self.lockstep:  # a plant vanished mid-run: say so once and stop
-            self.create_timer(0.5, self._watch_plant, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._watch.active = self.lockstep  # lock-step: a plant that vanished mid-run stops the node
         mode = "lock-step with the plant" if self.lockstep else "live (wall clock from the stamps)"
         self.get_logger().info(f"{self.cfg.run.seat} controller, {mode}, deflection from "
                                f"{self.deflection_source}: {', '.join(s.topic_name for s, _ in subs)} "
@@ -263,22 +261,17 @@ class ControllerNode(cv.ImuCallbacks, Node):
         self.rules_pub.publish(cv.diagnostic_array(t_ns, "controller/rules", values,
                                                    message=f"{len(rules)} rules fired"))
 
-    def _watch_plant(self) -> None:
-        if self.finished or self.done:
-            return
-        if self._status_sub.get_publisher_count() > 0:
-            self._plant_seen = True
-        elif self._plant_seen:
-            self.get_logger().error(f"the plant is gone (no publisher on {self._status_sub.topic_name}) "
-                                    f"before its run finished (last sample t = {self._t_last / 1e9:.3f} s); "
-                                    "stopping")
-            self.exit_code, self.done = 1, True
+    def _plant_gone(self, reason: str) -> None:
+        self.get_logger().error(f"the plant is gone before its run finished ({reason}; last sample "
+                                f"t = {max(self._t_last, 0) / 1e9:.3f} s); stopping")
+        self.exit_code, self.done = 1, True
 
     def _on_status(self, msg: Any) -> None:
         _name, state, _values = cv.diagnostic_values(msg)
         if state == "running":
             self.cpu.start()
-            self._plant_seen = True
+        if state in ("interrupted", "finished"):
+            self._watch.active = False
         if state == "interrupted" and not self.finished:
             self.finished = True
             self.get_logger().warning("the plant was interrupted; stopping")

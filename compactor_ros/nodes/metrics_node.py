@@ -43,6 +43,7 @@ from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import CONFIG_QOS, config_from_text, explicit
 from compactor_ros.nodes._typecheck import TopicTypeGuard
+from compactor_ros.nodes._watch import PlantWatch
 
 __all__ = ["RUNNING_KEYS", "MetricsNode", "main"]
 
@@ -87,10 +88,9 @@ class MetricsNode(cv.ImuCallbacks, Node):
         self.cpu = CpuMeter()
         self.fault_log: list[str] = []
         self._finished_status = False
-        self._plant_seen = False
         da = "diagnostic_msgs/msg/DiagnosticArray"
-        self._status_sub = self.create_subscription(cv.MSG_CLASSES[da], v["topics.status"], self._on_status,
-                                                    _qos.topic_qos("status"))
+        self._watch = PlantWatch(self, v["topics.status"], self._on_status, self._plant_gone)
+        self._status_sub = self._watch.sub
         self.seat_topic = self.resolve_topic_name(v["topics.seat_imu"])
         self.floor_topic = self.resolve_topic_name(v["topics.floor_imu"])
         self.pub = self.create_publisher(cv.MSG_CLASSES[da], v["topics.metrics"], _qos.topic_qos("metrics"))
@@ -111,7 +111,6 @@ class MetricsNode(cv.ImuCallbacks, Node):
             self._decide_timer = self.create_timer(0.1, self._decide, clock=steady)
             self.get_logger().info(f"no config_path/overrides: lock-step with a plant's configuration on "
                                    f"{self._config_sub.topic_name}, or live on {self.seat_topic}")
-        self.create_timer(0.5, self._watch_plant, clock=steady)
 
     # --- which mode ----------------------------------------------------------------------------------
     def _on_config(self, msg: Any) -> None:
@@ -124,7 +123,6 @@ class MetricsNode(cv.ImuCallbacks, Node):
         if self._pending_config is not None:
             self.cfg = config_from_text(self._pending_config, self.cfg)
             self.timing = timing(self.cfg)
-            self._plant_seen = True
             self._setup("wall" if self.resample_hz > 0 else "lockstep")
             return
         plant = self._config_sub is not None and self._config_sub.get_publisher_count() > 0
@@ -295,7 +293,8 @@ class MetricsNode(cv.ImuCallbacks, Node):
         _name, state, _values = cv.diagnostic_values(msg)
         if state == "running":
             self.cpu.start()
-            self._plant_seen = True
+        if state in ("interrupted", "finished"):
+            self._watch.active = False
         if self.mode is None:
             return
         if state == "interrupted" and not self._finished_status:
@@ -312,17 +311,14 @@ class MetricsNode(cv.ImuCallbacks, Node):
                 return
             self._advance()
 
-    def _watch_plant(self) -> None:
-        if self._finished_status or self.done or self.mode is None:
+    def _plant_gone(self, reason: str) -> None:
+        if self._finished_status or self.mode is None:
             return
-        if self._status_sub.get_publisher_count() > 0:
-            self._plant_seen = True
-        elif self._plant_seen:
-            self.get_logger().error(f"the plant is gone (no publisher on {self._status_sub.topic_name}) "
-                                    "before its run finished; final summary of what arrived, stopping")
-            self._finished_status = True
-            self._finalise(complete=False)
-            self.exit_code, self.done = 1, True
+        self.get_logger().error(f"the plant is gone before its run finished ({reason}); final summary of "
+                                "what arrived, stopping")
+        self._finished_status = True
+        self._finalise(complete=False)
+        self.exit_code, self.done = 1, True
 
     def _on_trigger(self, _request: Any, response: Any) -> Any:
         """~/summary (std_srvs/Trigger): the summary so far (also written to summary_path)."""

@@ -34,6 +34,7 @@ from compactor_ros.nodes import _qos, signal_exit_code, spin_main, stop_signal
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import CONFIG_QOS, config_text
 from compactor_ros.nodes._typecheck import TopicTypeGuard
+from compactor_ros.nodes._watch import status_pub_qos
 
 __all__ = ["LISTENERS", "PlantNode", "main"]
 
@@ -81,8 +82,9 @@ class PlantNode(Node):
                                                _qos.topic_qos("floor_imu")),
             "suspension": self.create_publisher(cv.MSG_CLASSES["sensor_msgs/msg/JointState"],
                                                 t["topics.suspension"], _qos.topic_qos("suspension")),
+            # liveliness with a short lease: consumers notice a killed plant at once (nodes/_watch.py)
             "status": self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
-                                            t["topics.status"], _qos.topic_qos("status")),
+                                            t["topics.status"], status_pub_qos()),
         }
         var = float(v["imu_noise_variance"])
         self._seat_msg = cv.ImuPublisherMsg("seat", var)
@@ -119,6 +121,7 @@ class PlantNode(Node):
         self._last_warn = -1e9
         self.exit_code = 0
         self.done = False
+        self._controller_gone = False
 
     # --- callbacks ---------------------------------------------------------------------------------
     def _on_command(self, msg: Any) -> None:
@@ -231,8 +234,11 @@ class PlantNode(Node):
             if self._cmd is None:
                 self.misses += 1
                 u = last_u if self.params["fallback"] == "hold" else 0.0
-                self._warn(f"no controller on {self._cmd_sub.topic_name}; applying {self.params['fallback']} "
-                           f"(u = {u:g} N) from t = {t_ns / 1e9:.3f} s, {self.misses} missed so far")
+                if not self._controller_gone:  # said once, not once per throttle period
+                    self._controller_gone = True
+                    self.get_logger().error(
+                        f"the controller is gone (no publisher on {self._cmd_sub.topic_name}); applying "
+                        f"{self.params['fallback']} (u = {u:g} N) from t = {t_ns / 1e9:.3f} s to the end")
                 return u
         while self._cmd is None:
             if stop_signal() or self.done:

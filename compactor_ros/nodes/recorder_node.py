@@ -29,6 +29,7 @@ from compactor_ros.nodes._convert import ACK_NONE_NS, MSG_CLASSES, ack_msg, diag
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import explicit, wait_config
 from compactor_ros.nodes._typecheck import TopicTypeGuard
+from compactor_ros.nodes._watch import PlantWatch
 
 __all__ = ["RecorderNode", "main"]
 
@@ -86,11 +87,7 @@ class RecorderNode(Node):
             self._names[k] = sub.topic_name  # after remapping
             self.bag.add_topic(sub.topic_name, spec.msgtype, spec.qos)
             self._subs.append((sub, spec.msgtype))
-        self._status_sub = self.create_subscription(MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
-                                                    v["topics.status"], self._on_status,
-                                                    _qos.topic_qos("status"))
-        self._plant_seen = not explicit(v)  # the plant's configuration came in
-        self.create_timer(0.5, self._watch_plant, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._watch = PlantWatch(self, v["topics.status"], self._on_status, self._plant_gone)
         self.exit_code = 0
         self._type_guard = TopicTypeGuard(self, self._subs)  # a wrong -r remapping: one line, exit 2
         self._ack(ACK_NONE_NS)  # ready
@@ -122,7 +119,8 @@ class RecorderNode(Node):
 
     def _on_status(self, msg: Any) -> None:
         _name, state, _values = diagnostic_values(msg)
-        self._plant_seen = True
+        if state in ("finished", "interrupted"):
+            self._watch.active = False
         if state in ("finished", "interrupted") and self.exit_on_finish and self._end_timer is None:
             if state == "interrupted":
                 self.get_logger().warning("the plant was interrupted; closing the bag")
@@ -134,15 +132,11 @@ class RecorderNode(Node):
         self._end_timer.cancel()
         self.done = True
 
-    def _watch_plant(self) -> None:
+    def _plant_gone(self, reason: str) -> None:
         if self._end_timer is not None or self.done:
             return
-        if self._status_sub.get_publisher_count() > 0:
-            self._plant_seen = True
-        elif self._plant_seen:
-            self.get_logger().error(f"the plant is gone (no publisher on {self._status_sub.topic_name}) "
-                                    "before its run finished; closing the bag")
-            self.exit_code, self.done = 1, True
+        self.get_logger().error(f"the plant is gone before its run finished ({reason}); closing the bag")
+        self.exit_code, self.done = 1, True
 
     def _maybe_ack(self) -> None:
         if not self._last:

@@ -72,3 +72,35 @@ def test_plant_sigint_free_running_exits_130(tmp_path: Path) -> None:
         _clean(p)
     finally:
         p.stop()
+
+
+def test_plant_killed_mid_run_consumers_say_so_and_stop(tmp_path: Path) -> None:
+    """SIGKILL of the plant (no last status): each consumer says so on one line within seconds (the plant's
+    status liveliness lapses), finalises what it has and exits 1."""
+    summary, bag = tmp_path / "metrics.json", tmp_path / "bag"
+    procs = {"metrics": NodeProc("metrics", ["--ros-args", "-p", f"summary_path:={summary}"], tmp_path),
+             "controller": NodeProc("controller", [], tmp_path),
+             "recorder": NodeProc("recorder", ["--ros-args", "-p", f"bag_path:={bag}"], tmp_path)}
+    try:
+        for p in procs.values():
+            assert p.wait_for_line("/run/config", 60.0), p.stderr
+        procs["plant"] = plant = NodeProc("plant", [
+            "--ros-args", "-p", "model:=1d", "-p", "seat:=sac", "-p", "duration_s:=120.0",
+            "-p", "warmup_s:=0.0", "-p", "progress_period:=0.0"], tmp_path)
+        assert plant.wait_for_line("running 1d / sac", 90.0), plant.stderr
+        assert procs["metrics"].wait_for_line("lock-step", 30.0)
+        plant.signal(signal.SIGKILL)
+        codes = {n: p.wait(15.0) for n, p in procs.items()}
+        err = {n: p.stderr for n, p in procs.items()}
+        assert codes == {"metrics": 1, "controller": 1, "recorder": 1, "plant": -signal.SIGKILL}, err
+        for n, p in procs.items():
+            if n == "plant":
+                continue
+            _clean(p)
+            gone = [ln for ln in p.stderr.splitlines() if "the plant is gone" in ln]
+            assert len(gone) == 1, p.stderr
+    finally:
+        for p in procs.values():
+            p.stop()
+    assert json.loads(summary.read_text())["complete"] is False
+    assert (bag / "metadata.yaml").is_file()
