@@ -1,7 +1,7 @@
 """The one table of ROS-level node parameters (rates, QoS depth, timeouts, topic names, config path).
 
 Model, controller and evaluation numbers are *not* here: every node receives ``config_path`` (+ ``overrides``)
-and calls :func:`compactor_ros.config.load_config` (spec/ros2.md §5, single source of truth). Each entry is
+and calls :func:`compactor_ros.config.load_config` (single source of truth, docs/parameters.md). Each entry is
 declared with a typed default and a ``ParameterDescriptor`` (description, read-only, range); the same
 validator serves declaration and the on-set callback, so a bad ``-p`` or params-file value is rejected
 with a one-line reason naming the parameter.
