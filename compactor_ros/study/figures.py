@@ -15,21 +15,21 @@ from compactor_ros.study.cases import MODEL_LABEL, SEAT_LABEL, Case
 
 __all__ = ["figures"]
 
+
 def figures(out: Path, comp: dict[str, Any], cases: Sequence[Case], results: Sequence[dict[str, Any]]
-             ) -> dict[str, str]:
+            ) -> dict[str, str]:
+    """Write the reproduction's PNGs under ``out``; returns name → path."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from compactor_ros.plots import save as save_png
+
     figs: dict[str, str] = {}
 
     def save(fig: Any, name: str) -> None:
-        fig.tight_layout()
-        path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        figs[name] = str(path)
+        figs[name] = str(save_png(fig, out / f"{name}.png"))
 
     imp = paper.implied_aws()
     t6 = comp["table6"]["models"]
