@@ -15,6 +15,9 @@ are identical to the last bit (test/unit/test_dsp.py checks each against scipy):
 
 from __future__ import annotations
 
+import sys
+from typing import Any
+
 import numpy as np
 
 __all__ = ["bilinear", "exp_smooth", "hann", "next_fast_len_real", "welch_density"]
@@ -75,13 +78,47 @@ def welch_density(x: np.ndarray, fs: float, nperseg: int, noverlap: int) -> np.n
 
 
 def exp_smooth(x: np.ndarray, gain: float, alpha: float) -> np.ndarray:
-    """y[n] = alpha·y[n−1] + gain·x[n] from y[−1] = 0 (a first-order IIR filter started from rest)."""
-    out = np.empty(len(x))
+    """y[n] = alpha·y[n−1] + gain·x[n] from y[−1] = 0 (a first-order IIR filter started from rest).
+
+    A Python loop (about 0.3 µs a sample); when numba is already loaded in the process (every simulation
+    run) a long record goes through the same loop compiled, with the same result to the last bit.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.size >= _COMPILED_FROM and "numba" in sys.modules:
+        return _compiled_exp_smooth()(x, float(gain), float(alpha))
+    return _exp_smooth(x, float(gain), float(alpha))
+
+
+#: record length from which the compiled loop pays for loading it from numba's cache
+_COMPILED_FROM = 50_000
+_COMPILED: list[Any] = []
+
+
+def _exp_smooth(x: np.ndarray, gain: float, alpha: float) -> np.ndarray:
+    out = []
+    append = out.append
     y = 0.0
-    for i, v in enumerate(np.asarray(x, dtype=float).tolist()):
+    for v in x.tolist():
         y = alpha * y + gain * v
+        append(y)
+    return np.array(out, dtype=float)
+
+
+def _exp_smooth_loop(x, gain, alpha):  # numba source of the compiled path (same arithmetic as above)
+    out = np.empty(x.size)
+    y = 0.0
+    for i in range(x.size):
+        y = alpha * y + gain * x[i]
         out[i] = y
     return out
+
+
+def _compiled_exp_smooth() -> Any:  # the numba dispatcher
+    if not _COMPILED:
+        from numba import njit
+
+        _COMPILED.append(njit(cache=True, nogil=True)(_exp_smooth_loop))
+    return _COMPILED[0]
 
 
 def bilinear(b: np.ndarray, a: np.ndarray, fs: float) -> tuple[np.ndarray, np.ndarray]:

@@ -15,7 +15,7 @@ from compactor_ros.comfort.weightings import PARAMETERS, weighting
 
 
 def test_next_fast_len_real_equals_scipy() -> None:
-    ns = list(range(1, 5000)) + [10_007, 65_537, 100_001, 610_000, 1_234_567, 2**20 + 1]
+    ns = [*range(1, 5000), 10_007, 65_537, 100_001, 610_000, 1_234_567, 2**20 + 1]
     got = [dsp.next_fast_len_real(n) for n in ns]
     want = [sfft.next_fast_len(n, real=True) for n in ns]
     assert got == want
@@ -41,19 +41,23 @@ def test_welch_density_equals_scipy_welch(n: int, nperseg: int, noverlap: int, f
 
 
 def test_exp_smooth_equals_scipy_lfilter() -> None:
-    sq = np.random.default_rng(3).standard_normal(20_000) ** 2
+    """Both paths (the Python loop and the compiled loop used when numba is loaded) to the last bit."""
+    sq = np.random.default_rng(3).standard_normal(dsp._COMPILED_FROM + 10) ** 2
     for fs, tau in ((1000.0, 1.0), (500.0, 0.125), (2000.0, 8.0)):
         dt = 1.0 / fs
         alpha = np.exp(-dt / tau)
         want = signal.lfilter([dt / tau], [1.0, -alpha], sq)
-        assert np.array_equal(dsp.exp_smooth(sq, dt / tau, alpha), want)
+        assert np.array_equal(dsp._exp_smooth(sq, dt / tau, float(alpha)), want)
+        assert np.array_equal(dsp._compiled_exp_smooth()(sq, dt / tau, float(alpha)), want)
+        assert np.array_equal(dsp.exp_smooth(sq[:1000], dt / tau, alpha), want[:1000])
 
 
 def _stages() -> list:
     out = []
     for name in PARAMETERS:
         out.extend(weighting(name).stages())
-    return out + [HighPass(0.4), LowPass(100.0), AVTransition(12.5, 12.5, 0.63), UpwardStep(2.37, 0.91, 3.35, 0.91)]
+    return [*out, HighPass(0.4), LowPass(100.0), AVTransition(12.5, 12.5, 0.63),
+            UpwardStep(2.37, 0.91, 3.35, 0.91)]
 
 
 @pytest.mark.parametrize("fs", [200.0, 1000.0, 1234.5, 48_000.0])
