@@ -6,9 +6,9 @@ fused in-process loop (:mod:`compactor_ros.sim._fused`) calls the **same** compi
 plant's whole-run kernel, so both paths perform the same floating-point operations in the same order and
 give bit-identical commands (the ROS node graph calls ``SeatController.update`` per step).
 
-The element laws are the compiled functions of their own modules, called here:
-``_gains_jit`` of :class:`~compactor_ros.control.fuzzy.FuzzyGainScheduler` (Mamdani, exact centroid, §3.2
-Tables 2-3) and the semi-active damper of control/actuator.py (``semi_active_force``, ``damper_clipped``,
+The element laws are the compiled functions of their own modules, called here: ``_gains_jit`` of
+:class:`~compactor_ros.control.fuzzy.FuzzyGainScheduler` (Mamdani, exact centroid, paper §3.2, Tables 2-3)
+and the semi-active damper of control/actuator.py (``semi_active_force``, ``damper_clipped``,
 ``lagged_damper_force``). The state updates are those of the
 reference classes, written out on the state array: eq. 21 gains, :class:`~compactor_ros.control.pid.PID`
 (eq. 19, trapezoidal clamped integral, conditional integration) and
@@ -86,7 +86,7 @@ def update(t, e, ec, seat_vel, cp, cs, cons, centres):
     c_s = cp[CP_CS]
     fuzzy = cp[CP_FUZZY] != 0.0
     if fuzzy:
-        # fuzzy gain factors (§3.2) and PID gains (eq. 21)
+        # fuzzy gain factors (paper §3.2) and PID gains (eq. 21)
         Kp, Ki, Kd = _gains_jit(e, ec, cp[CP_INV_E], cp[CP_INV_EC], cons, centres)
         kp = cp[CP_KP_MIN] + cp[CP_KP_SPAN] * Kp
         ki = cp[CP_KI_MIN] + cp[CP_KI_SPAN] * Ki
