@@ -23,8 +23,10 @@ CASES = {
     "3d passive (base)": {"run.model": "3d", "run.seat": "passive"},
     "3d passive, drum hop": {"run.model": "3d", "run.seat": "passive", "soil.drum.k_es": 12.5e6 * _STIFF,
                              "soil.drum.k_ps": 6.44e6 * _STIFF},
+    # Table 7's soft seat on the series wheel-ground reading (rear bounce on the seat's resonance): it hits
     "3d passive, end-stops": {"run.model": "3d", "run.seat": "passive", "seat.passive.k_s": 5800.0,
-                              "seat.passive.c_s": 120.0, "seat.end_stop.clearance": 0.05},
+                              "seat.passive.c_s": 120.0, "seat.end_stop.clearance": 0.05,
+                              "soil.wheel.contact": "series"},
     "3d sac+nss (fused)": {"run.model": "3d", "run.seat": "sac+nss"},
     "1d passive": {"run.model": "1d", "run.seat": "passive"},
 }
@@ -43,11 +45,11 @@ def main() -> None:
     ap.add_argument("--substeps", default="1,2,3,5,10")
     ap.add_argument("--ref", type=int, default=100)
     ap.add_argument("--config", default=None, help="base config file (default config/compactor.yaml)")
-    ap.add_argument("--cases", default=None, help="comma-separated subset of case names (prefix match)")
+    ap.add_argument("--cases", default=None, help="';'-separated subset of case names (prefix match)")
     a = ap.parse_args()
     subs = [int(s) for s in a.substeps.split(",")]
-    names = list(CASES) if a.cases is None else [n for n in CASES for p in a.cases.split(",")
-                                                   if n.startswith(p)]
+    names = list(CASES) if a.cases is None else [n for n in CASES
+                                                   if any(n.startswith(p) for p in a.cases.split(";"))]
     print(f"duration {a.duration} s + 5 s warm-up, seed 0, reference substeps {a.ref} (dt "
           f"{1e-3 / a.ref:.0e} s); errors relative to the reference [%], f_peak difference [Hz]")
     for name in names:

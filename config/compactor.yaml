@@ -15,7 +15,7 @@ run:
   duration_s: {value: 60.0, unit: s, tag: run, limits: [1.0, 3600.0], why: "recorded interval; T >= 60 s gives 11 Welch averages (docs/comfort.md, Welch PSD)"}
   warmup_s: {value: 10.0, unit: s, tag: estimate, limits: [0.0, 600.0], why: "simulated before the recorded interval and left out of every output (docs/model.md (integrator and exchange timing))"}
   dt_exchange: {value: 0.001, unit: s, tag: run, limits: [0.0001, 0.01], why: "control/exchange period (1 kHz lock-step, docs/graph.md (lock-step timing))"}
-  substeps: {value: 1, tag: run, limits: [1, 100], why: "RK4 substeps per exchange, dt = dt_exchange/substeps, chosen by measured accuracy (benchmarks/step_accuracy.py): at 1 (dt 1 ms) a_rms, a_w and the PSD peak of the base case, of a seat hitting its end-stops and of the fused SAC+NSS loop differ from a 1e-5 s reference by < 0.03 %; stiffer soils are refused with the needed value (stability check), and a hopping drum is event-limited (4-23 % at any dt from 0.33 ms to 0.02 ms) (docs/model.md, integrator and exchange timing)"}
+  substeps: {value: 1, tag: run, limits: [1, 100], why: "RK4 substeps per exchange, dt = dt_exchange/substeps, chosen by measured accuracy (benchmarks/step_accuracy.py): at 1 (dt 1 ms) a_rms, a_w and the PSD peak of the base case, of a seat hitting its end-stops and of the fused SAC+NSS loop differ from a 1e-5 s reference by < 0.03 %; stiffer soils are refused with the needed value (stability check), and a hopping drum is event-limited (2-37 % at dt 0.2 and 0.1 ms, not converging) (docs/model.md, integrator and exchange timing)"}
   seed: {value: 0, tag: run, limits: [0, 4294967295], why: "terrain seed; a run is fully defined by config + seed"}
 
 operation:
