@@ -226,8 +226,8 @@ def _rig_loop(seat: str, use_estimate: bool, T: float = 30.0, seed: int = 0):
     held between sensor samples; the controller is reset after the recovery.
     """
     from compactor_ros.model.plant import Plant
-    from compactor_ros.sensing.inputs import SeatInputs
     from compactor_ros.sensing.faults import MonitorLimits
+    from compactor_ros.sensing.inputs import SeatInputs
     from compactor_ros.sim.loop import make_seat_controller
 
     cfg = load_config(overrides=["run.model=1d", f"run.seat={seat}", f"run.duration_s={T}", "run.warmup_s=0"])
@@ -287,8 +287,8 @@ def test_closed_loop_on_real_sensor_stream_stays_bounded():
 
 
 def test_seat_inputs_sensor_mode_fault_episode():
-    from compactor_ros.sensing.inputs import SeatInputs
     from compactor_ros.sensing.faults import MonitorLimits
+    from compactor_ros.sensing.inputs import SeatInputs
 
     inputs = SeatInputs(MonitorLimits(stale_after_s=0.05, saturation=1.0, stuck_n=0, recover_after_n=5))
     got, events = [], []
@@ -314,8 +314,8 @@ def test_seat_inputs_estimate_mode_stale_floor():
     (Bridging the gap is no option: a double integrator that misses 0.2 s of a 1.5 Hz motion carries a
     velocity error that decays only with 2/ω_c; the estimator restarts after ``max_gap_s`` instead.)
     """
-    from compactor_ros.sensing.inputs import SeatInputs
     from compactor_ros.sensing.faults import FaultKind, MonitorLimits
+    from compactor_ros.sensing.inputs import SeatInputs
 
     g, f, E = 9.81, 1.5, 0.005
     w = 2 * np.pi * f
