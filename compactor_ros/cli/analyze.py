@@ -268,7 +268,9 @@ def main(args: argparse.Namespace) -> int:
     for r in recs:
         r.pop("_arrays", None)
     if args.json:
-        json.dump(recs, sys.stdout, indent=2, allow_nan=False)
+        from compactor_ros.jsonutil import json_safe
+
+        json.dump(json_safe(recs), sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
     else:
         print("\n\n".join(_table(r) for r in recs))
