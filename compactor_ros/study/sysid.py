@@ -91,6 +91,7 @@ def rig_config(cfg: Config, rec: Recording, *, seat: str, warmup_s: float) -> Co
     """The rig run that replays the recorded floor: its duration is the common span minus the margins."""
     span = float(min(rec.t_floor[-1], rec.t_seat[-1]))
     dt = float(cfg.get("run.dt_exchange"))
+    warmup_s = round(warmup_s / dt) * dt  # whole exchange periods
     dur = math.floor((span - warmup_s - _PLANT_TAIL_S) / dt - 1) * dt
     if dur < 10 * dt:
         raise ConfigError(

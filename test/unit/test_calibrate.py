@@ -426,3 +426,18 @@ def test_linear_seat_prediction_equals_the_analytic_rig_response():
     assert r["a_rms"] == pytest.approx(exact, rel=0.03)  # the simulated seat
     assert r["linear_a_rms"] == pytest.approx(exact, rel=0.03)  # the PSD-based linear prediction
     assert r["floor_psd_peak_hz"] == pytest.approx(f0, abs=0.05)
+
+
+def test_bag_mode_nss_seat_reports_a_parameter_the_record_does_not_inform(tmp_path, capsys):
+    cfg = load_config()
+    bag = tmp_path / "short"
+    # 12 s: the default warm-up (a third of the record) is not a whole number of exchange periods
+    _synthetic_bag(bag, 12500.0, 520.0, float(cfg.get("seat.mass")), float(cfg.get("gravity")), duration=12.0)
+    rc = cli_main(["calibrate", "--bag", str(bag), "--seat", "nss", "--params",
+                   "seat.friction.force,seat.end_stop.clearance", "--maxiter", "0", "--workers", "1",
+                   "--no-report", "--no-progress", "--json"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["seat"] == "nss" and res["residual"]["cost"] < res["residual"]["cost_initial"]
+    # the seat never reaches its end-stops here: their clearance has no effect and is reported so
+    assert res["identifiability"]["identifiable"]["seat.end_stop.clearance"] is False
