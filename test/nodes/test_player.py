@@ -472,21 +472,30 @@ def test_playback_into_metrics_node_matches_analyze(ctx, tmp_path, capsys):
     node = metrics_node.MetricsNode(context=ctx, parameter_overrides=[
         Parameter("overrides", value=ov), Parameter("topics.seat_imu", value="/parity/seat/imu"),
         Parameter("topics.floor_imu", value="/parity/cab_floor/imu")])
-    # real time: 2 kHz of messages into one Python callback queue on a shared 2-core machine
+    # Paced by the consumer: the player's clock is advanced 1 ms of bag time per loop turn and the turn
+    # spins the callbacks, so a slow (loaded) machine cannot fall behind the reliable KEEP_LAST depth and
+    # lose samples; the player's wall-clock timing is tested above.
     player = BagPlayer(PlayOptions(bag=str(p), rate=1.0), context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     ex.add_node(player)
-    deadline = time.monotonic() + 30.0
-    while not all(pub.get_subscription_count() > 0 for pub in player._pubs.values()):
+    deadline = time.monotonic() + 120.0
+    # both ends matched (the reader side may match later than the writer side)
+    played = {pub.topic_name for pub in player._pubs.values()}
+    imu_subs = [sb for sb in node.subscriptions if sb.topic_name in played]
+    assert len(imu_subs) == 2
+    while not (all(pub.get_subscription_count() > 0 for pub in player._pubs.values())
+               and all(sb.get_publisher_count() > 0 for sb in imu_subs)):
         assert time.monotonic() < deadline, "metrics node never matched"
         ex.spin_once(timeout_sec=0.01)
-    done = False
+    done, t_play = False, 0.0
     while time.monotonic() < deadline:
         if not done:
-            wait = player.poll(time.monotonic())
-            done = wait is None
-        ex.spin_once(timeout_sec=min(wait or 0.0, 0.005))
+            done = player.poll(t_play) is None
+            t_play += 1e-3
+        ex.spin_once(timeout_sec=0.005)
+        for _ in range(3):
+            ex.spin_once(timeout_sec=0.0)
         if done and node.acc.samples >= res.t.size:
             break
     node.finish()
