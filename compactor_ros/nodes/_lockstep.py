@@ -1,0 +1,256 @@
+"""Per-step hot path of the lock-step graph: pre-serialised step messages and the batched consumer feed.
+
+Every delivered DDS sample costs the reader ~50 µs and the writer ~25 µs of CPU in rclpy (measured with
+``benchmarks/bench_graph.py``); the numerics of a step cost ~40 µs. Two things therefore keep the graph near
+a bare two-process ping-pong (docs/graph.md, "Throughput"):
+
+* :class:`ImuCdr`, :class:`JointStateCdr`, :class:`ClockCdr` — the plant's and the controller's per-step
+  messages as byte templates: only the stamp and the values are packed into a pre-built buffer
+  (``struct.pack_into``), byte-identical to ``bag.cdr.cdr_imu`` / ``cdr_joint_state`` / ``cdr_clock``.
+* :class:`StepBatch` / :func:`unpack_steps` — the batched feed ``topics.steps``: every ``step_batch`` steps
+  the plant publishes one raw ``std_msgs/msg/UInt8MultiArray`` carrying the exact serialized bytes of that
+  span's /clock, /seat/suspension, /cab_floor/imu, /seat/imu and of the /seat/command replies it received.
+  Consumers that only record or evaluate (recorder, metrics in lock-step) take the step messages from it:
+  one delivery per batch instead of one per message, the same bytes and stamps as on the per-step topics
+  (which stay published for anyone else), so the bag and the comfort numbers do not change.
+
+Batch payload (inside the UInt8MultiArray's ``data``): records ``[u8 key index][u32 length][bytes]``, in the
+order the plant sent or received them; key index = position in :data:`STEP_KEYS`.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+__all__ = ["BATCH_LISTENERS", "BATCH_MSGTYPE", "STEP_KEYS", "ClockCdr", "ImuCdr", "JointStateCdr",
+           "PlantFeed", "StepBatch", "subscribe_steps", "unpack_steps"]
+
+#: Logical topic keys (bag/schema.py) a batch may carry, by record index.
+STEP_KEYS = ("clock", "suspension", "floor_imu", "seat_imu", "command")
+BATCH_MSGTYPE = "std_msgs/msg/UInt8MultiArray"
+#: Plant topics a consumer on the batched feed subscribes (the plant waits for these matches at start).
+BATCH_LISTENERS = ("steps", "status")
+
+_ENCAP = b"\x00\x01\x00\x00"  # CDR little endian
+_STAMP = struct.Struct("<iI")
+_REC = struct.Struct("<BI")
+_U32 = struct.Struct("<I")
+# UInt8MultiArray: layout.dim (empty sequence), layout.data_offset, data (sequence<uint8>)
+_BATCH_HEAD = struct.Struct("<III")
+_BATCH_DATA = 4 + _BATCH_HEAD.size
+
+
+def _align(off: int, n: int) -> int:
+    return off + (-(off - 4)) % n
+
+
+def _string(buf: bytearray, s: str) -> None:
+    b = s.encode()
+    buf += b"\x00" * ((-(len(buf) - 4)) % 4)
+    buf += _U32.pack(len(b) + 1) + b + b"\x00"
+
+
+class ClockCdr:
+    """rosgraph_msgs/msg/Clock bytes for a stamp (== ``cdr_clock``)."""
+
+    __slots__ = ("_buf",)
+
+    def __init__(self) -> None:
+        self._buf = bytearray(_ENCAP + bytes(8))
+
+    def pack(self, t_ns: int) -> bytes:
+        _STAMP.pack_into(self._buf, 4, *divmod(t_ns, 1_000_000_000))
+        return bytes(self._buf)
+
+
+class ImuCdr:
+    """sensor_msgs/msg/Imu bytes of one frame with only linear_acceleration.z set (== ``cdr_imu``)."""
+
+    __slots__ = ("_buf", "_z")
+
+    def __init__(self, frame_id: str, acc_covariance: Sequence[float] | None = None) -> None:
+        from compactor_ros.bag.cdr import cdr_imu
+
+        tmpl = bytearray(cdr_imu(0, frame_id, 0.0, acc_covariance))
+        n = _U32.unpack_from(tmpl, 12)[0]
+        # orientation 4, its covariance 9, angular_velocity 3, its covariance 9, linear_acceleration x, y
+        self._z = _align(16 + n, 8) + 8 * 27
+        self._buf = tmpl
+
+    def pack(self, t_ns: int, acc_z: float) -> bytes:
+        buf = self._buf
+        _STAMP.pack_into(buf, 4, *divmod(t_ns, 1_000_000_000))
+        struct.pack_into("<d", buf, self._z, acc_z)
+        return bytes(buf)
+
+
+class JointStateCdr:
+    """sensor_msgs/msg/JointState bytes for fixed joint names and sequence lengths (== ``cdr_joint_state``
+    with an empty frame_id)."""
+
+    __slots__ = ("_buf", "_fmt", "_off")
+
+    def __init__(self, names: Sequence[str], n_position: int, n_velocity: int, n_effort: int) -> None:
+        buf = bytearray(_ENCAP + bytes(8))
+        _string(buf, "")
+        buf += b"\x00" * ((-(len(buf) - 4)) % 4)
+        buf += _U32.pack(len(names))
+        for s in names:
+            _string(buf, s)
+        offs, counts = [], (n_position, n_velocity, n_effort)
+        for n in counts:
+            buf += b"\x00" * ((-(len(buf) - 4)) % 4)
+            buf += _U32.pack(n)
+            if n:
+                buf += b"\x00" * ((-(len(buf) - 4)) % 8)
+            offs.append(len(buf))
+            buf += bytes(8 * n)
+        self._buf = buf
+        self._off = [(o, struct.Struct(f"<{n}d")) for o, n in zip(offs, counts, strict=True) if n]
+        self._fmt = counts
+
+    def pack(self, t_ns: int, *values: Sequence[float]) -> bytes:
+        """``pack(t_ns, *sequences)``: the non-empty ones of (position, velocity, effort), in that order,
+        with the lengths given at construction."""
+        buf = self._buf
+        _STAMP.pack_into(buf, 4, *divmod(t_ns, 1_000_000_000))
+        for (off, st), vals in zip(self._off, values, strict=True):
+            st.pack_into(buf, off, *vals)
+        return bytes(buf)
+
+
+class StepBatch:
+    """The plant's side of the batched feed: collect step messages, publish them as one raw sample."""
+
+    __slots__ = ("_parts", "every", "n", "pub", "steps")
+
+    def __init__(self, pub: Any, every: int) -> None:
+        self.pub, self.every = pub, int(every)
+        self._parts: list[bytes] = []
+        self.n = 0       # records in the pending batch
+        self.steps = 0   # steps since the last flush
+
+    def add(self, key: int, data: bytes) -> None:
+        """Queue the serialized message ``data`` of ``STEP_KEYS[key]``."""
+        self._parts.append(_REC.pack(key, len(data)))
+        self._parts.append(data)
+        self.n += 1
+
+    def step(self) -> None:
+        """One exchange done: publish when ``every`` steps are pending."""
+        self.steps += 1
+        if self.steps >= self.every:
+            self.flush()
+
+    def flush(self) -> None:
+        """Publish what is pending (nothing if empty)."""
+        if not self.n:
+            return
+        data = b"".join(self._parts)
+        self.pub.publish(_ENCAP + _BATCH_HEAD.pack(0, 0, len(data)) + data)
+        self._parts.clear()
+        self.n = self.steps = 0
+
+
+def unpack_steps(msg: bytes) -> Iterator[tuple[int, bytes]]:
+    """(key index, serialized message) of every record of a raw batch sample, in order."""
+    mv = memoryview(msg)
+    if len(mv) < _BATCH_DATA or mv[1] != 1:
+        raise ValueError("not a little-endian CDR step batch")
+    _ndim, _off, size = _BATCH_HEAD.unpack_from(mv, 4)
+    if _ndim:
+        raise ValueError("step batch with a layout (not written by the plant)")
+    off, end = _BATCH_DATA, _BATCH_DATA + size
+    while off < end:
+        key, n = _REC.unpack_from(mv, off)
+        off += _REC.size
+        yield key, bytes(mv[off:off + n])
+        off += n
+
+
+def _batch_qos() -> Any:
+    from compactor_ros.bag import schema
+    from compactor_ros.nodes import _qos
+
+    return _qos.profile(schema.SENSOR_QOS)  # reliable, volatile: as the step topics it carries
+
+
+class PlantFeed:
+    """The plant's per-step publishing: byte templates for its four step topics, plus the batched feed.
+
+    ``publish(t_ns, m, clock)`` sends /clock (if ``clock``), /seat/suspension, /cab_floor/imu and
+    /seat/imu of exchange ``t_ns`` (in that order: the controller's input first) and queues the same bytes
+    for the batch; ``command(data)`` queues a received /seat/command; ``step()`` ends an exchange (a batch
+    goes out every ``every`` steps); ``flush()`` sends the rest (before the plant blocks or stops).
+    """
+
+    def __init__(self, node: Any, pubs: dict[str, Any], g: float, acc_covariance: Sequence[float] | None,
+                 every: int, topic: str, joints: Sequence[str]) -> None:
+        self.pubs, self.g = pubs, float(g)
+        self._clock = ClockCdr()
+        self._susp = JointStateCdr(joints, 2, 2, 2)
+        self._floor = ImuCdr("cab_floor", acc_covariance)
+        self._seat = ImuCdr("seat", acc_covariance)
+        self.batch: StepBatch | None = None
+        if every > 0:
+            from std_msgs.msg import UInt8MultiArray
+
+            pub = node.create_publisher(UInt8MultiArray, topic, _batch_qos())
+            pubs["steps"] = pub
+            self.batch = StepBatch(pub, every)
+        self._p = (pubs["clock"].publish, pubs["suspension"].publish, pubs["floor_imu"].publish,
+                   pubs["seat_imu"].publish)
+
+    def publish(self, t_ns: int, m: Any, clock: bool = True) -> None:
+        g, b = self.g, self.batch
+        p_clock, p_susp, p_floor, p_seat = self._p
+        susp = self._susp.pack(t_ns, (m.e, getattr(m, "z_s", float("nan"))), (m.ec, m.seat_vel),
+                               (m.force, 0.0))
+        floor = self._floor.pack(t_ns, m.floor_acc + g)
+        seat = self._seat.pack(t_ns, m.seat_acc + g)
+        if clock:
+            c = self._clock.pack(t_ns)
+            p_clock(c)
+            if b is not None:
+                b.add(0, c)
+        p_susp(susp)
+        p_floor(floor)
+        p_seat(seat)
+        if b is not None:
+            b.add(1, susp)
+            b.add(2, floor)
+            b.add(3, seat)
+
+    def command(self, data: bytes) -> None:
+        if self.batch is not None:
+            self.batch.add(4, data)
+
+    def step(self) -> None:
+        if self.batch is not None:
+            self.batch.step()
+
+    def flush(self) -> None:
+        if self.batch is not None:
+            self.batch.flush()
+
+    def listeners(self, node: str, default: tuple[str, ...]) -> tuple[str, ...]:
+        """The plant topics ``node`` subscribes: the batch feed's for recorder and metrics when it is on."""
+        return BATCH_LISTENERS if self.batch is not None and node in ("recorder", "metrics") else default
+
+
+def subscribe_steps(node: Any, topic: str, handlers: dict[str, Any]) -> Any:
+    """A raw subscription of the batched feed; each record goes to ``handlers[key](data)`` (keys of
+    :data:`STEP_KEYS`; records of other keys are skipped)."""
+    from std_msgs.msg import UInt8MultiArray
+
+    table = [handlers.get(k) for k in STEP_KEYS]
+
+    def on_batch(msg: bytes) -> None:
+        for key, data in unpack_steps(msg):
+            h = table[key] if key < len(table) else None
+            if h is not None:
+                h(data)
+
+    return node.create_subscription(UInt8MultiArray, topic, on_batch, _batch_qos(), raw=True)
