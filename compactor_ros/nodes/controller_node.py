@@ -286,6 +286,13 @@ class ControllerNode(cv.ImuCallbacks, Node):
             self.get_logger().info(self.cpu.report(self.timing.n_total))
             self.done = self.exit_on_finish
 
+    def finish(self) -> None:
+        """On the way out: wait (bounded) until the readers (plant, recorder) acked the last commands."""
+        from rclpy.duration import Duration
+
+        if self.context.ok():
+            self.cmd_pub.wait_for_all_acked(Duration(seconds=1.0))
+
 
 def main(args: Sequence[str] | None = None) -> int:
     """Console script ``controller``."""

@@ -154,6 +154,7 @@ class MetricsNode(cv.ImuCallbacks, Node):
         self._last_seat = cv.ACK_NONE_NS
         self._last_floor = cv.ACK_NONE_NS
         self._acked = cv.ACK_NONE_NS
+        self.lost_samples = 0
         self._wall_first: float | None = None
         self._wall_last: float | None = None
         self._wall_next_pub = -math.inf
@@ -163,15 +164,23 @@ class MetricsNode(cv.ImuCallbacks, Node):
         imu = cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
         fast = bool(v["fast_cdr"])
         q = self.sensor_qos
-        seat = self.create_subscription(imu, v["topics.seat_imu"],
-                                        self._on_seat_raw if fast else self._on_seat,
-                                        _qos.topic_qos("seat_imu", reliability=q), raw=fast)
-        floor = self.create_subscription(imu, v["topics.floor_imu"],
-                                         self._on_floor_raw if fast else self._on_floor,
-                                         _qos.topic_qos("floor_imu", reliability=q), raw=fast)
-        self.seat_topic, self.floor_topic = seat.topic_name, floor.topic_name  # after remapping
-        subs = [(seat, "sensor_msgs/msg/Imu"), (floor, "sensor_msgs/msg/Imu"),
-                (self._status_sub, "diagnostic_msgs/msg/DiagnosticArray")]
+        if mode == "lockstep" and fast and v["step_source"] == "batch":
+            # the plant's batched step feed: the same Imu bytes, one delivery per batch (nodes/_lockstep.py)
+            from compactor_ros.nodes._lockstep import BATCH_MSGTYPE, subscribe_steps
+
+            batch = subscribe_steps(self, v["topics.steps"], {"seat_imu": self._on_seat_raw,
+                                                              "floor_imu": self._on_floor_raw})
+            subs = [(batch, BATCH_MSGTYPE), (self._status_sub, "diagnostic_msgs/msg/DiagnosticArray")]
+        else:
+            seat = self.create_subscription(imu, v["topics.seat_imu"],
+                                            self._on_seat_raw if fast else self._on_seat,
+                                            _qos.topic_qos("seat_imu", reliability=q), raw=fast)
+            floor = self.create_subscription(imu, v["topics.floor_imu"],
+                                             self._on_floor_raw if fast else self._on_floor,
+                                             _qos.topic_qos("floor_imu", reliability=q), raw=fast)
+            self.seat_topic, self.floor_topic = seat.topic_name, floor.topic_name  # after remapping
+            subs = [(seat, "sensor_msgs/msg/Imu"), (floor, "sensor_msgs/msg/Imu"),
+                    (self._status_sub, "diagnostic_msgs/msg/DiagnosticArray")]
         self._type_guard = TopicTypeGuard(self, subs)  # a wrong -r remapping: one error line, exit 2
         from compactor_ros.sensing import MonitorLimits
 
@@ -332,12 +341,24 @@ class MetricsNode(cv.ImuCallbacks, Node):
         tm = self.timing
         dt = tm.dt_ns
         seat, floor = self._seat, self._floor
-        while self._next <= tm.last_ns and self._next in seat and self._next in floor:
+        while self._next <= tm.last_ns:
             t = self._next
-            a_s, ok_s = seat.pop(t)
-            a_f, ok_f = floor.pop(t)
-            # a fault interval of either stream is left out of every metric
-            self.acc.add(a_s, floor=a_f, valid=ok_s and ok_f)
+            if t in seat and t in floor:
+                a_s, ok_s = seat.pop(t)
+                a_f, ok_f = floor.pop(t)
+                # a fault interval of either stream is left out of every metric
+                self.acc.add(a_s, floor=a_f, valid=ok_s and ok_f)
+            elif min(self._last_seat, self._last_floor) > t:
+                # both streams are past t (each is delivered in order): this sample was lost on the way
+                # (a reader queue overflowed); counted, never waited for
+                seat.pop(t, None)
+                floor.pop(t, None)
+                self.lost_samples += 1
+                if self.lost_samples == 1:
+                    self.get_logger().warning(f"sample t = {t / 1e9:.3f} s lost (seat or floor); counted "
+                                              "in lost_samples")
+            else:
+                break
             self._next = t + dt
             if self._next >= self._next_pub:
                 self._publish_running(t)
@@ -372,7 +393,7 @@ class MetricsNode(cv.ImuCallbacks, Node):
         if self.wall:
             first, last = self._wall_first, self._wall_last
         else:
-            first, last = tm.first_ns / 1e9, (tm.first_ns + (n_all - 1) * tm.dt_ns) / 1e9
+            first, last = tm.first_ns / 1e9, (tm.first_ns + (n_all + self.lost_samples - 1) * tm.dt_ns) / 1e9
         if self.live:
             mode = (f"live, resampled at {self.fs:g} Hz ({self.live_rate_source})"
                     + ("" if self.with_floor else ", seat IMU only (no floor: SEAT not evaluated)"))
@@ -391,6 +412,7 @@ class MetricsNode(cv.ImuCallbacks, Node):
             "t_first_s": first,
             "t_last_s": last,
             "expected_samples": None if self.wall else tm.n_record,
+            "lost_samples": None if self.wall else self.lost_samples,
             "excluded_intervals": [[a, b] for a, b in self.inputs.intervals()],
             "fault_episodes": sum(len(m.episodes) for m in self.inputs.monitors),
             "sensor_faults": {m.name: [ep.to_dict() for ep in m.episodes] for m in self.inputs.monitors},

@@ -27,10 +27,10 @@ from typing import Any
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from compactor_ros.bag.simbag import cdr_clock, cdr_imu, cdr_joint_state
 from compactor_ros.errors import CompactorError
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes import _qos, signal_exit_code, spin_main, stop_signal
+from compactor_ros.nodes._lockstep import PlantFeed
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import CONFIG_QOS, config_text
 from compactor_ros.nodes._typecheck import TopicTypeGuard
@@ -91,6 +91,10 @@ class PlantNode(Node):
         self._floor_msg = cv.ImuPublisherMsg("cab_floor", var)
         self._acc_cov = (var, 0.0, 0.0, 0.0, var, 0.0, 0.0, 0.0, var) if var > 0 else None
         self.fast = bool(v["fast_cdr"])
+        # the per-step hot path: byte templates and the batched consumer feed (nodes/_lockstep.py)
+        batch = int(v["step_batch"]) if self.fast else 0
+        self._feed = PlantFeed(self, self.pub, self.g, self._acc_cov, batch, v["topics.steps"],
+                               cv.SUSPENSION_JOINTS)
         self._cmd_sub = None
         if self.lockstep:
             self._cmd_sub = self.create_subscription(cv.MSG_CLASSES["sensor_msgs/msg/JointState"],
@@ -131,6 +135,7 @@ class PlantNode(Node):
         # stale replies (t < wanted: answered after a timeout) are dropped
 
     def _on_command_raw(self, data: bytes) -> None:
+        self._feed.command(data)  # every reply as received, for the batched feed (the recorder's copy)
         t, _names, _pos, _vel, effort = cv.joint_state_from_cdr(data)
         if t == self._want:
             self._cmd = float(effort[0])
@@ -151,7 +156,7 @@ class PlantNode(Node):
         out = [f"node {n}" for n in self.wait_for if n not in self.acks]
         need: dict[str, int] = {}
         for n in self.wait_for:
-            for key in LISTENERS.get(n, ()):
+            for key in self._feed.listeners(n, LISTENERS.get(n, ())):
                 need[key] = need.get(key, 0) + 1
         for key, count in need.items():
             have = self.pub[key].get_subscription_count()
@@ -206,6 +211,7 @@ class PlantNode(Node):
         lag = t_ns - min(self.acks.get(n, cv.ACK_NONE_NS) for n in self.pace)
         if lag <= self.max_lead_ns // 2:
             return
+        self._feed.flush()  # the consumers can only catch up with what they have
         executor.spin_once(timeout_sec=0.0)
         deadline = None
         while True:
@@ -258,15 +264,8 @@ class PlantNode(Node):
 
     def _publish(self, t_ns: int, m: Any, clock: bool = True) -> None:
         if self.fast:
-            g, pub = self.g, self.pub
-            if clock:
-                pub["clock"].publish(cdr_clock(t_ns))
-            # the controller's input first: its reply overlaps the IMU publishes (2 cores)
-            pub["suspension"].publish(cdr_joint_state(
-                t_ns, cv.SUSPENSION_JOINTS, (m.e, getattr(m, "z_s", float("nan"))), (m.ec, m.seat_vel),
-                (m.force, 0.0)))
-            pub["floor_imu"].publish(cdr_imu(t_ns, "cab_floor", m.floor_acc + g, self._acc_cov))
-            pub["seat_imu"].publish(cdr_imu(t_ns, "seat", m.seat_acc + g, self._acc_cov))
+            # /clock, then the controller's input first: its reply overlaps the IMU publishes (2 cores)
+            self._feed.publish(t_ns, m, clock)
             return
         if clock:
             self.pub["clock"].publish(cv.clock_msg(t_ns))
@@ -300,13 +299,28 @@ class PlantNode(Node):
         except _Stopped:
             sig = stop_signal()
             tm = self.timing
+            self._feed.flush()  # everything stepped so far reaches the batch consumers
             if self.done:  # the topic-type guard: its error line is printed
                 self._status(self._k * tm.dt_ns, "interrupted", self._k, time.monotonic() - self._t0)
                 return int(self.exit_code)
             self._status(self._k * tm.dt_ns, "interrupted", self._k, time.monotonic() - self._t0)
             self.get_logger().warning(f"interrupted by signal {sig} at t = {self._k * tm.dt_ns / 1e9:.3f} s "
                                       f"(step {self._k} of {tm.n_total}); {self.misses} missed replies")
+            self.flush()
             return signal_exit_code(sig)
+
+    def flush(self, timeout_s: float = 2.0) -> None:
+        """Wait (bounded) until every reliable reader has acknowledged what was published: samples not yet
+        acknowledged would die with this writer, and a lagging recorder would miss the last steps."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        for pub in self.pub.values():
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"not every reader acknowledged {pub.topic_name} within "
+                                          f"{timeout_s:g} s")
+                return
 
     def _run(self, executor: Any) -> int:
         tm = self.timing
@@ -337,6 +351,7 @@ class PlantNode(Node):
                 u = self._wait_command(executor, t_ns, u)
             elif (k & 127) == 0 and (stop() or self.done):
                 raise _Stopped()
+            self._feed.step()
             if k < tm.n_total - 1:
                 m = plant.step(u)  # [t_k, t_k+1) with u_k held (zero-order hold)
             now = time.monotonic()
@@ -347,6 +362,7 @@ class PlantNode(Node):
                          f"RTF {sim / (now - t0):.2f}x, misses {self.misses}")
         wall = time.monotonic() - t0
         cpu = time.process_time() - cpu0
+        self._feed.flush()
         self._status(tm.final_ns, "finished", tm.n_total, wall)
         # let paced consumers finish (bounded); they ack the final stamp once everything is in
         deadline = time.monotonic() + float(self.params["ack_timeout"])

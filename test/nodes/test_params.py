@@ -41,6 +41,27 @@ def test_graph_yaml_names_and_values_are_in_the_table() -> None:
                 assert validate(p, value) is None, (node, name, value)
 
 
+def test_graph_yaml_repeats_no_default() -> None:
+    """One source of every default: the table (what --help shows); graph.yaml only sets what differs."""
+    doc = yaml.safe_load(GRAPH.read_text())
+    for node, section in doc.items():
+        targets = list(TABLE) if node == "/**" else [node]
+        for name, value in _flat(section["ros__parameters"]).items():
+            for p in (q for n in targets for q in TABLE[n] if q.name == name):
+                assert value != p.default, f"{node}: {name} = {value!r} repeats the default of --help"
+
+
+def test_help_shows_the_defaults_that_apply() -> None:
+    text = usage("plant")
+    for p in TABLE["plant"]:
+        assert f"  {p.name} = " in text
+    assert "start_timeout = 30.0" in text and "ack_timeout = 10.0" in text
+    from compactor_ros.config import load_config
+
+    cfg = load_config()  # the scenario parameters' '' / -1 defaults mean the configuration's values
+    assert f"packaged config: {cfg.run.model})" in text and f"packaged config: {cfg.run.duration_s})" in text
+
+
 def test_validate_ranges_types_choices() -> None:
     p = {q.name: q for q in TABLE["plant"]}
     assert validate(p["reply_timeout"], 0.5) is None
