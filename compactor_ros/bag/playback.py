@@ -1,9 +1,10 @@
 """Playback without rclpy: the options of ``compactor play`` / ``player`` and the bag as raw messages.
 
 The ``player`` node (``compactor_ros.nodes.player_node``) and the ``compactor play`` command
-(``compactor_ros.cli.play``) both import from here, so that neither imports the other and building the
-``compactor`` parser imports no ROS. The messages come from :func:`compactor_ros.bag.reader.iter_raw`
-(log-time order across files, any storage the reader supports).
+(``compactor_ros.cli.play``) both import from here, so that neither imports the other; building the
+``compactor`` parser needs only the standard library (the reader loads when a bag is opened). The
+messages come from :func:`compactor_ros.bag.reader.iter_raw` (log-time order across files, any storage
+the reader supports).
 """
 
 from __future__ import annotations
@@ -13,12 +14,14 @@ import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from compactor_ros.bag.reader import BagScan, TopicInfo, iter_raw, topic_info
 from compactor_ros.errors import ConfigError
 
-__all__ = ["PlayOptions", "PlaybackBag", "RawMessage", "TopicInfo", "add_arguments", "open_bag",
-           "options_from_args"]
+if TYPE_CHECKING:
+    from compactor_ros.bag.reader import BagScan, TopicInfo
+
+__all__ = ["PlayOptions", "PlaybackBag", "RawMessage", "add_arguments", "open_bag", "options_from_args"]
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,8 @@ class PlaybackBag:
     """
 
     def __init__(self, path: str | Path) -> None:
+        from compactor_ros.bag.reader import topic_info
+
         self.path = Path(path)
         self.topics: dict[str, TopicInfo] = topic_info(self.path)
         self._scans: list[BagScan] = []
@@ -115,6 +120,8 @@ class PlaybackBag:
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
         """All messages of ``topics`` (None: all) in log-time order across files."""
+        from compactor_ros.bag.reader import BagScan, iter_raw
+
         scan = BagScan(self.path)
         self._scans.append(scan)
         for topic, _typ, log_ns, _pub_ns, data in iter_raw(self.path, topics, scan=scan):

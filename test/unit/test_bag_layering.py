@@ -36,6 +36,18 @@ def test_bag_package_imports_no_ros() -> None:
     assert out.stdout.strip() == "False"
 
 
+def test_play_parser_and_light_bag_modules_load_no_reader() -> None:
+    """``compactor play --help`` and the nodes' CDR/QoS imports stay cheap: no mcap, numpy or reader."""
+    code = ("import sys, argparse, compactor_ros.cli.play as p, compactor_ros.bag.cdr\n"
+            "import compactor_ros.bag.schema\n"
+            "p.add_arguments(argparse.ArgumentParser())\n"
+            "heavy = ('mcap', 'mcap_ros2', 'numpy', 'rosbags')\n"
+            "got = {m for m in sys.modules if m.split('.')[0] in heavy or m == 'compactor_ros.bag.reader'}\n"
+            "print(sorted(got))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "[]"
+
+
 def test_no_import_cycle_between_play_command_and_player_node() -> None:
     player = _imports(PKG / "nodes" / "player_node.py")
     assert not {m for m in player if m.startswith("compactor_ros.cli")}, player
