@@ -105,6 +105,13 @@ _SENSOR_QOS = RosParam("sensor_qos", "auto", "QoS of the sensor subscriptions: a
                        "lock-step with the plant, best effort (accepts reliable and best-effort publishers, "
                        "ROS sensor-data QoS) in live mode", choices=("auto", "reliable", "best_effort"))
 
+#: The plant's batched step feed (nodes/_lockstep.py): what recorder and metrics take in the graph.
+_STEPS_TOPIC = RosParam("topics.steps", "/run/steps", "std_msgs/msg/UInt8MultiArray: the plant's step "
+                        "messages, batched (nodes/_lockstep.py)")
+_STEP_SOURCE = RosParam("step_source", "topics", "where lock-step data comes from: the per-step topics, or "
+                        "the plant's batch on topics.steps (same bytes, one delivery per batch)",
+                        choices=("topics", "batch"))
+
 _PLANT = (
     *_SCENARIO,
     _topic("clock", "published"), _topic("seat_imu", "published"), _topic("floor_imu", "published"),
@@ -136,6 +143,10 @@ _PLANT = (
              "kept well below max_lead_steps (the recorder's progress includes /clock)", "", (1, 100)),
     RosParam("imu_noise_variance", 0.0, "variance put on the IMU linear_acceleration_covariance "
              "diagonal (0 = unknown, REP-145); set it when a noise model is on", "m^2/s^4", (0.0, 1.0e6)),
+    RosParam("step_batch", 0, "also publish the step messages (and the commands received) batched on "
+             "topics.steps every N steps, for consumers with step_source batch; 0 = off; < max_lead_steps",
+             "", (0, 200)),
+    _STEPS_TOPIC,
 )
 
 _CONTROLLER = (
@@ -164,6 +175,7 @@ _METRICS = (
              "also logged, and made at the plant's finish, on SIGINT/SIGTERM/SIGHUP or on the "
              "~/summary service (std_srvs/srv/Trigger)"),
     RosParam("ack_every", 50, "ack progress every N processed steps", "", (1, 10_000)),
+    _STEP_SOURCE, _STEPS_TOPIC,
     RosParam("resample_hz", 0.0, "live mode: the rate the sensor stamps are resampled onto; 0 = the "
              "sensor's mean stamp rate over its first 0.5 s. Lock-step: 0 (samples paired by stamp on the "
              "exchange grid); > 0 forces wall-clock mode on a plant's data too", "Hz", (0.0, 100_000.0)),
@@ -179,6 +191,7 @@ _RECORDER = (
              (4096, 1 << 28)),
     RosParam("compression", "none", "MCAP chunk compression", choices=("none", "zstd", "lz4")),
     RosParam("ack_every", 50, "ack progress every N recorded steps", "", (1, 10_000)),
+    _STEP_SOURCE, _STEPS_TOPIC,
     *(_topic(k, "recorded") for k in TOPICS if k != "status"),
 )
 
@@ -347,10 +360,21 @@ def usage(node: str) -> str:
             extra.append(f"packaged config: {_packaged(p.name)}")
         tail = f" ({'; '.join(extra)})" if extra else ""
         lines.append(f"  {p.name} = {_clean(p.default)!r}{tail}\n      {p.description}")
+    lines.append("Exit codes: " + EXIT_CODES[node])
     lines.append("Model numbers come only from config_path (+ overrides): see config/compactor.yaml; "
                  "docs/graph.md describes the graph.")
     return "\n".join(lines)
 
+
+_CONSUMER_EXIT = ("0 = the plant's run finished (or interrupted) and this node is done, or a stop "
+                  "signal (SIGINT/SIGTERM/SIGHUP); 1 = the plant vanished mid-run; 2 = bad parameter or "
+                  "configuration")
+#: What ``--help`` says about exit codes (docs/graph.md, "Shutdown").
+EXIT_CODES = {
+    "plant": "0 = run finished; 2 = bad parameter or configuration; 130/143/129 = stopped by "
+             "SIGINT/SIGTERM/SIGHUP (after an 'interrupted' status)",
+    "controller": _CONSUMER_EXIT, "metrics": _CONSUMER_EXIT, "recorder": _CONSUMER_EXIT,
+}
 
 #: Scenario parameters whose '' / -1 default means "the configuration's value" (shown in --help).
 _PACKAGED = {"model": "run.model", "seat": "run.seat", "duration_s": "run.duration_s",

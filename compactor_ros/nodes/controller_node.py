@@ -198,7 +198,9 @@ class ControllerNode(cv.ImuCallbacks, Node):
             hardware_id=self.get_name()))
 
     def _check_ready(self) -> None:
-        if self.cmd_pub.get_subscription_count() >= self._need_subs:
+        # every command reader known in the graph (a recorder started by hand too), at least the parameter's
+        need = max(self._need_subs, self.count_subscribers(self.cmd_pub.topic_name))
+        if self.cmd_pub.get_subscription_count() >= need:
             self._ready = True
             self._ack_pub.publish(cv.ack_msg(self.get_name(), cv.ACK_NONE_NS))
             self._ready_timer.cancel()
