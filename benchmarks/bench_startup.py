@@ -14,7 +14,8 @@ Rows (each a fresh process, wall time):
 Then one 1-D run is broken down in-process (imports, configuration, first call = numba cache load, the
 simulation, the evaluation), and the number of kernels numba compiled during a run is counted with
 ``NUMBA_DEBUG_CACHE`` (0 = everything came from the cache). The first warm-up run of each row is not
-counted (it may fill the cache after an edit).
+counted (it may fill the cache after an edit); the rows take turns, so a varying machine load (a shared
+machine) affects them alike — compare ratios between rows rather than absolute times.
 """
 
 from __future__ import annotations
@@ -67,18 +68,27 @@ for name, a, b in (("import numpy", t0, t1), ("build the CLI parser", t1, t2), (
 """
 
 
-def _time(cmd: list[str], repeat: int, env: dict[str, str] | None = None) -> tuple[float, float]:
-    """(median, min) wall time [s] of ``repeat`` runs after one uncounted warm-up run."""
-    subprocess.run(cmd, capture_output=True, env=env, check=False, cwd=ROOT)
-    times = []
+def _once(cmd: list[str]) -> float:
+    """Wall time [s] of one fresh process running ``cmd``."""
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, check=False, cwd=ROOT)
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"bench_startup: {' '.join(cmd)} failed ({r.returncode}): "
+                         f"{r.stderr.decode(errors='replace').strip().splitlines()[-1:]}")
+    return dt
+
+
+def _time_rows(rows: list[tuple[str, list[str]]], repeat: int) -> dict[str, list[float]]:
+    """Wall times of every row, ``repeat`` rounds; the rows take turns within a round, so a change of the
+    machine's load during the run affects every row alike. One uncounted warm-up round first."""
+    for _, cmd in rows:
+        _once(cmd)
+    times: dict[str, list[float]] = {name: [] for name, _ in rows}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        r = subprocess.run(cmd, capture_output=True, env=env, check=False, cwd=ROOT)
-        times.append(time.perf_counter() - t0)
-        if r.returncode != 0:
-            raise SystemExit(f"bench_startup: {' '.join(cmd)} failed ({r.returncode}): "
-                             f"{r.stderr.decode(errors='replace').strip().splitlines()[-1:]}")
-    return statistics.median(times), min(times)
+        for name, cmd in rows:
+            times[name].append(_once(cmd))
+    return times
 
 
 def _compiled_kernels(cmd: list[str]) -> int:
@@ -107,12 +117,11 @@ def main() -> int:
             ("python -c 'import compactor_ros'", [py, "-c", "import compactor_ros"]),
             ("numba floor: one cached @njit call", [py, str(floor_script)]),
         ]
-        res = {}
+        times = _time_rows(rows, args.repeat)
+        res = {name: statistics.median(t) for name, t in times.items()}
         print(f"{'command (fresh process, wall)':<44} {'median':>8} {'min':>8}   (n = {args.repeat})")
-        for name, cmd in rows:
-            med, lo = _time(cmd, args.repeat)
-            res[name] = med
-            print(f"{name:<44} {med:8.3f} {lo:8.3f} s")
+        for name, t in times.items():
+            print(f"{name:<44} {res[name]:8.3f} {min(t):8.3f} s")
     ref = res["python -c 'import numpy'"]
     print("\ntargets")
     for name in ("compactor --help", "compactor sim --help"):
@@ -122,7 +131,8 @@ def main() -> int:
     t1d = res["compactor sim --model 1d --duration 1"]
     floor = res["numba floor: one cached @njit call"]
     print(f"  {'1-D 1 s run, whole process':<40} {t1d:5.2f} s              (target <= 1 s)   "
-          f"{'met' if t1d <= 1.0 else 'NOT met'}; numba floor {floor:.2f} s")
+          f"{'met' if t1d <= 1.0 else 'NOT met'}; numba floor {floor:.2f} s ({t1d / floor:.2f} x)")
+    print(f"  load average (1 min) at the end: {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     print(f"\nnumba kernels compiled during a 1-D run (0 = all from the cache): {_compiled_kernels(sim_1d)}")
     print("\nin-process breakdown of one 1-D run")
     r = subprocess.run([py, "-c", _BREAKDOWN], capture_output=True, text=True, check=False, cwd=ROOT)
