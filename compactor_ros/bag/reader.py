@@ -442,7 +442,11 @@ class _Sqlite:
     def __init__(self, path: Path, label: Path) -> None:
         self.label = label
         try:
-            self.con = sqlite3.connect(path.resolve().as_uri() + "?mode=ro&immutable=1", uri=True)
+            # immutable (no locks, works on read-only media) unless a write-ahead log holds data not yet
+            # checkpointed into the file (a recorder in WAL mode that is running or was killed)
+            wal = Path(str(path) + "-wal").is_file()
+            query = "?mode=ro" if wal else "?mode=ro&immutable=1"
+            self.con = sqlite3.connect(path.resolve().as_uri() + query, uri=True)
             tables = {r[0] for r in self.con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
             if not {"messages", "topics"} <= tables:
                 raise BagError(f"{label}: not a rosbag2 sqlite3 bag (no messages/topics table)")

@@ -206,6 +206,24 @@ def test_old_sqlite3_schema_without_definitions(bags: dict[str, Path], tmp_path:
     np.testing.assert_array_equal(a.az, b.az)
 
 
+def test_sqlite3_bag_with_a_write_ahead_log(bags: dict[str, Path], tmp_path: Path) -> None:
+    """A recorder in WAL mode still running (or killed): the messages in the -wal file are read too."""
+    p = tmp_path / "wal.db3"
+    shutil.copy(bags["db3_file"], p)
+    con = sqlite3.connect(p)
+    con.execute("PRAGMA journal_mode=WAL")
+    con.execute("PRAGMA wal_autocheckpoint=0")
+    extra = [(T0_NS + 10**11 + k * 2_000_000, bytes(TS.serialize_cdr(_imu(T0_NS + 10**11 + k * 2_000_000, G),
+                                                                    IMU))) for k in range(100)]
+    con.executemany("INSERT INTO messages(topic_id, timestamp, data) VALUES(1, ?, ?)", extra)
+    con.commit()  # in the -wal file, not in the database file yet
+    try:
+        assert Path(str(p) + "-wal").stat().st_size > 0
+        assert read_imu(p).count == round(T * FS) + 100
+    finally:
+        con.close()
+
+
 def test_out_of_order_log_times_are_replayed_in_order(tmp_path: Path) -> None:
     """iter_raw (the player's source) is in log-time order for MCAP (chunk-overlapping writes) and sqlite3."""
     msgs = _messages()[:3000]
