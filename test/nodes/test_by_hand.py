@@ -41,6 +41,17 @@ def _imu(bag: Path, topic: str = "/seat/imu") -> tuple[np.ndarray, np.ndarray]:
     return np.array(t, dtype=np.int64), np.array(z)
 
 
+def _commands(bag: Path) -> list[tuple[int, float]]:
+    """(stamp [ns], effort[0]) of every /seat/command message."""
+    out = []
+    with AnyReader([bag], default_typestore=TS) as r:
+        conns = [c for c in r.connections if c.topic == "/seat/command"]
+        for conn, _t, raw in r.messages(connections=conns):
+            m = r.deserialize(raw, conn.msgtype)
+            out.append((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, float(m.effort[0])))
+    return out
+
+
 @pytest.fixture(scope="module")
 def by_hand(tmp_path_factory) -> dict:
     """Four terminals: recorder, metrics, controller (no arguments but where to write), then the plant."""
@@ -98,6 +109,9 @@ def test_four_nodes_by_hand_bag_equals_compactor_run(by_hand, tmp_path: Path) ->
     t_r, z_r = _imu(tmp_path / "run")
     np.testing.assert_array_equal(t_h, t_r)
     np.testing.assert_array_equal(z_h, z_r)
+    # the controller acked only once the recorder (started first) subscribed its commands: none missing
+    c_h, c_r = _commands(by_hand["bag"]), _commands(tmp_path / "run")
+    assert len(c_h) == N_REC and c_h == c_r
     # the metrics node learnt the scenario from the plant: lock-step, complete, every recorded sample
     s = by_hand["summary"]
     assert s is not None and s["complete"] and s["mode"] == "lock-step" and s["samples"] == N_REC
