@@ -1,4 +1,4 @@
-"""ament_python package setup. pip installs the same package; colcon builds it too."""
+"""ament_python package setup. pip installs the package; colcon builds it too (README, "Use the nodes yourself")."""
 
 import os
 from glob import glob
