@@ -1,4 +1,4 @@
-"""ament_python package setup. pip installs the package; colcon builds it too (README, "Use the nodes yourself")."""
+"""ament_python package setup: pip installs it, colcon builds it (README, "Use the nodes yourself")."""
 
 import os
 from glob import glob
@@ -21,7 +21,7 @@ setup(
     zip_safe=True,
     maintainer="compactor_ros developers",
     maintainer_email="dev@compactor-ros.invalid",
-    description="Soil-compactor seat ride comfort: plant, Fuzzy-PID/NSS seats, ISO 2631-1, rclpy nodes, MCAP.",
+    description="Soil-compactor seat ride comfort: plant, Fuzzy-PID/NSS seats, ISO 2631-1, rclpy nodes.",
     license="Apache-2.0",
     python_requires=">=3.10",
     entry_points={
