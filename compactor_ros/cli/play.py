@@ -30,22 +30,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Play the bag until it ends (or forever with --loop); 0 when done (Ctrl-C: the root returns 130)."""
+    """Play the bag until it ends (or forever with --loop): 0 when done, 128 + signal when stopped."""
     options = options_from_args(args)  # ConfigError on a bad value
-
     open_bag(options.bag)  # BagError before any ROS set-up
 
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from compactor_ros.nodes.player_node import run_player
 
-    from compactor_ros.nodes.player_node import play
-
-    ros_args = ["compactor-play", "--ros-args", *args.ros_args] if args.ros_args else None
-    rclpy.init(args=ros_args)
-    try:
-        play(options)
-    except ExternalShutdownException:
-        return 130
-    finally:
-        rclpy.try_shutdown()
-    return 0
+    ros = ["--ros-args", *args.ros_args] if args.ros_args else []
+    return run_player(options, ["compactor-play", *ros], "compactor play")

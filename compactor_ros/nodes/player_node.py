@@ -21,13 +21,12 @@ import time
 from collections.abc import Iterator, Sequence
 from typing import Any
 
-import rclpy
 import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -36,7 +35,7 @@ from std_msgs.msg import Float64, String
 
 from compactor_ros.bag.playback import PlaybackBag as Bag
 from compactor_ros.bag.playback import PlayOptions, RawMessage, add_arguments, open_bag, options_from_args
-from compactor_ros.errors import BagError, CompactorError
+from compactor_ros.errors import BagError, CompactorError, error_line
 from compactor_ros.nodes._typecheck import type_conflicts
 
 __all__ = ["MSG_TYPES", "Bag", "BagPlayer", "RawMessage", "main", "open_bag", "play"]
@@ -128,6 +127,7 @@ class BagPlayer(Node):
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, _CLOCK_QOS) if options.clock else None
         self.published = 0
         self.loops = 0
+        self.done = False  # the playback ended on its own (spin_main: exit code 0, not 128 + signal)
         self._it: Iterator[RawMessage] | None = None
         self._next: RawMessage | None = None
         self._t_first_ns: int | None = None  # bag time that maps onto wall start
@@ -154,6 +154,8 @@ class BagPlayer(Node):
         A subscriber that has just gone away may still be counted by discovery for a moment; the wait
         only guarantees that someone was listening.
         """
+        from compactor_ros.nodes import stop_signal
+
         deadline = time.monotonic() + timeout_s
         pubs = list(self._pubs.values()) + ([self._clock_pub] if self._clock_pub else [])
         while True:
@@ -166,6 +168,8 @@ class BagPlayer(Node):
                     else:
                         time.sleep(0.01)
                 return True
+            if stop_signal():
+                return False
             if time.monotonic() >= deadline:
                 lonely = [p.topic_name for p in pubs if p.get_subscription_count() == 0]
                 self.get_logger().warning(f"no subscriber after {timeout_s:g} s on {', '.join(lonely)}; "
@@ -185,6 +189,40 @@ class BagPlayer(Node):
         if self._clock_pub is not None:
             ends.append((self._clock_pub.topic_name, "rosgraph_msgs/msg/Clock"))
         return type_conflicts(self, ends)
+
+    def run(self, executor: Any, *, deadline_s: float | None = None, clock: Any = time.monotonic) -> int:
+        """The whole playback (``spin_main``'s driver-loop protocol); 0 when the bag has been played.
+
+        Waits ``--wait`` for subscribers, refuses a topic-type mismatch, plays until the end (forever with
+        ``--loop``), a stop signal or ``deadline_s`` [s, wall], then waits (bounded) for the reliable
+        subscribers' acknowledgements. ``done`` is set unless a stop signal cut the playback short.
+        """
+        from compactor_ros.nodes import stop_signal
+
+        if self.options.wait_s > 0:
+            self.wait_for_subscribers(self.options.wait_s, executor)
+        clash = self.type_conflicts()
+        if clash:
+            raise BagError(f"topic type mismatch: {'; '.join(clash)}")
+        t_end = None if deadline_s is None else clock() + deadline_s
+        self.get_logger().info(f"playing {self.bag.path}: {len(self.played_topics)} topic(s) at rate "
+                               f"{self.options.rate:g}{' with /clock' if self.options.clock else ''}")
+        while not stop_signal():
+            now = clock()
+            if t_end is not None and now >= t_end:
+                break
+            wait = self.poll(now)
+            if wait is None:
+                break
+            if t_end is not None:
+                wait = min(wait, max(t_end - now, 0.0))
+            executor.spin_once(timeout_sec=min(wait, 0.05))
+        if stop_signal():
+            return 0
+        self.drain()
+        self.get_logger().info(f"played {self.published} message(s)")
+        self.done = True
+        return 0
 
     def _publish_clock(self, t_ns: int) -> None:
         if self._clock_pub is None:
@@ -264,30 +302,18 @@ def play(options: PlayOptions, *, context: Any = None, deadline_s: float | None 
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     try:
-        if options.wait_s > 0:
-            node.wait_for_subscribers(options.wait_s, executor)
-        clash = node.type_conflicts()
-        if clash:
-            raise BagError(f"topic type mismatch: {'; '.join(clash)}")
-        t_end = None if deadline_s is None else clock() + deadline_s
-        node.get_logger().info(f"playing {node.bag.path}: {len(node.played_topics)} topic(s) at rate "
-                               f"{options.rate:g}{' with /clock' if options.clock else ''}")
-        while True:
-            now = clock()
-            if t_end is not None and now >= t_end:
-                break
-            wait = node.poll(now)
-            if wait is None:
-                break
-            if t_end is not None:
-                wait = min(wait, max(t_end - now, 0.0))
-            executor.spin_once(timeout_sec=min(wait, 0.05))
-        node.drain()
-        node.get_logger().info(f"played {node.published} message(s)")
+        node.run(executor, deadline_s=deadline_s, clock=clock)
         return node.published
     finally:
         executor.remove_node(node)
         node.destroy_node()
+
+
+def run_player(options: PlayOptions, argv: Sequence[str], name: str = "player") -> int:
+    """The player process: ``spin_main`` (the one node entry: stop signals, one error line, exit codes)."""
+    from compactor_ros.nodes import signal_exit_code, spin_main
+
+    return spin_main(lambda: BagPlayer(options), list(argv), name, interrupted_code=signal_exit_code)
 
 
 def main(args: Sequence[str] | None = None) -> int:
@@ -299,17 +325,12 @@ def main(args: Sequence[str] | None = None) -> int:
                                      description="Play a rosbag2 bag, MCAP or sqlite3 (ros2 bag play).")
     add_arguments(parser)
     ns = parser.parse_args(remove_ros_args(argv)[1:])
-    rclpy.init(args=argv)
     try:
-        play(options_from_args(ns))
-        return 0
+        options = options_from_args(ns)
     except CompactorError as err:
-        print(f"player: error: {err}", file=sys.stderr)
+        print(error_line("player", str(err)), file=sys.stderr)
         return err.exit_code
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
-    finally:
-        rclpy.try_shutdown()
+    return run_player(options, argv)
 
 
 if __name__ == "__main__":
