@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING, Any
 
 from compactor_ros.cli._args import add_config_args, load_cli_config
 from compactor_ros.errors import ConfigError
-from compactor_ros.jsonutil import json_safe
 
 if TYPE_CHECKING:
     from compactor_ros.study.grid import Grid
@@ -238,6 +237,8 @@ def main(args: argparse.Namespace) -> int:
                         "seeds": list(grid.seeds), "points": len(grid)},
                "base_digest": base.digest(), "points": rows, "aggregates": agg, "wall_s": wall,
                "files": written, "cache": "none (every point simulated)", "seed_spread": spread}
+        from compactor_ros.jsonutil import json_safe
+
         print(json.dumps(json_safe(doc), indent=1, allow_nan=False))
     elif args.csv != "-":
         print(_table(grid, agg), end="")

@@ -25,8 +25,14 @@ def _loaded(code: str) -> set[str]:
 
 def test_building_the_cli_parser_loads_no_numerics_or_ros() -> None:
     """``compactor [CMD] --help``: argparse tables only; heavy modules load inside the command."""
-    got = _loaded("from compactor_ros.cli.main import build_parser\nbuild_parser()")
-    assert not got & set(HEAVY), sorted(got & set(HEAVY))
+    code = ("from compactor_ros.cli.main import build_parser\nbuild_parser()\nimport json, sys\n"
+            "print(json.dumps(sorted(m for m in sys.modules if m.startswith('compactor_ros.'))))")
+    got = _loaded(code)
+    assert not got & {*HEAVY, "numpy"}, sorted(got & {*HEAVY, "numpy"})
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    ours = json.loads(r.stdout.strip().splitlines()[-1])
+    numeric = ("model", "sim", "control", "comfort", "sensing", "study", "nodes", "plots")
+    assert not [m for m in ours if m.split(".")[1] in numeric], ours
 
 
 @pytest.mark.parametrize("module", ["compactor_ros", "compactor_ros.errors", "compactor_ros.jsonutil",
