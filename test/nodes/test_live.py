@@ -22,6 +22,7 @@ import pytest
 from test.nodes._procs import NodeProc, wait_until
 
 rclpy = pytest.importorskip("rclpy")  # a third-party wheel, not this project's module
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
@@ -76,6 +77,14 @@ def live(tmp_path_factory) -> dict:
         cmds.append(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec)
 
     cmd_sub = node.create_subscription(JointState, "/ctl/command", on_cmd, reliable)
+    running: list[tuple[str, dict[str, str]]] = []
+
+    def on_metrics(m: DiagnosticArray) -> None:
+        st = m.status[0]
+        if st.name == "metrics/running":
+            running.append((st.hardware_id, {kv.key: kv.value for kv in st.values}))
+
+    node.create_subscription(DiagnosticArray, "/metrics", on_metrics, QoSProfile(depth=100))
     procs = {
         "metrics_be": NodeProc("metrics", ["--ros-args", "-r", "__node:=metrics_be", "-r",
                                            "/seat/imu:=/be_seat/imu", "-p", f"summary_path:={d / 'be.json'}"],
@@ -130,7 +139,7 @@ def live(tmp_path_factory) -> dict:
         out["codes"] = {k: p.wait(30.0) for k, p in procs.items()}
         out["stop_s"] = time.monotonic() - t_stop
         out["stderr"] = {k: p.stderr for k, p in procs.items()}
-        out["seat_stamps"], out["cmds"] = seat_stamps, list(cmds)
+        out["seat_stamps"], out["cmds"], out["running"] = seat_stamps, list(cmds), list(running)
     finally:
         for p in procs.values():
             p.stop()
@@ -160,6 +169,10 @@ def test_metrics_live_seat_imu_alone_summary_on_signal(live, which: str) -> None
     assert not {"model", "seat", "seed", "config_digest"} & set(s)  # no simulation labels on live data
     assert s["seat_value"] is None and s["samples"] >= 0.95 * DURATION_S * RATE_HZ
     assert "summary written" in err
+    # running values on /metrics every publish_period (1 s) of data time, labelled with the topic
+    mine = [kv for hw, kv in live["running"] if hw == f"/{which}_seat/imu"]
+    assert len(mine) >= DURATION_S - 2
+    assert float(mine[-1]["a_w [m/s^2]"]) == pytest.approx(truth, rel=0.05)
 
 
 def test_metrics_summary_on_request(live) -> None:
