@@ -14,7 +14,7 @@ import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 from compactor_ros.errors import ConfigError
 
@@ -91,8 +91,7 @@ def options_from_args(args: argparse.Namespace) -> PlayOptions:
                        clock_hz=args.clock_hz, start_offset=args.start_offset, wait_s=args.wait)
 
 
-@dataclass(frozen=True)
-class RawMessage:
+class RawMessage(NamedTuple):
     """One recorded message: topic, log time [ns], raw CDR bytes."""
 
     topic: str
