@@ -188,6 +188,10 @@ class MetricsNode(cv.ImuCallbacks, Node):
         if self.wall:
             self._rx = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(self._limits.stale_after_s / 5.0, self._tick, clock=self._rx)
+        if self.wall:
+            # no lock-step progress to report: a plant must neither wait for nor pace on this node
+            self.destroy_publisher(self._ack_pub)
+            self._ack_pub = None
         if not self.live:
             self._build(self.resample_hz if self.wall else None, True)
             self._ack(cv.ACK_NONE_NS)  # ready
@@ -449,7 +453,8 @@ class MetricsNode(cv.ImuCallbacks, Node):
 
     def _ack(self, t_ns: int) -> None:
         self._acked = t_ns
-        self._ack_pub.publish(cv.ack_msg(self.get_name(), t_ns))
+        if self._ack_pub is not None:
+            self._ack_pub.publish(cv.ack_msg(self.get_name(), t_ns))
 
     def finish(self) -> None:
         """On a stop signal (the context is still valid): the summary of what arrived; in lock-step it is
