@@ -169,6 +169,29 @@ def test_every_entry_point_reads_every_storage(bags: dict[str, Path], kind: str)
     assert m.header.stamp.sec == T0_NS // 10**9 and m.linear_acceleration.z == pytest.approx(G)
 
 
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+def test_the_recorders_compressed_bags(bags: dict[str, Path], tmp_path: Path, compression: str) -> None:
+    """The project's own BagWriter (the recorder's ``compression`` parameter) reads back like the rest."""
+    from compactor_ros.bag.writer import BagWriter
+
+    p = tmp_path / f"rec_{compression}"
+    with BagWriter(p, compression=compression, chunk_size=64 * 1024) as w:
+        w.add_topic("/seat/imu", IMU)
+        for log_ns, data in _messages():
+            w.write("/seat/imu", data, log_ns)
+    assert any(rec_chunk_compression(f) == compression for f in p.glob("*.mcap"))
+    got, ref = read_imu(p), read_imu(bags["mcap_dir"])
+    np.testing.assert_array_equal(got.az, ref.az)
+    np.testing.assert_array_equal(got.t, ref.t)
+
+
+def rec_chunk_compression(path: Path) -> str:
+    from mcap.reader import make_reader
+
+    with path.open("rb") as fh:
+        return next(iter(make_reader(fh).get_summary().chunk_indexes)).compression
+
+
 @pytest.mark.parametrize("kind", ["sqlite3_dir", "db3_file", "sqlite3_message_zstd_dir"])
 def test_fast_imu_parser_equals_rosbags_deserializer_on_sqlite3(bags: dict[str, Path], kind: str) -> None:
     n = 0
