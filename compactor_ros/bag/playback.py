@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from compactor_ros.errors import ConfigError
 
 if TYPE_CHECKING:
-    from compactor_ros.bag.reader import BagScan, TopicInfo
+    from compactor_ros.bag.storage import BagScan, TopicInfo
 
 __all__ = ["PlayOptions", "PlaybackBag", "RawMessage", "add_arguments", "open_bag", "options_from_args"]
 
@@ -106,7 +106,7 @@ class PlaybackBag:
     """
 
     def __init__(self, path: str | Path) -> None:
-        from compactor_ros.bag.reader import topic_info
+        from compactor_ros.bag.storage import topic_info
 
         self.path = Path(path)
         self.topics: dict[str, TopicInfo] = topic_info(self.path)
@@ -119,7 +119,8 @@ class PlaybackBag:
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
         """All messages of ``topics`` (None: all) in log-time order across files."""
-        from compactor_ros.bag.reader import BagScan, iter_raw
+        from compactor_ros.bag.reader import iter_raw
+        from compactor_ros.bag.storage import BagScan
 
         scan = BagScan(self.path)
         self._scans.append(scan)

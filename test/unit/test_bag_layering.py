@@ -42,7 +42,8 @@ def test_play_parser_and_light_bag_modules_load_no_reader() -> None:
             "import compactor_ros.bag.schema\n"
             "p.add_arguments(argparse.ArgumentParser())\n"
             "heavy = ('mcap', 'mcap_ros2', 'numpy', 'rosbags')\n"
-            "got = {m for m in sys.modules if m.split('.')[0] in heavy or m == 'compactor_ros.bag.reader'}\n"
+            "got = {m for m in sys.modules if m.split('.')[0] in heavy\n"
+            "       or m in ('compactor_ros.bag.reader', 'compactor_ros.bag.storage')}\n"
             "print(sorted(got))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
     assert out.stdout.strip() == "[]"
