@@ -248,22 +248,17 @@ def test_iter_raw_round_trips_through_rosbags(bag: tuple[Path, dict]) -> None:
 
 
 def _plain_mcap(path: Path, *, compression: str, fs: float = 400.0, T: float = 12.0) -> None:
-    """A single-file bag from the plain mcap writer (chunk CRCs on), like ``ros2 bag record`` with zstd."""
-    from mcap.writer import CompressionType
-    from mcap.writer import Writer as McapWriter
+    """A single-file bag from the plain mcap writer (chunk CRCs on), like ``ros2 bag record`` with zstd:
+    /imu/data, frame imu_link, z = g + 0.3 sin(2π 3 Hz t), received 0.3 ms and published 0.2 ms after
+    the stamp."""
+    from test.unit.test_bag_storage import _mcap
 
-    text, _ = TS.generate_msgdef(IMU, ros_version=2)
-    with path.open("wb") as fh:
-        w = McapWriter(fh, chunk_size=64 * 1024, compression=CompressionType[compression.upper()])
-        w.start(profile="ros2", library="test")
-        sid = w.register_schema(IMU, "ros2msg", text.encode())
-        cid = w.register_channel("/imu/data", "cdr", sid, metadata={"offered_qos_profiles": "[]"})
-        for k in range(round(T * fs)):
-            t_ns = 1_700_000_000_000_000_000 + round(k * 1e9 / fs)
-            z = G + 0.3 * math.sin(2 * math.pi * 3.0 * k / fs)
-            w.add_message(cid, t_ns + 300_000, bytes(TS.serialize_cdr(_imu(t_ns, z, "imu_link"), IMU)),
-                          t_ns + 200_000, k)
-        w.finish()
+    msgs = []
+    for k in range(round(T * fs)):
+        t_ns = 1_700_000_000_000_000_000 + round(k * 1e9 / fs)
+        z = G + 0.3 * math.sin(2 * math.pi * 3.0 * k / fs)
+        msgs.append((t_ns + 300_000, bytes(TS.serialize_cdr(_imu(t_ns, z, "imu_link"), IMU))))
+    _mcap(path, compression, msgs, topic="/imu/data", chunk_size=64 * 1024)
 
 
 @pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])

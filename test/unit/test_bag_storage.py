@@ -63,17 +63,19 @@ def _rosbags(path: Path, storage: StoragePlugin, msgs: list[tuple[int, bytes]],
     return path
 
 
-def _mcap(path: Path, compression: str, msgs: list[tuple[int, bytes]]) -> Path:
-    """A single .mcap from the mcap package's writer (ros2 profile), chunks compressed as asked."""
+def _mcap(path: Path, compression: str, msgs: list[tuple[int, bytes]], *, topic: str = "/seat/imu",
+          chunk_size: int = 32 * 1024) -> Path:
+    """A single .mcap from the mcap package's writer (ros2 profile), chunks compressed as asked; the
+    publish time is 0.1 ms before the log time."""
     from mcap.writer import CompressionType
     from mcap.writer import Writer as McapWriter
 
     text, _ = TS.generate_msgdef(IMU, ros_version=2)
     with path.open("wb") as fh:
-        w = McapWriter(fh, chunk_size=32 * 1024, compression=CompressionType[compression.upper()])
+        w = McapWriter(fh, chunk_size=chunk_size, compression=CompressionType[compression.upper()])
         w.start(profile="ros2", library="test")
         sid = w.register_schema(IMU, "ros2msg", text.encode())
-        cid = w.register_channel("/seat/imu", "cdr", sid, metadata={"offered_qos_profiles": ""})
+        cid = w.register_channel(topic, "cdr", sid, metadata={"offered_qos_profiles": ""})
         for k, (log_ns, data) in enumerate(msgs):
             w.add_message(cid, log_ns, data, log_ns - 100_000, k)
         w.finish()
