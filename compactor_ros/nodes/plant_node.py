@@ -171,6 +171,8 @@ class PlantNode(Node):
         """Automatic wait_for/pace: the nodes publishing on the ack topic (their readiness/progress)."""
         for info in self.get_publishers_info_by_topic(self._ack_topic):
             n = info.node_name
+            if n.startswith("_NODE_NAME_UNKNOWN_"):
+                continue  # its participant is known, its node name not yet: the next look sees it
             if self._auto_wait and n not in self.wait_for:
                 self.wait_for.append(n)
                 self.get_logger().info(f"found node {n}: waiting for it before the first step")
