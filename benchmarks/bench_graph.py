@@ -18,6 +18,7 @@ Graph variants:
   single_executor    SingleThreadedExecutor everywhere
   clock_every_10     /clock every 10th exchange instead of every one
   plant_controller   only plant + controller (no metrics, no recorder): the lock-step loop alone
+  lead_100           the plant leads paced consumers by at most 100 steps (acks every 20)
 
     .venv/bin/python benchmarks/bench_graph.py [--sim 10] [--repeat 1] [--variants default,plant_controller]
 
@@ -52,6 +53,8 @@ VARIANTS: dict[str, tuple[dict[str, list[str]], tuple[str, ...]]] = {
     "single_executor": ({n: ["-p", "executor:=single"] for n in NODES}, ()),
     "clock_every_10": ({"plant": ["-p", "clock_every:=10"]}, ()),
     "plant_controller": ({}, ("metrics", "recorder")),
+    "lead_100": ({"plant": ["-p", "max_lead_steps:=100"], "metrics": ["-p", "ack_every:=20"],
+                  "recorder": ["-p", "ack_every:=20"]}, ()),
 }
 _TCK = os.sysconf("SC_CLK_TCK")
 

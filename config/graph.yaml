@@ -10,7 +10,16 @@
 plant:
   ros__parameters:
     use_sim_time: false         # the plant is the clock source: it must not subscribe its own /clock
+    step_batch: 20              # its step messages also batched on /run/steps every 20 steps: recorder and
+                                # metrics take them from there (one DDS delivery per 20 steps instead of 7
+                                # per step; same bytes; docs/graph.md, "Throughput")
+
+metrics:
+  ros__parameters:
+    use_sim_time: false         # it takes time from the stamps only (lock-step); no /clock delivery per step
+    step_source: batch          # /seat/imu + /cab_floor/imu from the plant's batch (lock-step)
 
 recorder:
   ros__parameters:
     use_sim_time: false         # log_time = the message's own stamp; /clock is recorded as a raw topic
+    step_source: batch          # the step topics (and /seat/command) from the plant's batch

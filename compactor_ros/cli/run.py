@@ -339,7 +339,8 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
     per_node = {
         "recorder": ["-p", f"bag_path:={bag.resolve()}"],
         "metrics": ["-p", f"summary_path:={summary_file}"],
-        "controller": ["-p", f"command_subscribers:={2 if 'recorder' in names else 1}"],
+        # the plant; the recorder takes the commands from the plant's batch (config/graph.yaml)
+        "controller": ["-p", "command_subscribers:=1"],
         "plant": ["-p", f"wait_for:={_str_list(waits)}", "-p", f"summary_path:={run_dir / 'plant.json'}",
                   "-p", f"pace:={_str_list([n for n in ('metrics', 'recorder') if n in names])}"],
     }

@@ -25,7 +25,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 __all__ = ["BATCH_LISTENERS", "BATCH_MSGTYPE", "STEP_KEYS", "ClockCdr", "ImuCdr", "JointStateCdr",
-           "PlantFeed", "StepBatch", "subscribe_steps", "unpack_steps"]
+           "PlantFeed", "StepBatch", "SuspensionReader", "subscribe_steps", "unpack_steps"]
 
 #: Logical topic keys (bag/schema.py) a batch may carry, by record index.
 STEP_KEYS = ("clock", "suspension", "floor_imu", "seat_imu", "command")
@@ -37,6 +37,8 @@ _ENCAP = b"\x00\x01\x00\x00"  # CDR little endian
 _STAMP = struct.Struct("<iI")
 _REC = struct.Struct("<BI")
 _U32 = struct.Struct("<I")
+_F64 = struct.Struct("<d")
+_F64X2 = struct.Struct("<2d")
 # UInt8MultiArray: layout.dim (empty sequence), layout.data_offset, data (sequence<uint8>)
 _BATCH_HEAD = struct.Struct("<III")
 _BATCH_DATA = 4 + _BATCH_HEAD.size
@@ -82,7 +84,7 @@ class ImuCdr:
     def pack(self, t_ns: int, acc_z: float) -> bytes:
         buf = self._buf
         _STAMP.pack_into(buf, 4, *divmod(t_ns, 1_000_000_000))
-        struct.pack_into("<d", buf, self._z, acc_z)
+        _F64.pack_into(buf, self._z, acc_z)
         return bytes(buf)
 
 
@@ -119,6 +121,27 @@ class JointStateCdr:
         for (off, st), vals in zip(self._off, values, strict=True):
             st.pack_into(buf, off, *vals)
         return bytes(buf)
+
+
+class SuspensionReader:
+    """(stamp [ns], e, e', z_s') of the plant's /seat/suspension bytes by fixed offsets; None for any other
+    layout (other joint names or order, other lengths, big endian: decode those in general)."""
+
+    __slots__ = ("_head", "_len", "_pos", "_vel")
+
+    def __init__(self, joints: Sequence[str]) -> None:
+        t = JointStateCdr(joints, 2, 2, 2)
+        (self._pos, _), (self._vel, _), _eff = t._off
+        self._len = len(t._buf)
+        self._head = bytes(t._buf[12:self._pos - 4])  # frame_id, names, position length (+ padding)
+
+    def read(self, data: bytes) -> tuple[int, float, float, float] | None:
+        if len(data) != self._len or data[1] != 1 or data[12:self._pos - 4] != self._head:
+            return None
+        sec, nsec = _STAMP.unpack_from(data, 4)
+        (e,) = _F64.unpack_from(data, self._pos)
+        ec, vel = _F64X2.unpack_from(data, self._vel)
+        return sec * 1_000_000_000 + nsec, e, ec, vel
 
 
 class StepBatch:

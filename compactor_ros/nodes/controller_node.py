@@ -35,10 +35,10 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from compactor_ros.bag.simbag import cdr_joint_state
 from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
+from compactor_ros.nodes._lockstep import JointStateCdr, SuspensionReader
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import explicit, wait_config
 from compactor_ros.nodes._typecheck import TopicTypeGuard
@@ -85,6 +85,10 @@ class ControllerNode(cv.ImuCallbacks, Node):
         self.rules_pub = self.create_publisher(cv.MSG_CLASSES["diagnostic_msgs/msg/DiagnosticArray"],
                                                v["topics.rules"], _qos.topic_qos("rules"))
         self.fast = bool(v["fast_cdr"])
+        # per-step hot path (nodes/_lockstep.py): the plant's suspension layout by fixed offsets, the
+        # command from a byte template
+        self._susp_reader = SuspensionReader(cv.SUSPENSION_JOINTS)
+        self._cmd_cdr = JointStateCdr(cv.ACTUATOR_JOINTS, 0, 0, 1)
         self.deflection_source = str(v["deflection_source"])
         js, imu = cv.MSG_CLASSES["sensor_msgs/msg/JointState"], cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
         self.sensor_qos = _qos.sensor_reliability(str(v["sensor_qos"]), self.lockstep)
@@ -210,6 +214,10 @@ class ControllerNode(cv.ImuCallbacks, Node):
         self._suspension(cv.stamp_ns(msg.header.stamp), e, ec, seat_vel)
 
     def _on_suspension_raw(self, data: bytes) -> None:
+        fixed = self._susp_reader.read(data)
+        if fixed is not None:  # the plant's own layout
+            self._suspension(*fixed)
+            return
         t_ns, names, pos, vel, _eff = cv.joint_state_from_cdr(data)
         if names[:2] == cv.SUSPENSION_JOINTS:  # the plant's order
             self._suspension(t_ns, pos[0], vel[0], vel[1])
@@ -247,7 +255,7 @@ class ControllerNode(cv.ImuCallbacks, Node):
             # t from the stamp of the sample answered, never now() (docs/graph.md, lock-step timing)
             u = self.ctrl.update(t_ns / 1e9, got[0], got[1], seat_vel)
         if self.fast:
-            self.cmd_pub.publish(cdr_joint_state(t_ns, cv.ACTUATOR_JOINTS, (), (), (u,)))
+            self.cmd_pub.publish(self._cmd_cdr.pack(t_ns, (u,)))
         else:
             self.cmd_pub.publish(cv.command_msg(t_ns, u))
         self._n += 1

@@ -37,15 +37,17 @@ def graph_nodes(seat: str, config_path: str, bag_path: str, summary_path: str = 
     """The nodes of a run of ``seat`` on the resolved configuration file ``config_path``.
 
     Every node reads the same resolved configuration; the plant waits for every other node and paces on
-    metrics and recorder (no message lost), the controller acks once both the plant and the recorder
-    subscribe its commands. ``without``: nodes not to start (benchmarks).
+    metrics and recorder (no message lost), the controller acks once the plant subscribes its commands
+    (the recorder takes them from the plant's batched feed, config/graph.yaml; a recorder subscribing them
+    itself is waited for too, see the controller's command_subscribers). ``without``: nodes not to start
+    (benchmarks).
     """
     names = [n for n in NODE_ORDER
              if (seat in CONTROLLED_SEATS or n != "controller") and n not in without]
     per_node: dict[str, dict[str, Any]] = {
         "recorder": {"bag_path": bag_path},
         "metrics": {"summary_path": summary_path},
-        "controller": {"command_subscribers": 2 if "recorder" in names else 1},
+        "controller": {"command_subscribers": 1},
         "plant": {"wait_for": [n for n in names if n != "plant"],
                   "pace": [n for n in ("metrics", "recorder") if n in names],
                   "summary_path": plant_summary_path},

@@ -26,6 +26,7 @@ from compactor_ros.bag.writer import BagWriter
 from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes._convert import ACK_NONE_NS, MSG_CLASSES, ack_msg, diagnostic_values, stamp_from_cdr
+from compactor_ros.nodes._lockstep import BATCH_MSGTYPE, STEP_KEYS, subscribe_steps
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import explicit, wait_config
 from compactor_ros.nodes._typecheck import TopicTypeGuard
@@ -77,8 +78,14 @@ class RecorderNode(Node):
         self.cpu = CpuMeter()
         self._subs = []
         self._names: dict[str, str] = {}
+        batched: dict[str, Any] = {}  # step topics taken from the plant's batch (nodes/_lockstep.py)
         for k in keys:
             spec = topic(k)
+            if v["step_source"] == "batch" and k in STEP_KEYS:
+                batched[k] = self._callback(k)
+                self._names[k] = self.resolve_topic_name(v[f"topics.{k}"])
+                self.bag.add_topic(self._names[k], spec.msgtype, spec.qos)
+                continue
             sub = self.create_subscription(MSG_CLASSES[spec.msgtype], v[f"topics.{k}"],
                                            self._callback(k),
                                            _qos.profile(spec.qos, depth=max(int(spec.qos["depth"]),
@@ -87,6 +94,8 @@ class RecorderNode(Node):
             self._names[k] = sub.topic_name  # after remapping
             self.bag.add_topic(sub.topic_name, spec.msgtype, spec.qos)
             self._subs.append((sub, spec.msgtype))
+        if batched:
+            self._subs.append((subscribe_steps(self, v["topics.steps"], batched), BATCH_MSGTYPE))
         self._watch = PlantWatch(self, v["topics.status"], self._on_status, self._plant_gone)
         self.exit_code = 0
         self._type_guard = TopicTypeGuard(self, self._subs)  # a wrong -r remapping: one line, exit 2

@@ -139,3 +139,19 @@ def test_plant_feed_sends_the_same_bytes_on_topics_and_in_the_batch() -> None:
             assert data == sent[STEP_KEYS[key]].pop(0)
     assert feed.listeners("recorder", ("clock",)) == ("steps", "status")
     assert feed.listeners("controller", ("suspension", "status")) == ("suspension", "status")
+
+
+def test_suspension_reader_fixed_layout_or_none() -> None:
+    from compactor_ros.nodes._lockstep import SuspensionReader
+
+    r = SuspensionReader(["seat_suspension", "seat_heave"])
+    for t in STAMPS:
+        e, z, ec, v, f = (RNG.uniform(-10.0, 10.0) for _ in range(5))
+        data = cdr_joint_state(t, ["seat_suspension", "seat_heave"], (e, z), (ec, v), (f, 0.0))
+        msg = TS.deserialize_cdr(data, "sensor_msgs/msg/JointState")
+        assert r.read(data) == (_stamp(msg.header.stamp), msg.position[0], msg.velocity[0], msg.velocity[1])
+    # any other layout is left to the general decoder
+    assert r.read(cdr_joint_state(1, ["seat_heave", "seat_suspension"], (1, 2), (3, 4), (5, 6))) is None
+    assert r.read(cdr_joint_state(1, ["seat_suspension", "seat_heave"], (1, 2, 3), (3, 4), (5, 6))) is None
+    assert r.read(cdr_joint_state(1, ["seat_suspension"], (1,), (3,), (5,))) is None
+    assert r.read(cdr_joint_state(1, ["seat_suspensiom", "seat_heave"], (1, 2), (3, 4), (5, 6))) is None
