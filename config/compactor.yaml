@@ -122,7 +122,7 @@ seat:
     beta1: {value: 0.73, tag: paper, check: positive, why: "c/b, Table 7"}
     beta2: {value: 1.17, tag: paper, check: positive, why: "a/b, Table 7"}
     preload: {value: adjusted, tag: estimate, choices: [adjusted, fixed], why: "P0 = m_adj g; 'adjusted': m_adj = driver mass (QZS at u = 0); 'fixed': m_adj below (docs/model.md (static equilibrium and preload))"}
-    m_adj: {value: 85.0, unit: kg, tag: estimate, limits: [30.0, 200.0], why: "weight setting for preload 'fixed'"}
+    m_adj: {value: 85.0, unit: kg, tag: estimate, range: [60.0, 110.0], limits: [30.0, 200.0], why: "weight setting P0 = m_adj g, used by preload 'fixed': the seat's weight dial serves the drivers it is made for, seat + driver about 60-110 kg (the mass span of Fig 12a); set to seat.mass the seat rests at the quasi-zero-stiffness point (Table 7 seat: 194 N/m, 0.24 Hz), 10 kg off already at 2.8 kN/m (0.91 Hz), 25 kg off at 9.2 kN/m (1.66 Hz). The law is odd in u, so a record tells only |m_adj - seat.mass| (docs/model.md (static equilibrium and preload))"}
   end_stop:
     clearance: {value: 0.06, unit: m, tag: estimate, range: [0.05, 0.08], why: "rubber bump-stops at |u| = 0.05-0.08 m (docs/model.md (end-stops and validity))"}
     k: {value: 1.0e+5, unit: N/m, tag: estimate, range: [5.0e+4, 2.0e+5], why: "bump-stop stiffness"}

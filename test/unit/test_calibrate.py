@@ -256,7 +256,7 @@ def _err(capsys, argv):
     [
         ("seat.no_such_key", "seat.no_such_key"),
         ("seat.k_s", "tagged 'paper'"),  # Table 7: a paper value, not an estimate
-        ("seat.nss.m_adj", "no documented range"),  # an estimate with limits only
+        ("terrain.f_max_hz", "no documented range"),  # an estimate with limits only
     ],
 )
 def test_bad_params_are_one_line_errors(capsys, params, needle):
@@ -441,3 +441,63 @@ def test_bag_mode_nss_seat_reports_a_parameter_the_record_does_not_inform(tmp_pa
     assert res["seat"] == "nss" and res["residual"]["cost"] < res["residual"]["cost_initial"]
     # the seat never reaches its end-stops here: their clearance has no effect and is reported so
     assert res["identifiability"]["identifiable"]["seat.end_stop.clearance"] is False
+
+
+def _synthetic_nss_bag(path, cfg, m_adj, seed=3, duration=30.0, fs=500.0, noise=0.01):
+    """Independent truth: the NSS seat of Table 7 in the geometric form of eqs 15-16 (bar angle x of the
+    horizontal springs, not the code's rewritten law), preload P0 = m_adj g, driven by a multi-sine floor
+    and integrated by scipy's solve_ivp."""
+    m, g = float(cfg.get("seat.mass")), float(cfg.get("gravity"))
+    k_s, c_s = float(cfg.get("seat.k_s")), float(cfg.get("seat.c_s"))
+    k_n = float(cfg.get("seat.nss.alpha")) * k_s
+    a = float(cfg.get("seat.nss.a"))
+    b = a / float(cfg.get("seat.nss.beta2"))
+    c = float(cfg.get("seat.nss.beta1")) * b
+    rng = np.random.default_rng(seed)
+    fr = np.linspace(0.5, 6.0, 20)
+    amp = 0.05 / (1 + fr / 2.0)  # floor acceleration [m/s²]: small, the seat stays off its end-stops
+    ph = rng.uniform(0, 2 * np.pi, fr.size)
+    w = 2 * np.pi * fr
+
+    def floor(t):
+        s_, co = np.sin(np.multiply.outer(t, w) + ph), np.cos(np.multiply.outer(t, w) + ph)
+        return (-(s_ * amp / w**2).sum(-1), -(co * amp / w).sum(-1), (s_ * amp).sum(-1))
+
+    def up_force(u, du):  # springs + preload + damper on the seat, upward [N]
+        x = a - math.sqrt(c * c - u * u)  # eq 16
+        return m_adj * g - k_s * u + 2.0 * k_n * (b - x) * u / (a - x) - c_s * du  # eq 15
+
+    from scipy.optimize import brentq
+
+    u0 = brentq(lambda u: up_force(u, 0.0) - m * g, -0.99 * c, 0.99 * c)  # static equilibrium
+    zf0, vf0, _ = floor(np.asarray(0.0))
+
+    def rhs(t, y):
+        zf, vf, _ = floor(np.asarray(t))
+        return [y[1], up_force(y[0] - zf, y[1] - vf) / m - g]
+
+    t = np.arange(0.0, duration, 1.0 / fs)
+    sol = solve_ivp(rhs, (0, duration), [float(zf0) + u0, float(vf0)], t_eval=t, rtol=1e-10, atol=1e-12,
+                    method="DOP853")
+    zf, vf, af = floor(t)
+    u, du = sol.y[0] - zf, sol.y[1] - vf
+    a_seat = np.array([up_force(ui, dui) / m - g for ui, dui in zip(u, du, strict=True)])
+    assert np.max(np.abs(u - u0)) < float(cfg.get("seat.end_stop.clearance"))
+    noisy = [x + noise * rng.standard_normal(t.size) for x in (af, a_seat)]
+    _write_imu_bag(path, t, *noisy, g)
+
+
+def test_bag_mode_fits_the_nss_weight_setting_from_an_independent_nss_bag(tmp_path, capsys):
+    """A preload set for 93 kg under an 85 kg driver: the fit recovers the 8 kg offset (the odd spring
+    law makes +8 and -8 kg indistinguishable, so either side is right)."""
+    cfg = load_config(overrides={"seat.friction.force": 0.0})
+    bag = tmp_path / "nss"
+    _synthetic_nss_bag(bag, cfg, m_adj=93.0)
+    rc = cli_main(["calibrate", "--bag", str(bag), "--seat", "nss", "--params", "seat.nss.m_adj",
+                   "--set", "seat.nss.preload=fixed", "--set", "seat.friction.force=0", "--maxiter", "3",
+                   "--workers", "2", "--no-report", "--no-progress", "--json"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    offset = abs(res["params"]["seat.nss.m_adj"] - float(cfg.get("seat.mass")))
+    assert offset == pytest.approx(8.0, abs=0.3)
+    assert res["r2"]["fitted"] > 0.9
