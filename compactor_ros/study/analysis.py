@@ -261,8 +261,9 @@ def mechanism(cid: str, comp: dict[str, Any], cfg: Config) -> str:
         v = ", ".join(f"{SEAT_LABEL.get(s, s)} {x:.3g}" for s, x in rng.items() if x is not None)
         return (f"a_rms {what} over the driver mass: {v}; a heavier driver lowers the seat frequency "
                 "sqrt(k/m), which reduces transmission only where the floor excitation lies above it; the "
-                f"NSS preload is '{cfg.get('seat.nss.preload')}' (re-balanced for every mass when "
-                "'adjusted')")
+                f"NSS preload is '{cfg.get('seat.nss.preload')}' ("
+                + ("re-balanced for every mass)" if cfg.get("seat.nss.preload") == "adjusted"
+                   else f"set for {cfg.get('seat.nss.m_adj')} kg whatever the mass)"))
     if cid == "speed_rises":
         per = o.get("per_seat") or {}
         v = ", ".join(f"{SEAT_LABEL.get(s, s)} {x['slope']:.3g}" for s, x in per.items())

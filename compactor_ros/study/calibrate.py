@@ -136,8 +136,10 @@ def _run_fit(batch: Any, specs: Sequence[ParamSpec], bar: Progress, runs_per_eva
              ) -> FitResult:
     """:func:`fit` over the specs' ranges from their values, advancing ``bar`` by runs; closes the bar."""
     try:
-        return fit(batch, [s.x0 for s in specs], [(s.lo, s.hi) for s in specs],
-                   on_batch=lambda k: bar.update(k * runs_per_eval), **opts)
+        res = fit(batch, [s.x0 for s in specs], [(s.lo, s.hi) for s in specs],
+                  on_batch=lambda k: bar.update(k * runs_per_eval), **opts)
+        bar.finish()
+        return res
     finally:
         bar.close()
 

@@ -11,6 +11,7 @@ from typing import Any
 from compactor_ros.errors import ConfigError
 from compactor_ros.jsonutil import json_safe
 from compactor_ros.study import paper
+from compactor_ros.study.calreport import _rel
 from compactor_ros.study.cases import MODEL_LABEL, SEAT_LABEL, Case
 
 __all__ = ["fms", "fmt", "markdown", "write_report"]
@@ -103,7 +104,7 @@ def _markdown_side_by_side(s: dict[str, Any], w: Any) -> None:
     labs = s["labels"]
     w(f"\n## Parameter sets side by side: {', '.join(labs)}\n")
     w("Every column comes from a complete run of the same plan: "
-      + "; ".join(f"`{lab}` = {s['sources'].get(lab)}" for lab in labs)
+      + "; ".join(f"`{lab}` = {_rel(s['sources'].get(lab))}" for lab in labs)
       + " (each compared set has its own full report: "
       + ", ".join(f"`{lab}/REPORT.md`" for lab in labs[1:]) + ").")
     for lab in labs[1:]:

@@ -96,6 +96,14 @@ class Progress:
                                   f"{el:.1f} s\n")
                 self.stream.flush()
 
+    def finish(self) -> None:
+        """The work ended before the estimated total (an optimiser that converged early): the bar's last
+        line shows what was done as complete."""
+        if 0 < self.done < self.total:
+            self.total = self.done
+            self._last_decile = -1
+            self.update(0)
+
     def close(self) -> None:
         """Finish the line if the bar stopped early (error or interrupt)."""
         if self.enabled and self.tty and self.done < self.total:

@@ -70,6 +70,18 @@ def test_progress_bar_counts_to_total_without_tty():
     assert len(lines) == 4  # one line per 10 % step here (4 tasks: 25, 50, 75, 100 %)
 
 
+def test_progress_bar_finish_completes_an_early_end():
+    """An optimiser that converges before its estimated evaluation count ends its bar at 100 %."""
+    buf = io.StringIO()
+    bar = Progress(10, "calibrate", stream=buf)
+    bar.update(6)
+    bar.finish()
+    assert buf.getvalue().splitlines()[-1].startswith("calibrate: 6/6 (100 %)")
+    idle = io.StringIO()
+    Progress(10, "calibrate", stream=idle).finish()  # nothing done: nothing claimed complete
+    assert idle.getvalue() == ""
+
+
 def test_worker_refuses_a_config_it_cannot_rebuild():
     cfg = load_config(overrides=SHORT)
     task = SimTask(cfg.flat(), "0" * 64)
