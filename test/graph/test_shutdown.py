@@ -129,7 +129,8 @@ def _read(bag: Path) -> dict[str, list[int]]:
 
 
 def _assert_orderly_bag(bag: Path) -> int:
-    """A finalised bag whose step topics are one gap-free prefix of the recorded grid (nothing lost)."""
+    """A finalised bag whose step topics are one gap-free prefix of the recorded grid (nothing lost);
+    returns the number of recorded /seat/imu samples."""
     assert (bag / "metadata.yaml").is_file(), "bag not finalised"
     msgs = _read(bag)
     first = round(WARMUP_S * 1e9)
@@ -143,7 +144,7 @@ def _assert_orderly_bag(bag: Path) -> int:
     # whose messages were being published when the stop arrived)
     assert max(lengths) - min(lengths) <= 1, lengths
     assert min(lengths) < 30_000  # really stopped early
-    return min(lengths)
+    return lengths[STEP_TOPICS.index("/seat/imu")]
 
 
 @pytest.mark.parametrize("sig,code,ignore", [
