@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -48,6 +49,7 @@ def test_plant_sigterm_mid_run_stops_the_graph_in_order(tmp_path: Path) -> None:
                                             "-p", "progress_period:=0.0"], tmp_path)
         assert procs["plant"].wait_for_line("running 1d / sac", 90.0), procs["plant"].stderr
         assert procs["metrics"].wait_for_line("lock-step", 30.0)
+        time.sleep(1.5)  # some steps in every consumer (a summary needs samples)
         procs["plant"].signal(signal.SIGTERM)
         codes = {n: p.wait(20.0) for n, p in procs.items()}
         assert codes == {"metrics": 0, "controller": 0, "plant": 143}, {n: p.stderr for n, p in procs.items()}
@@ -89,8 +91,11 @@ def test_plant_killed_mid_run_consumers_say_so_and_stop(tmp_path: Path) -> None:
             "-p", "warmup_s:=0.0", "-p", "progress_period:=0.0"], tmp_path)
         assert plant.wait_for_line("running 1d / sac", 90.0), plant.stderr
         assert procs["metrics"].wait_for_line("lock-step", 30.0)
+        time.sleep(1.5)  # some steps in every consumer (a summary needs samples)
         plant.signal(signal.SIGKILL)
-        codes = {n: p.wait(15.0) for n, p in procs.items()}
+        t_kill = time.monotonic()
+        codes = {n: p.wait(30.0) for n, p in procs.items()}
+        took = time.monotonic() - t_kill
         err = {n: p.stderr for n, p in procs.items()}
         assert codes == {"metrics": 1, "controller": 1, "recorder": 1, "plant": -signal.SIGKILL}, err
         for n, p in procs.items():
@@ -104,3 +109,4 @@ def test_plant_killed_mid_run_consumers_say_so_and_stop(tmp_path: Path) -> None:
             p.stop()
     assert json.loads(summary.read_text())["complete"] is False
     assert (bag / "metadata.yaml").is_file()
+    assert took < 20.0  # the liveliness lease, not DDS's participant lease (about 20 s), told them
