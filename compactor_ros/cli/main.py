@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -24,6 +25,24 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # argparse's exit code is 2 as well
         self.print_usage(sys.stderr)
         self.exit(2, error_line(self.prog, message) + "\n")
+
+
+class _Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (args[0] = the signal) taken down the Ctrl-C path: running work is cancelled and
+    its worker processes stop with it, one line on stderr, exit 128 + signal."""
+
+
+def _raise_stopped(signum: int, frame: object) -> None:
+    raise _Stopped(signum)
+
+
+def _catch_stop_signals() -> dict[int, object]:
+    """SIGTERM/SIGHUP raise :class:`_Stopped` unless inherited as ignored (``nohup``); old handlers."""
+    old: dict[int, object] = {}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(sig) is signal.SIG_DFL:
+            old[sig] = signal.signal(sig, _raise_stopped)
+    return old
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,16 +62,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    old = _catch_stop_signals()
     try:
         return int(args.func(args) or 0)
     except CompactorError as err:
         print(error_line(f"compactor {args.command}", err), file=sys.stderr)
         return err.exit_code
-    except KeyboardInterrupt:
-        print(f"compactor {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        sig = int(exc.args[0]) if isinstance(exc, _Stopped) else int(signal.SIGINT)
+        print(f"compactor {args.command}: interrupted ({signal.Signals(sig).name})", file=sys.stderr)
+        return 128 + sig
     except BrokenPipeError:
         return 0
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,9 @@ from __future__ import annotations
 import math
 import multiprocessing
 import os
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -175,11 +177,34 @@ def run_tasks(
         bar.close()
 
 
+def _worker_signals() -> None:
+    # A forked worker inherits the CLI's SIGTERM/SIGHUP handlers; it stops by the default action, its
+    # parent cancels and waits for it (compactor_ros/cli/main.py).
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(sig) not in (signal.SIG_IGN, signal.SIG_DFL):
+            signal.signal(sig, signal.SIG_DFL)
+
+
+def _submit_all(ex: ProcessPoolExecutor, fn: Callable[[Any], Any], tasks: list[Any]) -> dict[Any, int]:
+    """Submit every task. The first submit forks the workers; they are forked ignoring SIGINT, so a Ctrl-C
+    (sent to the whole process group) interrupts only this process, which cancels what is queued and
+    waits for the running tasks: no worker traceback, no orphan."""
+    if threading.current_thread() is not threading.main_thread():
+        return {ex.submit(fn, t): i for i, t in enumerate(tasks)}
+    prev = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        futs = {ex.submit(fn, tasks[0]): 0}
+    finally:
+        signal.signal(signal.SIGINT, prev)
+    futs.update({ex.submit(fn, t): i for i, t in enumerate(tasks) if i > 0})
+    return futs
+
+
 def _run_pool(fn: Callable[[Any], Any], tasks: list[Any], workers: int, bar: Progress) -> list[Any]:
     results: list[Any] = [None] * len(tasks)
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context())
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_worker_signals)
     try:
-        futs = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
+        futs = _submit_all(ex, fn, tasks)
         pending = set(futs)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)

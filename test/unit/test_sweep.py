@@ -209,3 +209,49 @@ def test_cli_sweep_bad_input_is_one_line_exit_2(capsys, argv, needle):
     assert rc == 2
     assert needle in err
     assert err.count("\n") == 1 and err.startswith("compactor sweep: error:")
+
+
+def _children(pid):
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as f:
+            return [int(c) for c in f.read().split()]
+    except OSError:
+        return []
+
+
+@pytest.mark.parametrize("sig,code", [("SIGTERM", 143), ("SIGINT", 130), ("SIGHUP", 129)])
+def test_a_stop_signal_to_the_process_group_stops_a_sweep_and_its_workers(tmp_path, sig, code):
+    """Ctrl-C (SIGINT to the whole group), SIGTERM, a closed terminal: exit 128 + signal, one line, no
+    traceback, no worker left running, no CSV half-written."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    csv = tmp_path / "points.csv"
+    # a shell's background job inherits SIGINT ignored; a terminal's foreground job does not
+    code_ = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+             "from compactor_ros.cli.main import main; sys.exit(main())")
+    argv = [sys.executable, "-c", code_,
+            "sweep", "--model", "1d", "--param", "seat.mass=60:110:1", "--seeds", "4", "--duration", "30",
+            "--workers", "2", "--csv", str(csv)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        assert proc.stderr.readline().startswith("sweep: ")  # the pool runs
+        workers = _children(proc.pid)
+        assert workers
+        os.killpg(proc.pid, getattr(signal, sig))
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == code, err
+    assert err.strip().splitlines()[-1] == f"compactor sweep: interrupted ({sig})"
+    assert "Traceback" not in err
+    deadline = time.monotonic() + 5
+    while any(os.path.exists(f"/proc/{w}") for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [w for w in workers if os.path.exists(f"/proc/{w}")]
+    assert not csv.exists()
