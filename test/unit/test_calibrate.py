@@ -160,7 +160,21 @@ def test_psd_peak_refines_between_bins():
 # --- system identification from a synthetic bag ------------------------------------------------------
 
 
-def _write_imu_bag(path, t, a_floor, a_seat, g):
+def _write_imu_bag(path, t, a_floor, a_seat, g, storage=None):
+    """The project's BagWriter, or with ``storage`` ('mcap' / 'sqlite3') rosbags' Writer: another library."""
+    if storage is not None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        from test.unit.test_bag_reader import IMU, TS, _imu
+
+        plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
+        with Writer(path, version=9, storage_plugin=plugin) as w:
+            con = {k: w.add_connection(f"/{k}/imu", IMU, typestore=TS) for k in ("cab_floor", "seat")}
+            for ti, af, as_ in zip(t, a_floor, a_seat, strict=True):
+                ns = round(ti * 1e9)
+                for k, a in (("cab_floor", af), ("seat", as_)):
+                    w.write(con[k], ns, TS.serialize_cdr(_imu(ns, a + g, k), IMU))
+        return
     from compactor_ros.bag.simbag import cdr_imu
     from compactor_ros.bag.writer import BagWriter
 
@@ -173,7 +187,7 @@ def _write_imu_bag(path, t, a_floor, a_seat, g):
             w.write("/seat/imu", cdr_imu(ns, "seat", as_ + g), ns)
 
 
-def _synthetic_bag(path, k, c, m, g, seed=7, duration=24.0, fs=500.0, noise=0.02):
+def _synthetic_bag(path, k, c, m, g, seed=7, duration=24.0, fs=500.0, noise=0.02, storage=None):
     """Independent truth: scipy's solve_ivp of the 1-DOF seat under a random multi-sine floor."""
     rng = np.random.default_rng(seed)
     fr = np.linspace(0.6, 8.0, 25)
@@ -197,7 +211,8 @@ def _synthetic_bag(path, k, c, m, g, seed=7, duration=24.0, fs=500.0, noise=0.02
     zf, vf, af = floor(t)
     a_seat = (-k * (sol.y[0] - zf) - c * (sol.y[1] - vf)) / m
     _write_imu_bag(
-        path, t, af + noise * rng.standard_normal(t.size), a_seat + noise * rng.standard_normal(t.size), g
+        path, t, af + noise * rng.standard_normal(t.size), a_seat + noise * rng.standard_normal(t.size), g,
+        storage,
     )
 
 
@@ -501,3 +516,24 @@ def test_bag_mode_fits_the_nss_weight_setting_from_an_independent_nss_bag(tmp_pa
     offset = abs(res["params"]["seat.nss.m_adj"] - float(cfg.get("seat.mass")))
     assert offset == pytest.approx(8.0, abs=0.3)
     assert res["r2"]["fitted"] > 0.9
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_analyze_and_bag_mode_on_a_bag_written_by_rosbags(tmp_path, capsys, storage):
+    """A seat + cab-floor Imu bag from another library (rosbags' Writer): analyze reads it (the floor gives
+    the SEAT value) and calibrate --bag recovers the 1-DOF seat behind it."""
+    cfg = load_config()
+    m, g = float(cfg.get("seat.mass")), float(cfg.get("gravity"))
+    bag = tmp_path / "foreign"
+    _synthetic_bag(bag, 11000.0, 450.0, m, g, duration=16.0, storage=storage)
+    assert cli_main(["analyze", str(bag), "--json"]) == 0
+    (r,) = json.loads(capsys.readouterr().out)
+    assert r["samples"] == 8000 and r["fs_hz"] == pytest.approx(500.0)
+    assert r["seat_value"] is not None and r["seat_value"] > 0
+    rc = cli_main(["calibrate", "--bag", str(bag), "--params", "seat.passive.k_s,seat.passive.c_s",
+                   "--set", "seat.friction.force=0", "--maxiter", "2", "--popsize", "4", "--workers", "2",
+                   "--no-report", "--no-progress", "--json"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["params"]["seat.passive.k_s"] == pytest.approx(11000.0, rel=0.03)
+    assert res["params"]["seat.passive.c_s"] == pytest.approx(450.0, rel=0.05)
