@@ -14,7 +14,7 @@ from typing import Any
 __all__ = ["add_config_args", "cli_overrides", "load_cli_config"]
 
 
-def add_config_args(parser: argparse.ArgumentParser, *, set_example: str = "seat.k_s=15000",
+def add_config_args(parser: argparse.ArgumentParser, *, set_example: str = "seat.passive.k_s=12000",
                     config_help: str = "user YAML over config/compactor.yaml") -> None:
     """Add ``--config FILE`` (dest ``config``) and repeatable ``--set KEY=VALUE`` (dest ``sets``)."""
     parser.add_argument("--config", metavar="FILE", help=config_help)

@@ -39,7 +39,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``compactor sim``."""
     p = subparsers.add_parser(
         "sim", help="simulate one run in-process and print the ride-comfort summary",
-        description="Simulate the compactor (or the seat rig) in-process and evaluate the seat vibration.",
+        description="Simulate the compactor (or the seat rig) in-process and evaluate the seat vibration. "
+                    "An option left out keeps the value of the key in parentheses: config/compactor.yaml, "
+                    "over it --config, then --set (docs/parameters.md lists the defaults).",
     )
     p.add_argument("--model", choices=["1d", "2d", "3d"], help="vehicle model (run.model)")
     p.add_argument("--seat", choices=["passive", "nss", "sac", "sac+nss"], help="seat suspension (run.seat)")
@@ -49,7 +51,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seat-mass", type=float, metavar="KG", help="seat + driver mass [kg] (seat.mass)")
     p.add_argument("--seed", type=int, metavar="N", help="terrain seed (run.seed)")
     add_config_args(p)
-    p.add_argument("--rig", choices=["sine", "sweep", "samples"], help="seat rig mode (rig.kind)")
+    p.add_argument("--rig", choices=["sine", "sweep", "samples"],
+                   help="seat rig mode (rig.kind); samples: --set rig.samples_file=CSV (t, a) or a bag")
     p.add_argument("--rig-freq", type=float, metavar="HZ", help="rig sine frequency [Hz] (rig.freq_hz)")
     p.add_argument("--rig-amp", type=float, metavar="MS2",
                    help="rig acceleration amplitude [m/s²] (rig.amp_ms2)")
@@ -131,7 +134,9 @@ def _human(s: dict[str, Any]) -> str:
                  if not isinstance(v, (list, dict))]
         lines.append("  controller   " + ", ".join(parts))
     pl = s.get("plant") or {}
-    if pl:
+    if pl and s["model"] == "rig":
+        lines.append(f"  seat rig     end-stop hits {pl.get('end_stop_hits', 0)}")
+    elif pl:
         lines.append(f"  plant        drum contact lost {100 * pl.get('drum_contact_lost_frac', 0):.2f} % of "
                      f"time, end-stop hits {pl.get('end_stop_hits', 0)}")
     lines.append(f"  wall {s['wall_s']:.2f} s, {s['real_time_factor']:.0f}x real time")
