@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from compactor_ros.cli._args import add_config_args, load_cli_config
-from compactor_ros.errors import BagError
+from compactor_ros.errors import BagError, ConfigError
 
 __all__ = ["add_parser", "analyze_bag", "main", "reduction_pct"]
 
@@ -245,6 +245,11 @@ def main(args: argparse.Namespace) -> int:
     """Run ``compactor analyze``; errors are BagError/ConfigError (one line, exit 2 at the root)."""
     cfg = load_cli_config(args)
     want_arrays = bool(args.plot)
+    if args.plot:  # before any bag is read: a bad --plot costs nothing
+        try:
+            Path(args.plot).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"--plot {args.plot}: cannot create directory ({exc.strerror})") from None
     kw = {"topic": args.topic, "floor_topic": args.floor_topic, "exposure_hours": args.exposure_hours,
           "skip": args.skip, "cfg": cfg, "keep_arrays": want_arrays}
     recs = [analyze_bag(b, **kw) for b in args.bags]

@@ -121,6 +121,7 @@ def test_plots(bags: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixt
     ("empty", "has no messages"),
     ("tiny", "truncated bag"),
     ("nofile", "no such file"),
+    ("plotfile", "--plot"),  # a plot directory that cannot be created: no traceback
 ])
 def test_errors_exit_2_one_line(kind: str, match: str, bags: dict[str, Path], tmp_path: Path,
                                 capsys: pytest.CaptureFixture[str]) -> None:
@@ -139,6 +140,9 @@ def test_errors_exit_2_one_line(kind: str, match: str, bags: dict[str, Path], tm
         argv = [str(tmp_path / "t.mcap")]
     elif kind == "nofile":
         argv = [str(tmp_path / "nothing_here")]
+    elif kind == "plotfile":
+        (tmp_path / "a_file").write_text("")
+        argv += ["--plot", str(tmp_path / "a_file" / "plots")]
     rc, out, err = _run(capsys, *argv)
     assert rc == 2 and out == ""
     lines = err.strip().splitlines()
