@@ -148,6 +148,10 @@ def run_sim(args: argparse.Namespace) -> int:
     from compactor_ros.sim import simulate
 
     cfg = load_cli_config(args, named_options(args))
+    if args.bag and Path(args.bag).exists():  # refused before the run, not after it
+        from compactor_ros.errors import BagError
+
+        raise BagError(f"bag already exists, refusing to overwrite: {args.bag}")
     show = _progress_printer() if (args.progress or sys.stderr.isatty()) else None
     res = simulate(cfg, progress=show)
     if args.csv:
@@ -158,7 +162,9 @@ def run_sim(args: argparse.Namespace) -> int:
         write_sim_bag(args.bag, res)
     s = res.summary()
     if args.json:
-        print(json.dumps(s, sort_keys=True, allow_nan=False, default=str))
+        from compactor_ros.jsonutil import json_safe
+
+        print(json.dumps(json_safe(s), sort_keys=True, allow_nan=False, default=str))
     else:
         print(_human(s))
     return 0

@@ -100,3 +100,9 @@ def test_bag_output(capsys, tmp_path):
     rc, _, err = _run(capsys, "--model", "1d", *FAST, "--bag", str(bag))
     assert rc == 0, err
     assert any(p.suffix == ".mcap" for p in bag.rglob("*"))
+    # the same bag again: refused before the run (an hour-long run would otherwise be lost), bag untouched
+    before = sorted((p.name, p.stat().st_mtime_ns) for p in bag.rglob("*"))
+    rc, out, err = _run(capsys, "--model", "1d", "--duration", "3600", "--bag", str(bag), "--progress")
+    assert rc == 2 and out == "" and "%" not in err, err
+    assert err.strip() == f"compactor sim: error: bag already exists, refusing to overwrite: {bag}"
+    assert sorted((p.name, p.stat().st_mtime_ns) for p in bag.rglob("*")) == before
