@@ -13,7 +13,10 @@ Graph variants:
   default            config/graph.yaml as shipped (EventsExecutor, raw-CDR step topics), metrics and
                      recorder started with nice +5
   no_nice            as default, all four nodes at the same priority
-  no_sim_time        as default, use_sim_time false on controller/metrics/recorder (no /clock callbacks)
+  sim_time           as default, but the controller on sim time (/clock every step) with the config file
+                     (the graph before it took the scenario from /run/config and time from the stamps)
+  topics             recorder and metrics on the per-step topics instead of the plant's batch (the graph
+                     before the batched feed)
   messages           as default, rclpy message objects instead of raw CDR (fast_cdr false)
   single_executor    SingleThreadedExecutor everywhere
   clock_every_10     /clock every 10th exchange instead of every one
@@ -47,14 +50,21 @@ NODES = ("plant", "controller", "metrics", "recorder")
 VARIANTS: dict[str, tuple[dict[str, list[str]], tuple[str, ...]]] = {
     "default": ({}, ()),
     "no_nice": ({}, ()),  # consumer_nice=0 (see main)
-    "no_sim_time": ({"controller": ["-p", "use_sim_time:=false"], "metrics": ["-p", "use_sim_time:=false"],
-                     "recorder": ["-p", "use_sim_time:=false"]}, ()),
+    "sim_time": ({}, ()),  # PATCHES; config_path added in graph()
+    "topics": ({"controller": ["-p", "command_subscribers:=2"]}, ()),
     "messages": ({n: ["-p", "fast_cdr:=false"] for n in ("plant", "controller", "metrics")}, ()),
     "single_executor": ({n: ["-p", "executor:=single"] for n in NODES}, ()),
     "clock_every_10": ({"plant": ["-p", "clock_every:=10"]}, ()),
     "plant_controller": ({}, ("metrics", "recorder")),
     "lead_100": ({"plant": ["-p", "max_lead_steps:=100"], "metrics": ["-p", "ack_every:=20"],
                   "recorder": ["-p", "ack_every:=20"]}, ()),
+}
+#: Node-specific values patched into a copy of config/graph.yaml (``-p`` cannot override those: rcl gives a
+#: params file's node-name entries precedence over the ``/**`` ones that ``-p`` writes).
+PATCHES: dict[str, dict[str, dict[str, Any]]] = {
+    "topics": {"plant": {"step_batch": 0}, "metrics": {"step_source": "topics", "use_sim_time": True},
+               "recorder": {"step_source": "topics"}, "controller": {"use_sim_time": True}},
+    "sim_time": {"controller": {"use_sim_time": True}},
 }
 _TCK = os.sysconf("SC_CLK_TCK")
 
@@ -91,9 +101,12 @@ class LoopWindow(threading.Thread):
             text = self.log.read_text(errors="replace") if self.log.exists() else ""
             if not started and self.start_re.search(text):
                 self.cpu0, t0, started = self._snap(), time.monotonic(), True
-            if started and self.end_re.search(text):
-                self.cpu1, self.wall = self._snap(), time.monotonic() - t0
-                return
+            if started:
+                # the last reading of each process (a consumer may exit before the end line is seen)
+                self.cpu1.update({n: c for n, c in self._snap().items() if c is not None})
+                if self.end_re.search(text):
+                    self.wall = time.monotonic() - t0
+                    return
             time.sleep(0.01)
 
     def us_per_step(self, steps: int) -> dict[str, float | None]:
@@ -204,9 +217,22 @@ def pingpong(steps: int, executor: str, tmp: Path) -> dict[str, Any]:
 
 def graph(cfg: Any, name: str, bag: Path, sim_s: float) -> dict[str, Any]:
     """One ``compactor run`` graph of the variant ``name``."""
-    from compactor_ros.cli.run import run_graph
+    import yaml
+
+    from compactor_ros.cli.run import graph_params_file, run_graph
 
     extra, without = VARIANTS[name]
+    params = None
+    if name in PATCHES:
+        doc = yaml.safe_load(graph_params_file().read_text())
+        for node, values in PATCHES[name].items():
+            doc.setdefault(node, {}).setdefault("ros__parameters", {}).update(values)
+        params = bag.parent / f"graph_{name}.yaml"
+        params.write_text(yaml.safe_dump(doc))
+        if "controller" in PATCHES[name]:  # on sim time with the file, as before /run/config
+            extra = {**extra, "controller": [*extra.get("controller", []), "-p",
+                                             f"config_path:={bag.parent / 'controller_config.yaml'}"]}
+            (bag.parent / "controller_config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=True))
     box: dict[str, LoopWindow] = {}
 
     def watch(pids: dict[str, int], run_dir: Path) -> None:
@@ -215,9 +241,9 @@ def graph(cfg: Any, name: str, bag: Path, sim_s: float) -> dict[str, Any]:
         box["w"].start()
 
     t0 = time.monotonic()
-    run = run_graph(cfg, bag, quiet=True, extra_args=extra, without=without, analyze=False,
-                    timeout=60.0 + 20.0 * sim_s, keep_logs=True, consumer_nice=0 if name == "no_nice" else 5,
-                    on_start=watch)
+    run = run_graph(cfg, bag, params_file=params, quiet=True, extra_args=extra, without=without,
+                    analyze=False, timeout=60.0 + 20.0 * sim_s, keep_logs=True,
+                    consumer_nice=0 if name == "no_nice" else 5, on_start=watch)
     pl = run.plant or {}
     steps = int(pl.get("steps") or 0)
     if "w" in box:

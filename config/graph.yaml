@@ -14,6 +14,12 @@ plant:
                                 # metrics take them from there (one DDS delivery per 20 steps instead of 7
                                 # per step; same bytes; docs/graph.md, "Throughput")
 
+controller:
+  ros__parameters:
+    use_sim_time: false         # no /clock delivery per step: `compactor run` and the launch file give it no
+                                # config_path, so it takes the scenario from the plant's /run/config and runs
+                                # lock-step with the data stamps as receive times (docs/graph.md, "Throughput")
+
 metrics:
   ros__parameters:
     use_sim_time: false         # it takes time from the stamps only (lock-step); no /clock delivery per step

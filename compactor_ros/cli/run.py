@@ -332,16 +332,19 @@ def run_graph(cfg: Config, bag: str | os.PathLike[str], *, params_file: str | Pa
     common = ["--ros-args"]
     if params is not None:
         common += ["--params-file", str(params)]
-    common += ["-p", f"config_path:={cfg_file}"]
     if executor:
         common += ["-p", f"executor:={executor}"]
     waits = [n for n in names if n != "plant"]
+    # every node but the controller reads the resolved configuration file; the controller takes the same
+    # scenario from the plant's /run/config (lock-step on the data stamps, no /clock: config/graph.yaml)
+    conf = ["-p", f"config_path:={cfg_file}"]
     per_node = {
-        "recorder": ["-p", f"bag_path:={bag.resolve()}"],
-        "metrics": ["-p", f"summary_path:={summary_file}"],
+        "recorder": [*conf, "-p", f"bag_path:={bag.resolve()}"],
+        "metrics": [*conf, "-p", f"summary_path:={summary_file}"],
         # the plant; the recorder takes the commands from the plant's batch (config/graph.yaml)
         "controller": ["-p", "command_subscribers:=1"],
-        "plant": ["-p", f"wait_for:={_str_list(waits)}", "-p", f"summary_path:={run_dir / 'plant.json'}",
+        "plant": [*conf, "-p", f"wait_for:={_str_list(waits)}",
+                  "-p", f"summary_path:={run_dir / 'plant.json'}",
                   "-p", f"pace:={_str_list([n for n in ('metrics', 'recorder') if n in names])}"],
     }
     for n, items in (extra_args or {}).items():

@@ -52,7 +52,10 @@ def graph_nodes(seat: str, config_path: str, bag_path: str, summary_path: str = 
                   "pace": [n for n in ("metrics", "recorder") if n in names],
                   "summary_path": plant_summary_path},
     }
-    return [NodeSpec(n, {"config_path": config_path, **per_node[n]}) for n in names]
+    # the controller takes the scenario from the plant's /run/config instead: lock-step on the data stamps,
+    # no /clock delivery per step (config/graph.yaml: use_sim_time false)
+    return [NodeSpec(n, {**({} if n == "controller" else {"config_path": config_path}), **per_node[n]})
+            for n in names]
 
 
 def _value(v: Any) -> str:

@@ -146,9 +146,11 @@ def test_launch_file_starts_the_graph_of_compactor_run(monkeypatch, tmp_path: Pa
         for k, v in ro["params"].items():
             if k not in paths:
                 assert lo["params"][k] == v, (name, k)
-        # one resolved configuration, the same for both
-        assert yaml.safe_load(Path(lo["params"]["config_path"]).read_text()) == \
-            yaml.safe_load(Path(ro["params"]["config_path"]).read_text())
+        # one resolved configuration, the same for both (the controller takes it from the plant's /run/config)
+        assert ("config_path" in ro["params"]) == (name != "controller"), name
+        if name != "controller":
+            assert yaml.safe_load(Path(lo["params"]["config_path"]).read_text()) == \
+                yaml.safe_load(Path(ro["params"]["config_path"]).read_text())
 
 
 @pytest.mark.graph

@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from test.graph.test_faults import _children, _is_node
+
 pytestmark = pytest.mark.graph
 
 DT_NS = 1_000_000
@@ -88,29 +90,10 @@ def _assert_no_traceback(tmp: Path) -> dict[str, str]:
     return logs
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            if ppid == pid:
-                out.append(int(d.name))
-    return out
-
-
 def _node_pid(runner: int, name: str) -> int:
-    for pid in _children(runner):
-        try:
-            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if any(a.endswith(f"/{name}".encode()) or a == f"compactor_ros.nodes.{name}_node".encode()
-               for a in argv[:6]):
-            return pid
-    raise AssertionError(f"no {name} process under the runner {runner}")
+    pids = [p for p in _children(runner) if _is_node(p, name)]
+    assert pids, f"no {name} process under the runner {runner}"
+    return pids[0]
 
 
 def _read(bag: Path) -> dict[str, list[int]]:
