@@ -181,7 +181,12 @@ def _figures(out: Path, res: dict[str, Any]) -> dict[str, str]:
         ax.barh(y - 0.2, [t["error_pct"] for t in rows], 0.4, label="fitted", color="C0")
         ax.set_yticks(y, [f"{t['label']} ({t['role']})" for t in rows], fontsize=7)
         ax.axvline(0, color="k", lw=0.6)
-        ax.set_xlabel("error against the target (%)")
+        errs = [abs(t[k]) for t in rows for k in ("error_pct", "error_pct_initial") if t.get(k) is not None]
+        if errs and max(errs) > 100.0:  # one far-off held-out target would flatten every other bar
+            ax.set_xscale("symlog", linthresh=10.0)
+            ax.set_xlabel("error against the target (%; linear within ±10 %, logarithmic beyond)")
+        else:
+            ax.set_xlabel("error against the target (%)")
         ax.set_title("Targets vs fit")
         ax.legend(fontsize=8)
         figs["targets"] = str(save(fig, out / "targets.png"))
