@@ -33,11 +33,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                     "write REPORT.md, reproduction.json, runs.json and PNG figures.")
     p.add_argument("--out", default="reproduction", metavar="DIR", help="output directory (reproduction/)")
     p.add_argument("--json", action="store_true", help="print the comparison as JSON on stdout")
-    p.add_argument("--quick", action="store_true", help="shorter runs (20 s) and coarser grids, for tests")
+    p.add_argument("--quick", action="store_true",
+                   help="20 s records after 5 s warm-up, 2 seeds, 3-point Fig 12 grids (about a minute)")
     p.add_argument("--workers", type=int, metavar="K", help="local worker processes (default: CPU count)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
-    p.add_argument("--seeds", type=int, metavar="N", help="terrain seeds for the Table 6/8 cases (3)")
-    p.add_argument("--duration", type=float, metavar="S", help="recorded interval per run [s]")
+    p.add_argument("--seeds", type=int, metavar="N",
+                   help="terrain seeds for the Table 6/8 cases (default 3; 2 with --quick)")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="recorded interval per run [s] (default run.duration_s; 20 with --quick)")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the one-at-a-time sensitivity runs")
     p.add_argument("--no-figures", action="store_true", help="write no PNG figures")
     p.add_argument("--compare", action="append", default=None, metavar="FILE",
