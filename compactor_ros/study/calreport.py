@@ -59,7 +59,8 @@ def calibrated_yaml(cfg: Config, res: dict[str, Any]) -> str:
     values: dict[str, tuple[Any, str]] = {}
     for key, p in cfg.params.items():
         v = cfg.get(key)
-        if p.tag != "run" and v != p.default and key not in res["params"]:
+        # run.* (duration, warm-up, seed, ...) describe how this fit was run, not the fitted machine
+        if p.tag != "run" and not key.startswith("run.") and v != p.default and key not in res["params"]:
             values[key] = (v, "from the base configuration")
     ident = res["identifiability"]
     for key, v in res["params"].items():

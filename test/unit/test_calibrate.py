@@ -134,7 +134,7 @@ def test_cli_targets_mode_json_out_and_report(tmp_path, capsys):
     out = tmp_path / "fit.yaml"
     rc = cli_main(["calibrate", "--targets", str(tp), "--params", "seat.passive.k_s", "--maxiter", "0",
                    "--workers", "1", "--json", "--no-progress", "--out", str(out), "--report",
-                   str(tmp_path / "rep"), "--set", "seat.mass=85"])
+                   str(tmp_path / "rep"), "--set", "seat.mass=85", "--set", "run.warmup_s=3"])
     assert rc == 0
     res = json.loads(capsys.readouterr().out)
     assert {"params", "initial", "bounds", "residual", "targets", "evaluations", "wall_s"} <= set(res)
@@ -143,6 +143,8 @@ def test_cli_targets_mode_json_out_and_report(tmp_path, capsys):
     assert res["params"]["seat.passive.k_s"] == pytest.approx(13000.0, rel=0.02)  # polish alone suffices
     assert load_config(out).get("seat.passive.k_s") == pytest.approx(res["params"]["seat.passive.k_s"])
     assert "# fitted-quantities: 1d/passive/a_rms" in out.read_text()
+    # a shortened warm-up given for the fit is not carried into the fitted machine's config
+    assert load_config(out).get("run.warmup_s") == cfg.get("run.warmup_s")
     md = (tmp_path / "rep" / "REPORT.md").read_text()
     assert "Targets: value, start and fit" in md and (tmp_path / "rep" / "parameters.png").exists()
 
