@@ -25,6 +25,15 @@ Graph variants:
 
     .venv/bin/python benchmarks/bench_graph.py [--sim 10] [--repeat 1] [--variants default,plant_controller]
 
+Measured 2026-12-17 on the shared 2-core machine (load 4-6 from other jobs), --sim 5 --repeat 3
+--variants topics,sim_time,default,plant_controller; means (range), CPU us/step from /proc:
+  pingpong          2.84x (2.18-3.62)  ping 190, pong 174 (sum 364)
+  topics            0.71x (0.49-0.87)  plant 391, controller 346, metrics 228, recorder 309 (1274)
+  sim_time          1.20x (1.06-1.35)  plant 313, controller 359, metrics 65, recorder 101 (837)
+  default           1.33x (1.20-1.52)  plant 261, controller 220, metrics 58, recorder 95 (634)
+  plant_controller  1.66x (1.48-1.79)  plant 253, controller 218 (471)
+What bounds it: the lock-step pair alone reaches ~0.58x the ping-pong; see docs/graph.md, "Throughput".
+
 Profiling a node: COMPACTOR_PROFILE=DIR makes ``compactor run`` start every node under cProfile and write
 DIR/<node>.prof (see compactor_ros/cli/run.py); read with ``python -m pstats``.
 """
