@@ -88,6 +88,14 @@ def test_bad_model_is_an_argparse_error(capsys):
     assert "--model" in capsys.readouterr().err
 
 
+def test_a_stray_argument_is_named_by_the_command():
+    r = subprocess.run([sys.executable, "-m", "compactor_ros.cli.main", "sim", "--duration", "2", "stray"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.splitlines()[0].startswith("usage: compactor sim")
+    assert r.stderr.strip().splitlines()[-1] == "compactor sim: error: unrecognized arguments: stray"
+
+
 def test_subprocess_error_has_no_traceback():
     r = subprocess.run([sys.executable, "-m", "compactor_ros.cli.main", "sim", "--duration", "-3"],
                        capture_output=True, text=True, timeout=120)
