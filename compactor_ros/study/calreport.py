@@ -102,7 +102,8 @@ def _markdown(res: dict[str, Any], figs: dict[str, str]) -> str:
     src = _rel(res.get("targets_file") or res.get("bag"))
     w(f"# Calibration report ({res['mode']} mode)\n")
     w(
-        f"Source: `{src}`; base configuration `{res.get('config_source')}`; optimiser seed {res['seed']}; "
+        f"Source: `{src}`; base configuration `{_rel(res.get('config_source'))}`; "
+        f"optimiser seed {res['seed']}; "
         f"{res['evaluations']} evaluations ({res['runs']} simulations) in {res['wall_s']:.1f} s.\n"
     )
     r = res["residual"]
