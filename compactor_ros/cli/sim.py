@@ -153,7 +153,12 @@ def run_sim(args: argparse.Namespace) -> int:
 
         raise BagError(f"bag already exists, refusing to overwrite: {args.bag}")
     show = _progress_printer() if (args.progress or sys.stderr.isatty()) else None
-    res = simulate(cfg, progress=show)
+    try:
+        res = simulate(cfg, progress=show)
+    except BaseException:
+        if show is not None:  # end the open progress line: the error / 'interrupted' line stands alone
+            print(file=sys.stderr, flush=True)
+        raise
     if args.csv:
         _write_csv(args.csv, res)
     if args.bag:
