@@ -42,9 +42,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seats", metavar="LIST", help="comma list of passive,sac,nss,sac+nss (default run.seat)")
     p.add_argument("--param", dest="params", action="append", default=[], metavar="KEY=LO:HI:STEP",
                    help="swept parameter: key=lo:hi:step (inclusive), key=a,b,c or key=v (repeatable)")
-    p.add_argument("--seeds", type=int, default=1, metavar="N", help="terrain seeds per point (run.seed + i)")
-    p.add_argument("--duration", type=float, metavar="S", help="recorded interval per run [s]")
-    p.add_argument("--warmup", type=float, metavar="S", help="warm-up per run [s]")
+    p.add_argument("--seeds", type=int, default=1, metavar="N",
+                   help="terrain seeds per point, run.seed + i (default 1)")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="recorded interval per run [s] (run.duration_s)")
+    p.add_argument("--warmup", type=float, metavar="S", help="warm-up per run [s] (run.warmup_s)")
     p.add_argument("--workers", type=int, metavar="K", help="local worker processes (default: CPU count)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler (tcp://host:8786)")
     p.add_argument("--json", action="store_true", help="print the points and aggregates as JSON on stdout")
