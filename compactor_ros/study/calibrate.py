@@ -27,6 +27,7 @@ import numpy as np
 
 from compactor_ros.config import Config
 from compactor_ros.errors import ConfigError
+from compactor_ros.study.cases import inactive_reason
 from compactor_ros.study.fit import FitResult, fit, identifiability
 from compactor_ros.study.runner import Progress, run_configs
 from compactor_ros.study.targets import Targets, case_metrics
@@ -58,8 +59,10 @@ class ParamSpec:
     why: str
 
 
-def param_specs(cfg: Config, keys: Sequence[str]) -> list[ParamSpec]:
-    """Validate ``--params``: known keys, tagged ``estimate``, numeric, with a range holding the value."""
+def param_specs(cfg: Config, keys: Sequence[str], used_by: Sequence[tuple[Config, str]] = ()
+                ) -> list[ParamSpec]:
+    """Validate ``--params``: known keys, tagged ``estimate``, numeric, with a range holding the value,
+    and (given ``used_by``, the fitted runs' (config, seat)) in effect in at least one of those runs."""
     if not keys:
         raise ConfigError("--params: give at least one KEY")
     out: list[ParamSpec] = []
@@ -80,6 +83,9 @@ def param_specs(cfg: Config, keys: Sequence[str]) -> list[ParamSpec]:
             raise ConfigError(f"--params: {key} has an empty range [{lo}, {hi}]")
         if not lo <= float(v) <= hi:
             raise ConfigError(f"--params: {key} = {v} is outside its range [{lo:g}, {hi:g}]")
+        why_not = [inactive_reason(c, key, seat) for c, seat in used_by]
+        if why_not and all(why_not):
+            raise ConfigError(f"--params: {key} has no effect in the fitted runs: {why_not[0]}")
         out.append(ParamSpec(key, p.unit, lo, hi, float(v), p.why))
     return out
 
@@ -213,11 +219,12 @@ def calibrate_targets(
         errors, fitted or held out), ``identifiability``, ``evaluations``, ``runs``, ``wall_s``, ...
     """
     t0 = time.perf_counter()
-    specs = param_specs(cfg, keys)
     n_seeds = targets.seeds if seeds is None else int(seeds)
     if n_seeds < 1:
         raise ConfigError(f"--seeds: must be a positive integer, got {n_seeds}")
     fit_cases = sorted({t.case for t in targets.fitted}, key=list(targets.cases).index)
+    specs = param_specs(cfg, keys, [(c, str(c.get("run.seat")))
+                                    for _, _, c in targets.case_configs(cfg, fit_cases, seeds=1)])
     per_eval = len(fit_cases) * n_seeds
     bar = _bar(
         _expected_evaluations(len(specs), maxiter, popsize, polish, global_search) * per_eval,
@@ -360,7 +367,7 @@ def calibrate_bag(
         span = float(min(rec.t_floor[-1], rec.t_seat[-1]))
         warmup_s = float(min(max(2.0, 12.0 * float(cfg.get("seat.mass")) / c_s), span / 3))
     base = sysid.rig_config(cfg, rec, seat=seat, warmup_s=warmup_s)
-    specs = param_specs(base, keys)
+    specs = param_specs(base, keys, [(base, seat)])
     meas = rec.seat_on(sysid.sim_times(base))
     scale = float(np.sqrt(np.mean(meas**2)))
     if not scale > 0:

@@ -274,6 +274,9 @@ def _err(capsys, argv):
         ("seat.no_such_key", "seat.no_such_key"),
         ("seat.k_s", "tagged 'paper'"),  # Table 7: a paper value, not an estimate
         ("terrain.f_max_hz", "no documented range"),  # an estimate with limits only
+        # estimates the fitted cases never use (no SAC case; the NSS preload re-balanced for the driver)
+        ("controller.lag_s", "no effect in the fitted runs: no controller on this seat"),
+        ("seat.nss.m_adj", "no effect in the fitted runs: seat.nss.preload is 'adjusted'"),
     ],
 )
 def test_bad_params_are_one_line_errors(capsys, params, needle):
