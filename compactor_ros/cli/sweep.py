@@ -207,6 +207,8 @@ def main(args: argparse.Namespace) -> int:
     from compactor_ros.study.runner import default_workers
 
     base = load_cli_config(args, _named_options(args))
+    if args.json and args.csv == "-":
+        raise ConfigError("--csv -: stdout already carries the --json document; give --csv a FILE")
     if not args.params and not args.seats and args.seeds == 1:
         raise ConfigError("nothing to sweep: give --param KEY=LO:HI:STEP, --seats or --seeds N")
     grid = build_grid(base, args.params, seats=args.seats, seeds=args.seeds)

@@ -201,6 +201,7 @@ def test_cli_sweep_json_csv_and_plot(tmp_path, capsys):
         (["--seeds", "0", "--seats", "passive"], "--seeds"),
         (["--workers", "0", "--seats", "passive"], "--workers"),
         ([], "nothing to sweep"),
+        (["--seeds", "2", "--json", "--csv", "-"], "--csv -: stdout already carries the --json document"),
     ],
 )
 def test_cli_sweep_bad_input_is_one_line_exit_2(capsys, argv, needle):
