@@ -148,6 +148,8 @@ def run_sim(args: argparse.Namespace) -> int:
     from compactor_ros.sim import simulate
 
     cfg = load_cli_config(args, named_options(args))
+    if args.csv == "-":  # np.savetxt would write a file named '-'
+        raise ConfigError("--csv -: stdout carries the summary; give --csv a FILE")
     if args.bag and Path(args.bag).exists():  # refused before the run, not after it
         from compactor_ros.errors import BagError
 

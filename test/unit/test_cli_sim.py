@@ -71,6 +71,7 @@ def test_rig_mode(capsys):
         (["--speed", "99"], "operation.speed_kmh"),
         (["--seat-mass", "-5"], "seat.mass"),
         (["--set", "novalue"], "novalue"),
+        (["--csv", "-"], "--csv -"),  # not a file named '-'
     ],
 )
 def test_bad_values_exit_2_with_key(capsys, argv, needle):
