@@ -84,9 +84,27 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def _check_writable(path: str, option: str, directory: bool) -> None:
+    """Refuse an output path that cannot be written, before the fit (whose result it would lose)."""
+    import os
+    from pathlib import Path
+
+    from compactor_ros.errors import ConfigError
+
+    p = Path(path)
+    if p.exists() and p.is_dir() != directory:
+        raise ConfigError(f"{option} {path}: exists and is {'not ' if directory else ''}a directory")
+    anc = p if directory else p.parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir() or not os.access(anc, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {path}: cannot write below {anc}")
+
+
 def main(args: argparse.Namespace) -> int:
     """Entry point of ``compactor calibrate``."""
     import json
+    import os
 
     from compactor_ros.errors import ConfigError
     from compactor_ros.jsonutil import json_safe
@@ -96,6 +114,10 @@ def main(args: argparse.Namespace) -> int:
 
     cfg = load_cli_config(args)
     keys = [k.strip() for k in str(args.params).split(",") if k.strip()]
+    if args.out:
+        _check_writable(args.out, "--out", directory=False)
+    if not args.no_report:
+        _check_writable(args.report, "--report", directory=True)
     for name in ("maxiter", "popsize"):
         v = getattr(args, name)
         if v < (0 if name == "maxiter" else 1):
@@ -133,6 +155,7 @@ def main(args: argparse.Namespace) -> int:
     if args.out:
         text = calibrated_yaml(cfg, res)
         try:
+            os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
             with open(args.out, "w") as fh:
                 fh.write(text)
         except OSError as exc:

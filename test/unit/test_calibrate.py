@@ -542,3 +542,27 @@ def test_analyze_and_bag_mode_on_a_bag_written_by_rosbags(tmp_path, capsys, stor
     res = json.loads(capsys.readouterr().out)
     assert res["params"]["seat.passive.k_s"] == pytest.approx(11000.0, rel=0.03)
     assert res["params"]["seat.passive.c_s"] == pytest.approx(450.0, rel=0.05)
+
+
+@pytest.mark.parametrize("opt,rel", [("--out", "a_file/fit.yaml"), ("--report", "a_file"), ("--out", ".")])
+def test_an_unwritable_output_is_refused_before_the_fit(tmp_path, capsys, monkeypatch, opt, rel):
+    from compactor_ros.study import calibrate as cal
+
+    def no_fit(*a, **k):
+        raise AssertionError("the fit ran")
+
+    monkeypatch.setattr(cal, "calibrate_targets", no_fit)
+    (tmp_path / "a_file").write_text("")
+    rc, err = _err(capsys, ["calibrate", "--targets", str(PAPER_TARGETS), "--params", "seat.friction.force",
+                            opt, str(tmp_path / rel)])
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith(f"compactor calibrate: error: {opt} "), err
+
+
+def test_out_creates_its_directory(tmp_path, capsys):
+    cfg = load_config()
+    tp = _rig_targets(tmp_path, 13000.0, 700.0, float(cfg.get("seat.mass")), freqs=(1.5, 3.0))
+    out = tmp_path / "new" / "dir" / "fit.yaml"
+    rc = cli_main(["calibrate", "--targets", str(tp), "--params", "seat.passive.k_s", "--maxiter", "0",
+                   "--workers", "1", "--no-progress", "--no-report", "--out", str(out)])
+    assert rc == 0 and load_config(out).get("seat.passive.k_s") != cfg.get("seat.passive.k_s")
