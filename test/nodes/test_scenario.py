@@ -57,7 +57,9 @@ def test_graph_description() -> None:
     plant = nodes[-1]
     assert plant.params["wait_for"] == ["recorder", "metrics", "controller"]
     assert plant.params["pace"] == ["metrics", "recorder"]
-    assert all(n.params["config_path"] == "/c.yaml" for n in nodes)
+    # the controller takes the scenario from the plant's /run/config (no /clock, lock-step on the stamps)
+    assert all(n.params["config_path"] == "/c.yaml" for n in nodes if n.name != "controller")
+    assert "config_path" not in nodes[2].params and nodes[2].params["command_subscribers"] == 1
     assert [n.name for n in graph_nodes("passive", "/c.yaml", "/b")] == ["recorder", "metrics", "plant"]
     assert ros_args(plant)[:2] == ["-p", "config_path:=/c.yaml"]
     assert "wait_for:=[recorder,metrics,controller]" in ros_args(plant)
