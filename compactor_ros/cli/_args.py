@@ -11,7 +11,7 @@ import argparse
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["add_config_args", "cli_overrides", "load_cli_config"]
+__all__ = ["add_config_args", "check_output_path", "cli_overrides", "load_cli_config"]
 
 
 def add_config_args(parser: argparse.ArgumentParser, *, set_example: str = "seat.passive.k_s=12000",
@@ -52,3 +52,21 @@ def load_cli_config(args: argparse.Namespace, extra: Mapping[str, Any] | None = 
 
     return load_config(path if path is not None else getattr(args, "config", None),
                        cli_overrides(args, extra) or None)
+
+
+def check_output_path(path: str, option: str, *, directory: bool) -> None:
+    """Refuse an output path that cannot be written (ConfigError naming ``option``), before the work whose
+    result it would otherwise lose. Nothing is created."""
+    import os
+    from pathlib import Path
+
+    from compactor_ros.errors import ConfigError
+
+    p = Path(path)
+    if p.exists() and p.is_dir() != directory:
+        raise ConfigError(f"{option} {path}: exists and is {'not ' if directory else ''}a directory")
+    anc = p if directory else p.parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir() or not os.access(anc, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {path}: cannot write below {anc}")

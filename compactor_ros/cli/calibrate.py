@@ -9,7 +9,7 @@ import argparse
 import sys
 from typing import Any
 
-from compactor_ros.cli._args import add_config_args, load_cli_config
+from compactor_ros.cli._args import add_config_args, check_output_path, load_cli_config
 
 __all__ = ["add_parser", "main"]
 
@@ -84,23 +84,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _check_writable(path: str, option: str, directory: bool) -> None:
-    """Refuse an output path that cannot be written, before the fit (whose result it would lose)."""
-    import os
-    from pathlib import Path
-
-    from compactor_ros.errors import ConfigError
-
-    p = Path(path)
-    if p.exists() and p.is_dir() != directory:
-        raise ConfigError(f"{option} {path}: exists and is {'not ' if directory else ''}a directory")
-    anc = p if directory else p.parent
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
-    if not anc.is_dir() or not os.access(anc, os.W_OK | os.X_OK):
-        raise ConfigError(f"{option} {path}: cannot write below {anc}")
-
-
 def main(args: argparse.Namespace) -> int:
     """Entry point of ``compactor calibrate``."""
     import json
@@ -115,9 +98,9 @@ def main(args: argparse.Namespace) -> int:
     cfg = load_cli_config(args)
     keys = [k.strip() for k in str(args.params).split(",") if k.strip()]
     if args.out:
-        _check_writable(args.out, "--out", directory=False)
+        check_output_path(args.out, "--out", directory=False)
     if not args.no_report:
-        _check_writable(args.report, "--report", directory=True)
+        check_output_path(args.report, "--report", directory=True)
     for name in ("maxiter", "popsize"):
         v = getattr(args, name)
         if v < (0 if name == "maxiter" else 1):

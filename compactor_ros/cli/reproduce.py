@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from compactor_ros.cli._args import add_config_args, load_cli_config
+from compactor_ros.cli._args import add_config_args, check_output_path, load_cli_config
 
 __all__ = ["DEFAULT_COMPARE", "add_parser", "main"]
 
@@ -65,6 +65,7 @@ def main(args: argparse.Namespace) -> int:
     from compactor_ros.study.runner import default_workers
 
     cfg = load_cli_config(args)
+    check_output_path(args.out, "--out", directory=True)
     plan = Plan.quick() if args.quick else Plan()
     if args.seeds is not None and args.seeds < 1:
         raise ConfigError(f"--seeds: must be a positive integer, got {args.seeds}")

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from compactor_ros.cli._args import add_config_args, load_cli_config
+from compactor_ros.cli._args import add_config_args, check_output_path, load_cli_config
 from compactor_ros.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -209,6 +209,10 @@ def main(args: argparse.Namespace) -> int:
     base = load_cli_config(args, _named_options(args))
     if args.json and args.csv == "-":
         raise ConfigError("--csv -: stdout already carries the --json document; give --csv a FILE")
+    if args.csv and args.csv != "-":
+        check_output_path(args.csv, "--csv", directory=False)
+    if args.plot:
+        check_output_path(args.plot, "--plot", directory=True)
     if not args.params and not args.seats and args.seeds == 1:
         raise ConfigError("nothing to sweep: give --param KEY=LO:HI:STEP, --seats or --seeds N")
     grid = build_grid(base, args.params, seats=args.seats, seeds=args.seeds)
@@ -226,6 +230,7 @@ def main(args: argparse.Namespace) -> int:
             _write_csv(rows, sys.stdout)
         else:
             try:
+                Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
                 with open(args.csv, "w", newline="") as fh:
                     _write_csv(rows, fh)
             except OSError as exc:

@@ -249,12 +249,24 @@ def test_cli_reproduce_quick_json(capsys, tmp_path):
     assert "side by side" in (tmp_path / "REPORT.md").read_text()
 
 
-def test_cli_reproduce_errors(capsys, tmp_path):
+def test_cli_reproduce_errors(capsys, tmp_path, monkeypatch):
     assert cli_main(["reproduce", "--workers", "0", "--out", str(tmp_path)]) == 2
     assert "--workers" in capsys.readouterr().err
     assert cli_main(["reproduce", "--set", "seat.mas=90", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "seat.mas" in err and err.count("\n") == 1
+    # an --out below a file: refused before the runs (was: every run done, then the error)
+    import compactor_ros.study.reproduce as study_reproduce
+
+    def no_runs(*a, **k):
+        raise AssertionError("the plan ran")
+
+    monkeypatch.setattr(study_reproduce, "reproduce", no_runs)
+    (tmp_path / "a_file").write_text("")
+    assert cli_main(["reproduce", "--quick", "--no-compare", "--no-progress", "--out",
+                     str(tmp_path / "a_file" / "rep")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("compactor reproduce: error: --out ") and err.count("\n") == 1, err
 
 
 def test_side_by_side_keeps_the_papers_value_apart_from_a_profile_named_paper():

@@ -202,6 +202,8 @@ def test_cli_sweep_json_csv_and_plot(tmp_path, capsys):
         (["--workers", "0", "--seats", "passive"], "--workers"),
         ([], "nothing to sweep"),
         (["--seeds", "2", "--json", "--csv", "-"], "--csv -: stdout already carries the --json document"),
+        (["--seeds", "2", "--csv", "/dev/null/x.csv"], "--csv /dev/null/x.csv: cannot write below"),
+        (["--seeds", "2", "--param", "seat.mass=60,70", "--plot", "/dev/null/p"], "--plot /dev/null/p"),
     ],
 )
 def test_cli_sweep_bad_input_is_one_line_exit_2(capsys, argv, needle):
