@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from compactor_ros.cli._args import add_config_args, cli_overrides, load_cli_config
+from compactor_ros.cli._args import add_config_args, check_output_path, cli_overrides, load_cli_config
 from compactor_ros.errors import ConfigError
 
 __all__ = ["OPTION_KEYS", "add_parser", "build_overrides", "named_options", "run_sim"]
@@ -154,6 +154,10 @@ def run_sim(args: argparse.Namespace) -> int:
         from compactor_ros.errors import BagError
 
         raise BagError(f"bag already exists, refusing to overwrite: {args.bag}")
+    if args.bag:
+        check_output_path(args.bag, "--bag", directory=not args.bag.endswith(".mcap"))
+    if args.csv:
+        check_output_path(args.csv, "--csv", directory=False)
     show = _progress_printer() if (args.progress or sys.stderr.isatty()) else None
     try:
         res = simulate(cfg, progress=show)

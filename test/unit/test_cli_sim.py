@@ -72,6 +72,8 @@ def test_rig_mode(capsys):
         (["--seat-mass", "-5"], "seat.mass"),
         (["--set", "novalue"], "novalue"),
         (["--csv", "-"], "--csv -"),  # not a file named '-'
+        (["--csv", "/dev/null/x.csv"], "--csv /dev/null/x.csv: cannot write below"),  # before the run
+        (["--bag", "/dev/null/bag"], "--bag /dev/null/bag: cannot write below"),
     ],
 )
 def test_bad_values_exit_2_with_key(capsys, argv, needle):
