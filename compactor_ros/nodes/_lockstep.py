@@ -24,8 +24,20 @@ import struct
 from collections.abc import Iterator, Sequence
 from typing import Any
 
-__all__ = ["BATCH_LISTENERS", "BATCH_MSGTYPE", "STEP_KEYS", "ClockCdr", "ImuCdr", "JointStateCdr",
-           "PlantFeed", "StepBatch", "SuspensionReader", "subscribe_steps", "unpack_steps"]
+__all__ = [
+    "BATCH_LISTENERS",
+    "BATCH_MSGTYPE",
+    "STEP_KEYS",
+    "ClockCdr",
+    "CommandReader",
+    "ImuCdr",
+    "JointStateCdr",
+    "PlantFeed",
+    "StepBatch",
+    "SuspensionReader",
+    "subscribe_steps",
+    "unpack_steps",
+]
 
 #: Logical topic keys (bag/schema.py) a batch may carry, by record index.
 STEP_KEYS = ("clock", "suspension", "floor_imu", "seat_imu", "command")
@@ -142,6 +154,25 @@ class SuspensionReader:
         (e,) = _F64.unpack_from(data, self._pos)
         ec, vel = _F64X2.unpack_from(data, self._vel)
         return sec * 1_000_000_000 + nsec, e, ec, vel
+
+
+class CommandReader:
+    """(stamp [ns], u [N]) of a controller's /seat/command bytes (JointState ['seat_actuator'], effort [u]) by
+    fixed offsets; None for any other layout."""
+
+    __slots__ = ("_eff", "_head", "_len")
+
+    def __init__(self, joints: Sequence[str]) -> None:
+        t = JointStateCdr(joints, 0, 0, 1)
+        ((self._eff, _),) = t._off
+        self._len = len(t._buf)
+        self._head = bytes(t._buf[12:self._eff - 4])  # frame_id, names, empty position/velocity (+ padding)
+
+    def read(self, data: bytes) -> tuple[int, float] | None:
+        if len(data) != self._len or data[1] != 1 or data[12:self._eff - 4] != self._head:
+            return None
+        sec, nsec = _STAMP.unpack_from(data, 4)
+        return sec * 1_000_000_000 + nsec, _F64.unpack_from(data, self._eff)[0]
 
 
 class StepBatch:

@@ -30,7 +30,7 @@ from std_msgs.msg import String
 from compactor_ros.errors import CompactorError
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes import _qos, signal_exit_code, spin_main, stop_signal
-from compactor_ros.nodes._lockstep import PlantFeed
+from compactor_ros.nodes._lockstep import CommandReader, PlantFeed
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import CONFIG_QOS, config_text
 from compactor_ros.nodes._typecheck import TopicTypeGuard
@@ -95,6 +95,7 @@ class PlantNode(Node):
         batch = int(v["step_batch"]) if self.fast else 0
         self._feed = PlantFeed(self, self.pub, self.g, self._acc_cov, batch, v["topics.steps"],
                                cv.SUSPENSION_JOINTS)
+        self._cmd_reader = CommandReader(cv.ACTUATOR_JOINTS)  # the controller's layout by fixed offsets
         self._cmd_sub = None
         if self.lockstep:
             self._cmd_sub = self.create_subscription(cv.MSG_CLASSES["sensor_msgs/msg/JointState"],
@@ -136,6 +137,11 @@ class PlantNode(Node):
 
     def _on_command_raw(self, data: bytes) -> None:
         self._feed.command(data)  # every reply as received, for the batched feed (the recorder's copy)
+        fixed = self._cmd_reader.read(data)
+        if fixed is not None:
+            if fixed[0] == self._want:
+                self._cmd = fixed[1]
+            return
         t, _names, _pos, _vel, effort = cv.joint_state_from_cdr(data)
         if t == self._want:
             self._cmd = float(effort[0])

@@ -155,3 +155,17 @@ def test_suspension_reader_fixed_layout_or_none() -> None:
     assert r.read(cdr_joint_state(1, ["seat_suspension", "seat_heave"], (1, 2, 3), (3, 4), (5, 6))) is None
     assert r.read(cdr_joint_state(1, ["seat_suspension"], (1,), (3,), (5,))) is None
     assert r.read(cdr_joint_state(1, ["seat_suspensiom", "seat_heave"], (1, 2), (3, 4), (5, 6))) is None
+
+
+def test_command_reader_fixed_layout_or_none() -> None:
+    from compactor_ros.nodes._lockstep import CommandReader
+
+    r = CommandReader(["seat_actuator"])
+    for t in STAMPS:
+        u = RNG.uniform(-2e3, 2e3)
+        data = cdr_joint_state(t, ["seat_actuator"], (), (), (u,))
+        msg = TS.deserialize_cdr(data, "sensor_msgs/msg/JointState")
+        assert r.read(data) == (_stamp(msg.header.stamp), msg.effort[0])
+    assert r.read(cdr_joint_state(1, ["seat_actuatoR"], (), (), (2.0,))) is None
+    assert r.read(cdr_joint_state(1, ["seat_actuator"], (1.0,), (), (2.0,))) is None
+    assert r.read(cdr_joint_state(1, ["seat_actuator"], (), (), (2.0, 3.0))) is None
