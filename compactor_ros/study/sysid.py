@@ -93,10 +93,12 @@ def rig_config(cfg: Config, rec: Recording, *, seat: str, warmup_s: float) -> Co
     dt = float(cfg.get("run.dt_exchange"))
     warmup_s = round(warmup_s / dt) * dt  # whole exchange periods
     dur = math.floor((span - warmup_s - _PLANT_TAIL_S) / dt - 1) * dt
-    if dur < 10 * dt:
+    shortest = max(10 * dt, float(cfg.param("run.duration_s").limits[0]))  # a run's least duration
+    if dur < shortest:
         raise ConfigError(
             f"--bag {rec.path}: {span:.2f} s of common seat and floor data is too short "
-            f"(needs more than {warmup_s + _PLANT_TAIL_S:.1f} s)"
+            f"for the seat rig: {warmup_s:.2f} s warm-up + at least {shortest:g} s compared + "
+            f"{_PLANT_TAIL_S:g} s margin"
         )
     return cfg.with_overrides(
         {

@@ -566,3 +566,12 @@ def test_out_creates_its_directory(tmp_path, capsys):
     rc = cli_main(["calibrate", "--targets", str(tp), "--params", "seat.passive.k_s", "--maxiter", "0",
                    "--workers", "1", "--no-progress", "--no-report", "--out", str(out)])
     assert rc == 0 and load_config(out).get("seat.passive.k_s") != cfg.get("seat.passive.k_s")
+
+
+def test_a_too_short_bag_names_the_bag_not_a_run_setting(tmp_path, capsys):
+    cfg = load_config()
+    bag = tmp_path / "short2s"
+    _synthetic_bag(bag, 12500.0, 520.0, float(cfg.get("seat.mass")), float(cfg.get("gravity")), duration=2.0)
+    rc, err = _err(capsys, ["calibrate", "--bag", str(bag), "--params", "seat.passive.c_s", "--no-report"])
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert f"--bag {bag}:" in err and "too short" in err and "run.duration_s" not in err
