@@ -67,7 +67,9 @@ def read_samples_csv(path: str | Path, key: str = "rig.samples_file") -> tuple[_
             if first:
                 first = False
                 continue  # header
-            raise ConfigError(f"{key}: {p}:{lineno}: not a number row: {raw.strip()!r}") from None
+            row = raw.strip()
+            row = row if len(row) <= 60 else row[:57] + "..."  # one readable line, not a whole wide row
+            raise ConfigError(f"{key}: {p}:{lineno}: not a number row: {row!r}") from None
         first = False
         if len(vals) < 2:
             raise ConfigError(f"{key}: {p}:{lineno}: expected two columns t, a")

@@ -176,6 +176,11 @@ def test_bad_rig_inputs(tmp_path: Path) -> None:
     bad.write_text("t,a\n0,1\n0.1,x\n")
     with pytest.raises(ConfigError, match=r"rig\.samples_file.*bad\.csv:3"):
         _floor(_rig(kind="samples", samples_file=str(bad)), 0.1)
+    wide = tmp_path / "wide.csv"  # e.g. a sweep table given by mistake: the error quotes a short cut
+    wide.write_text("t,a\n0,1\n" + ",".join(["name"] * 500) + "\n")
+    with pytest.raises(ConfigError, match=r"wide\.csv:3: not a number row: 'name,name") as exc:
+        _floor(_rig(kind="samples", samples_file=str(wide)), 0.1)
+    assert len(str(exc.value)) < 200 and str(exc.value).endswith("...'")
     binary = tmp_path / "bin.csv"
     binary.write_bytes(b"\xff\xfe\x00\x81")
     with pytest.raises(ConfigError, match=r"rig\.samples_file"):
