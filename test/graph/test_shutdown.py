@@ -152,6 +152,9 @@ def test_signal_stops_run_in_order(tmp_path: Path, sig: int, code: int, ignore: 
     _assert_no_traceback(tmp_path)
     n = _assert_orderly_bag(bag)
     assert re.search(rf"bag \S+ finalised: {n} of 30000 recorded steps", err), err[-2000:]
+    # the metrics node's summary of what arrived survives the stop (marked incomplete)
+    m = re.search(r"metrics summary of (\d+) samples \(incomplete\)", err)
+    assert m and 0 < int(m.group(1)) <= n, err[-2000:]
     left = [p for p in nodes if Path(f"/proc/{p}").exists()]
     assert not left, left
     exits = re.search(r"exit codes\s+(.*)", _text(tmp_path / "runner.out"))
