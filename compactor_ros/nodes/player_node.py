@@ -35,7 +35,7 @@ from std_msgs.msg import Float64, String
 
 from compactor_ros.bag.playback import PlaybackBag as Bag
 from compactor_ros.bag.playback import PlayOptions, RawMessage, add_arguments, open_bag, options_from_args
-from compactor_ros.errors import BagError, CompactorError, error_line
+from compactor_ros.errors import BagError, CompactorError, ConfigError, error_line
 from compactor_ros.nodes._typecheck import type_conflicts
 
 __all__ = ["MSG_TYPES", "Bag", "BagPlayer", "RawMessage", "main", "open_bag", "play"]
@@ -309,23 +309,38 @@ def play(options: PlayOptions, *, context: Any = None, deadline_s: float | None 
         node.destroy_node()
 
 
+def _without_ros_args(argv: Sequence[str]) -> list[str]:
+    """``argv`` without its ROS arguments; ConfigError naming any ROS argument rclpy does not know."""
+    from rclpy.utilities import remove_ros_args
+
+    try:
+        return list(remove_ros_args(list(argv)))
+    except RuntimeError as exc:  # rclpy's UnknownROSArgsError (no public name): args[0] lists them
+        if type(exc).__name__ != "UnknownROSArgsError":
+            raise
+        raise ConfigError(f"--ros-args: unknown ROS argument(s) {exc.args[0] if exc.args else ''}") from None
+
+
 def run_player(options: PlayOptions, argv: Sequence[str], name: str = "player") -> int:
     """The player process: ``spin_main`` (the one node entry: stop signals, one error line, exit codes)."""
     from compactor_ros.nodes import signal_exit_code, spin_main
 
+    try:
+        _without_ros_args(argv)
+    except CompactorError as err:
+        print(error_line(name, str(err)), file=sys.stderr)
+        return err.exit_code
     return spin_main(lambda: BagPlayer(options), list(argv), name, interrupted_code=signal_exit_code)
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """``player BAG [--rate R] [--loop] [--topics ...] [--clock] [--start-offset S] [--ros-args ...]``."""
     argv = list(sys.argv if args is None else args)
-    from rclpy.utilities import remove_ros_args
-
     parser = argparse.ArgumentParser(prog="player",
                                      description="Play a rosbag2 bag, MCAP or sqlite3 (ros2 bag play).")
     add_arguments(parser)
-    ns = parser.parse_args(remove_ros_args(argv)[1:])
     try:
+        ns = parser.parse_args(_without_ros_args(argv)[1:])
         options = options_from_args(ns)
     except CompactorError as err:
         print(error_line("player", str(err)), file=sys.stderr)

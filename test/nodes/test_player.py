@@ -395,6 +395,17 @@ def test_cli_one_line_errors(tmp_path, capsys):
     assert "--rate" in capsys.readouterr().err
 
 
+def test_an_unknown_ros_argument_is_one_line(bag, capsys):
+    """rclpy raises UnknownROSArgsError (a traceback before); both entries name the argument, exit 2."""
+    from compactor_ros.nodes.player_node import main as player_main
+
+    for run, prog in ((lambda: cli_main(["play", str(bag[0]), "--ros-args", "--bogus"]), "compactor play"),
+                      (lambda: player_main(["player", str(bag[0]), "--ros-args", "--bogus"]), "player")):
+        assert run() == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"{prog}: error: --ros-args: unknown ROS argument(s) ['--bogus']"]
+
+
 @pytest.mark.parametrize("entry", [["compactor_ros.cli.main", "play"], ["compactor_ros.nodes.player_node"]])
 def test_play_as_a_process(ctx, bag, entry):
     """``compactor play`` and the ``player`` console script in a child process, stopped by PID if late."""
