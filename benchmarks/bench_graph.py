@@ -32,6 +32,8 @@ Measured 2026-12-17 on the shared 2-core machine (load 4-6 from other jobs), --s
   sim_time          1.20x (1.06-1.35)  plant 313, controller 359, metrics 65, recorder 101 (837)
   default           1.33x (1.20-1.52)  plant 261, controller 220, metrics 58, recorder 95 (634)
   plant_controller  1.66x (1.48-1.79)  plant 253, controller 218 (471)
+At load ~3 (--repeat 2 --variants topics,default): pingpong 3.23-3.45x, default 2.04-2.23x (CPU 470-512:
+plant 192-208, controller 172-188, metrics 42-44, recorder 64-72), topics 0.76-1.29x (~1075).
 What bounds it: the lock-step pair alone reaches ~0.58x the ping-pong; see docs/graph.md, "Throughput".
 
 Profiling a node: COMPACTOR_PROFILE=DIR makes ``compactor run`` start every node under cProfile and write
