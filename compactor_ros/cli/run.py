@@ -5,7 +5,7 @@ The resolved configuration is written once to a YAML file that every node loads 
 ``os.environ`` unchanged (the ros-wheels bootstrap re-executes with its library path) plus
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a temporary ROS_LOG_DIR unless the user set them; the user's
 ROS_DOMAIN_ID is used as is. The plant's progress lines (sim time, real-time factor) go to stderr. When the
-plant is done the others are stopped by PID with SIGINT, every exit code is checked, and the comfort
+plant is done the others are stopped by PID with SIGTERM, every exit code is checked, and the comfort
 report of the metrics node is printed next to ``compactor analyze`` of the bag.
 
 Every other end is an orderly one too (:data:`EXIT_CODES`). SIGINT (Ctrl-C), SIGTERM (systemd, docker stop,
@@ -176,7 +176,7 @@ def _child_setup(nice: int) -> None:
     Nodes run in their own sessions (``start_new_session``), so a terminal's Ctrl-C reaches only
     ``compactor run``, which then stops them in order (plant first, recorder last: nothing in flight is
     lost). An ignored SIGINT/SIGTERM/SIGHUP would survive exec: the default disposition is restored, so
-    the runner's SIGINT stops a node even when the runner itself was started with SIGINT ignored.
+    the runner's stop signal reaches a node even when the runner itself was started with a signal ignored.
     PR_SET_PDEATHSIG makes the kernel send SIGTERM to a node whose runner died (even by SIGKILL), so no
     node outlives it.
     """
@@ -193,8 +193,13 @@ def _child_setup(nice: int) -> None:
 
 
 def _stop(procs: dict[str, subprocess.Popen[bytes]], names: list[str], grace: float = 15.0) -> None:
-    """SIGINT by PID, bounded wait, then SIGTERM, then SIGKILL."""
-    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+    """SIGTERM by PID, bounded wait, then SIGKILL.
+
+    SIGTERM, not SIGINT: a node that is still importing (no handler yet) then ends silently by the default
+    action, where SIGINT would raise KeyboardInterrupt with a traceback; once running, every node handles
+    SIGINT, SIGTERM and SIGHUP alike (an orderly stop, nodes/__init__.py spin_main).
+    """
+    for sig, wait in ((signal.SIGTERM, grace), (signal.SIGKILL, 5.0)):
         alive = [n for n in names if procs[n].poll() is None]
         if not alive:
             return

@@ -183,3 +183,22 @@ def test_recorder_sigkill_is_reported_and_others_stop(tmp_path: Path) -> None:
     stamps = imu.stamp0_ns + np.round(imu.t * 1e9)
     assert imu.stamp0_ns == round(WARMUP_S * 1e9)
     assert np.all(np.abs(np.diff(stamps) - DT_NS) < 1e3)
+
+
+def test_sigterm_during_node_startup_is_clean(tmp_path: Path) -> None:
+    """A stop while the nodes are still importing or discovering each other: no traceback, exit 143."""
+    proc, _bag = _start(tmp_path)
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(_children(proc.pid)) < 4 and time.monotonic() < deadline:
+            assert proc.poll() is None, _text(tmp_path / "runner.err")
+            time.sleep(0.05)
+        time.sleep(0.3)
+        os.kill(proc.pid, signal.SIGTERM)
+        rc = proc.wait(timeout=90.0)
+    finally:
+        _kill(proc)
+    err = _text(tmp_path / "runner.err")
+    assert rc == 143, err[-3000:]
+    assert "stopped by SIGTERM" in err, err[-3000:]
+    _assert_no_traceback(tmp_path)
