@@ -244,6 +244,9 @@ def _plots(out: Path, recs: list[dict[str, Any]]) -> list[Path]:
 def main(args: argparse.Namespace) -> int:
     """Run ``compactor analyze``; errors are BagError/ConfigError (one line, exit 2 at the root)."""
     cfg = load_cli_config(args)
+    for opt, v in (("--exposure-hours", args.exposure_hours), ("--skip", args.skip)):
+        if v is not None and not (math.isfinite(v) and (v > 0 if opt == "--exposure-hours" else v >= 0)):
+            raise ConfigError(f"{opt}: must be {'> 0' if opt == '--exposure-hours' else '>= 0'}, got {v}")
     want_arrays = bool(args.plot)
     if args.plot:  # before any bag is read: a bad --plot costs nothing
         try:

@@ -122,6 +122,8 @@ def test_plots(bags: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixt
     ("tiny", "truncated bag"),
     ("nofile", "no such file"),
     ("plotfile", "--plot"),  # a plot directory that cannot be created: no traceback
+    ("skipinf", "--skip: must be >= 0, got inf"),  # was an OverflowError traceback
+    ("hoursnan", "--exposure-hours: must be > 0, got nan"),
 ])
 def test_errors_exit_2_one_line(kind: str, match: str, bags: dict[str, Path], tmp_path: Path,
                                 capsys: pytest.CaptureFixture[str]) -> None:
@@ -140,6 +142,10 @@ def test_errors_exit_2_one_line(kind: str, match: str, bags: dict[str, Path], tm
         argv = [str(tmp_path / "t.mcap")]
     elif kind == "nofile":
         argv = [str(tmp_path / "nothing_here")]
+    elif kind == "skipinf":
+        argv += ["--skip", "inf"]
+    elif kind == "hoursnan":
+        argv += ["--exposure-hours", "nan"]
     elif kind == "plotfile":
         (tmp_path / "a_file").write_text("")
         argv += ["--plot", str(tmp_path / "a_file" / "plots")]
