@@ -105,6 +105,8 @@ def main(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if v < (0 if name == "maxiter" else 1):
             raise ConfigError(f"--{name}: must be {'>= 0' if name == 'maxiter' else '>= 1'}, got {v}")
+    if not 0 <= args.seed < 2**32:  # numpy's seed range; outside it a ValueError traceback after the set-up
+        raise ConfigError(f"--seed: must be an integer in [0, 2**32), got {args.seed}")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers: must be a positive integer, got {args.workers}")
     workers = args.workers if args.workers is not None else default_workers()

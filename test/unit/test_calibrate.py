@@ -284,6 +284,15 @@ def test_bad_params_are_one_line_errors(capsys, params, needle):
     assert rc == 2 and needle in err and len(err.splitlines()) == 1, err
 
 
+@pytest.mark.parametrize("argv", [["--seed", "-1"], ["--seed", str(2**32)], ["--popsize", "0"],
+                                  ["--maxiter", "-1"]])
+def test_bad_optimiser_options_are_one_line_errors(capsys, argv):
+    rc, err = _err(capsys, ["calibrate", "--targets", str(PAPER_TARGETS), "--params", "seat.friction.force",
+                            "--no-report", *argv])
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert err.startswith(f"compactor calibrate: error: {argv[0]}:"), err
+
+
 def test_a_start_value_outside_the_range_is_refused():
     cfg = load_config(overrides={"vehicle.articulation.k_penalty": 1e9})
     with pytest.raises(ConfigError, match="no documented range"):
