@@ -233,9 +233,12 @@ def _figures(out: Path, res: dict[str, Any]) -> dict[str, str]:
     if tr:
         fig, ax = plt.subplots(figsize=(7, 3.8))
         f = np.asarray(tr["f"])
-        for lab, style in (("measured", "k-"), ("initial", "C3--"), ("fitted", "C0-")):
+        # the measurement broad and light underneath: a close fit must not hide it
+        styles = {"measured": {"color": "0.6", "lw": 3.0}, "initial": {"color": "C3", "ls": "--", "lw": 1.0},
+                  "fitted": {"color": "C0", "lw": 1.0}}
+        for lab, kw in styles.items():
             if lab in tr:
-                ax.plot(f, tr[lab], style, lw=1.0, label=lab)
+                ax.plot(f, tr[lab], label=lab, **kw)
         ax.set_yscale("log")
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("seat / floor transmissibility [-]")
