@@ -12,6 +12,7 @@ import argparse
 import importlib
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from compactor_ros.errors import CompactorError, error_line
@@ -39,6 +40,8 @@ def _raise_stopped(signum: int, frame: object) -> None:
 def _catch_stop_signals() -> dict[int, object]:
     """SIGTERM/SIGHUP raise :class:`_Stopped` unless inherited as ignored (``nohup``); old handlers."""
     old: dict[int, object] = {}
+    if threading.current_thread() is not threading.main_thread():  # only the main thread may install them
+        return old
     for sig in (signal.SIGTERM, signal.SIGHUP):
         if signal.getsignal(sig) is signal.SIG_DFL:
             old[sig] = signal.signal(sig, _raise_stopped)
