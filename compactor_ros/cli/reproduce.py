@@ -82,13 +82,16 @@ def main(args: argparse.Namespace) -> int:
         base_src = Path(cfg.source).resolve()
         files = [f for f in DEFAULT_COMPARE if f.exists() and f.resolve() != base_src]
     label = profile_label(cfg)
-    others, fitted, seen = [], {}, {label}
-    for f in files:
+    sets, fitted, seen = [], {}, {label}
+    for f in files:  # every compared set loaded and named before any run
         other = load_cli_config(args, path=str(f))
         lab = profile_label(other)
         if lab in seen:
             raise ConfigError(f"--compare {f}: a second parameter set named '{lab}'")
         seen.add(lab)
+        sets.append((f, other, lab))
+    others = []
+    for f, other, lab in sets:
         others.append((lab, reproduce(other, plan, out=Path(args.out) / lab, workers=workers, dask=args.dask,
                                       progress=not args.no_progress, figures=not args.no_figures,
                                       label=lab)))

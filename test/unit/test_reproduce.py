@@ -267,6 +267,12 @@ def test_cli_reproduce_errors(capsys, tmp_path, monkeypatch):
                      str(tmp_path / "a_file" / "rep")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("compactor reproduce: error: --out ") and err.count("\n") == 1, err
+    # the same set compared twice: refused before the first of them runs (was: after it had run)
+    paper_yaml = str(Path(__file__).resolve().parents[2] / "config" / "paper.yaml")
+    assert cli_main(["reproduce", "--quick", "--no-progress", "--out", str(tmp_path / "dup"),
+                     "--compare", paper_yaml, "--compare", paper_yaml]) == 2
+    assert "a second parameter set named 'paper'" in capsys.readouterr().err
+    assert not (tmp_path / "dup").exists()
 
 
 def test_side_by_side_keeps_the_papers_value_apart_from_a_profile_named_paper():
