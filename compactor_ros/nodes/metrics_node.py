@@ -38,6 +38,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from compactor_ros.jsonutil import json_safe
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes._params import declare, load_node_config, timing
@@ -337,7 +338,7 @@ class MetricsNode(cv.ImuCallbacks, Node):
         """~/summary (std_srvs/Trigger): the summary so far (also written to summary_path)."""
         s = self._finalise(complete=False, final=False) if self.summary is None else self.summary
         response.success = s is not None
-        response.message = json.dumps(s, default=_json_default, sort_keys=True) if s else "no samples yet"
+        response.message = summary_json(s) if s else "no samples yet"
         return response
 
     # --- evaluation --------------------------------------------------------------------------------
@@ -437,7 +438,7 @@ class MetricsNode(cv.ImuCallbacks, Node):
                 {k: v for k, v in summary.items() if isinstance(v, (int, float, str, bool)) or v is None},
                 message=("final" if complete else "final (incomplete run)") if final else "on request",
                 hardware_id=self.seat_topic))
-        text = json.dumps(summary, default=_json_default, sort_keys=True)
+        text = summary_json(summary)
         self.get_logger().info(("comfort summary: " if final else "comfort summary (on request): ") + text)
         if final and not self.live:
             self.get_logger().info(self.cpu.report(tm.n_total))
@@ -472,12 +473,9 @@ def stamp_rate(stamps_ns: Sequence[int]) -> float:
     return 1e9 * len(kept) / sum(kept)
 
 
-def _json_default(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if hasattr(v, "tolist"):
-        return v.tolist()
-    return str(v)
+def summary_json(summary: dict[str, Any]) -> str:
+    """The summary as strict JSON: NaN/inf (e.g. a metric of too short a record) become null, not ``NaN``."""
+    return json.dumps(json_safe(summary), sort_keys=True, allow_nan=False, default=str)
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -21,7 +21,7 @@ from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import _convert as cv
 from compactor_ros.nodes import _qos
 from compactor_ros.nodes.controller_node import ControllerNode
-from compactor_ros.nodes.metrics_node import MetricsNode
+from compactor_ros.nodes.metrics_node import MetricsNode, summary_json
 
 
 class FakeCtrl:
@@ -164,3 +164,11 @@ def test_remapping_onto_a_topic_of_another_type_is_an_error(ctx, capsys) -> None
     assert node.exit_code == 2
     err = capsys.readouterr().err
     assert "/seat/imu" in err and "sensor_msgs/msg/Imu" in err and "sensor_msgs/msg/JointState" in err
+
+
+def test_summary_json_is_strict_json() -> None:
+    """A non-finite metric (e.g. of a too short record) is null in the summary, never the token NaN."""
+    summary = {"a_w": float("nan"), "vdv": np.float64(np.inf), "n": np.int64(3), "topic": "/seat/imu"}
+    text = summary_json(summary)
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"a_w": None, "vdv": None, "n": 3, "topic": "/seat/imu"}
