@@ -192,6 +192,11 @@ class StepBatch:
         self._parts.append(data)
         self.n += 1
 
+    def extend(self, records: Sequence[bytes], n: int) -> None:
+        """Queue ``n`` records given as alternating record headers (``_REC``) and serialized messages."""
+        self._parts.extend(records)
+        self.n += n
+
     def step(self) -> None:
         """One exchange done: publish when ``every`` steps are pending."""
         self.steps += 1
@@ -238,7 +243,16 @@ class PlantFeed:
     /seat/imu of exchange ``t_ns`` (in that order: the controller's input first) and queues the same bytes
     for the batch; ``command(data)`` queues a received /seat/command; ``step()`` ends an exchange (a batch
     goes out every ``every`` steps); ``flush()`` sends the rest (before the plant blocks or stops).
+
+    A step topic without a matched reader is not published (an unmatched publish still costs ≈ 6 µs of
+    the plant's critical path; in the default graph /clock and both IMUs have none, their consumers take
+    the batch). Which topics have readers is looked up every :attr:`refresh_every` steps and at
+    :meth:`refresh`: a reader that subscribes mid-run receives the topic from the next look-up on (as if it
+    had matched that much later; the batch, and so the bag, carries every step regardless).
     """
+
+    #: steps between two look-ups of the step topics' reader counts (0.05 s at 1 kHz)
+    refresh_every = 50
 
     def __init__(self, node: Any, pubs: dict[str, Any], g: float, acc_covariance: Sequence[float] | None,
                  every: int, topic: str, joints: Sequence[str]) -> None:
@@ -254,28 +268,46 @@ class PlantFeed:
             pub = node.create_publisher(UInt8MultiArray, topic, _batch_qos())
             pubs["steps"] = pub
             self.batch = StepBatch(pub, every)
-        self._p = (pubs["clock"].publish, pubs["suspension"].publish, pubs["floor_imu"].publish,
-                   pubs["seat_imu"].publish)
+        self._keys = ("clock", "suspension", "floor_imu", "seat_imu")
+        # the templates have fixed lengths: the batch's record headers are constants
+        self._rec = tuple(_REC.pack(i, len(t._buf)) for i, t in
+                          enumerate((self._clock, self._susp, self._floor, self._seat)))
+        self._p: list[Any] = [None] * 4
+        self._n = 0
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Look up which step topics have matched readers (publish only to those until the next look-up)."""
+        self._p = [self.pubs[k].publish if self.pubs[k].get_subscription_count() > 0 else None
+                   for k in self._keys]
+        self._n = 0
 
     def publish(self, t_ns: int, m: Any, clock: bool = True) -> None:
+        self._n += 1
+        if self._n >= self.refresh_every:
+            self.refresh()
         g, b = self.g, self.batch
         p_clock, p_susp, p_floor, p_seat = self._p
+        c = self._clock.pack(t_ns) if clock else None
+        if c is not None and p_clock is not None:
+            p_clock(c)  # /clock first, then the stamped sensors (docs/graph.md, lock-step timing)
         susp = self._susp.pack(t_ns, (m.e, getattr(m, "z_s", float("nan"))), (m.ec, m.seat_vel),
                                (m.force, 0.0))
+        if p_susp is not None:
+            p_susp(susp)  # the controller's input next: its reply overlaps the rest of the step (2 cores)
+        if b is None and p_floor is None and p_seat is None:
+            return
         floor = self._floor.pack(t_ns, m.floor_acc + g)
         seat = self._seat.pack(t_ns, m.seat_acc + g)
-        if clock:
-            c = self._clock.pack(t_ns)
-            p_clock(c)
-            if b is not None:
-                b.add(0, c)
-        p_susp(susp)
-        p_floor(floor)
-        p_seat(seat)
+        if p_floor is not None:
+            p_floor(floor)
+        if p_seat is not None:
+            p_seat(seat)
         if b is not None:
-            b.add(1, susp)
-            b.add(2, floor)
-            b.add(3, seat)
+            r_clock, r_susp, r_floor, r_seat = self._rec
+            if c is not None:
+                b.extend((r_clock, c), 1)
+            b.extend((r_susp, susp, r_floor, floor, r_seat, seat), 3)
 
     def command(self, data: bytes) -> None:
         if self.batch is not None:

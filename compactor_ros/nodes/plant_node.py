@@ -219,8 +219,8 @@ class PlantNode(Node):
         lag = t_ns - min(self.acks.get(n, cv.ACK_NONE_NS) for n in self.pace)
         if lag <= self.max_lead_ns // 2:
             return
-        self._feed.flush()  # the consumers can only catch up with what they have
-        executor.spin_once(timeout_sec=0.0)
+        if not self.lockstep:  # lock-step: the acks came in while the plant waited for the last command
+            executor.spin_once(timeout_sec=0.0)
         deadline = None
         while True:
             if stop_signal() or self.done:
@@ -230,6 +230,9 @@ class PlantNode(Node):
                 return
             now = time.monotonic()
             if deadline is None:
+                # about to block: the consumers can only catch up with what they have. Not earlier: a
+                # flush per step while they lag would send one-step batches, i.e. a delivery per step
+                self._feed.flush()
                 deadline = now + float(self.params["ack_timeout"])
             elif now >= deadline:
                 self.get_logger().error(f"no progress from {', '.join(slow)} for "
@@ -334,6 +337,7 @@ class PlantNode(Node):
         tm = self.timing
         log = self.get_logger()
         self.wait_ready(executor)
+        self._feed.refresh()  # the step topics' readers as matched now (then every refresh_every steps)
         plant = self.plant
         m = plant.reset()
         self._status(0, "running", 0, 0.0)

@@ -344,8 +344,16 @@ class SensorMonitor:
     # ------------------------------------------------------------------ checks
     @staticmethod
     def _as_tuple(values: Sequence[float] | float) -> tuple[float, ...]:
-        if isinstance(values, (float, int)):
-            return (float(values),)  # the common case, without numpy (≈ 3 µs per sample)
+        tv = type(values)
+        if tv is float or tv is int:
+            return (float(values),)  # the common cases without numpy (≈ 3 µs per sample)
+        if tv is tuple:
+            try:
+                return tuple(map(float, values))  # a flat tuple of numbers, e.g. (e, ė)
+            except TypeError:
+                pass  # nested: flattened below
+        elif isinstance(values, (float, int)):
+            return (float(values),)
         return tuple(float(x) for x in np.ravel(np.asarray(values, dtype=float)))
 
     def classify(self, stamp_s: float, values: Sequence[float] | float) -> FaultKind | None:
@@ -353,17 +361,22 @@ class SensorMonitor:
         return self._classify(float(stamp_s), self._as_tuple(values))
 
     def _classify(self, stamp_s: float, v: tuple[float, ...]) -> FaultKind | None:
-        if not math.isfinite(stamp_s) or not all(math.isfinite(x) for x in v):
+        # plain loops, not generators: this runs once per sample on the controller's critical path
+        isfinite = math.isfinite
+        if not isfinite(stamp_s):
             return FaultKind.NONFINITE
-        if self._last_stamp is not None:
-            if stamp_s == self._last_stamp:
-                return FaultKind.REPEATED
-            if stamp_s < self._last_stamp:
-                return FaultKind.OUT_OF_ORDER
-        sat = self.limits.saturation
-        if any(abs(x) >= sat for x in v):
-            return FaultKind.SATURATED
-        if self.limits.stuck_n and v == self._last_values and self._repeat + 1 >= self.limits.stuck_n:
+        for x in v:
+            if not isfinite(x):
+                return FaultKind.NONFINITE
+        last = self._last_stamp
+        if last is not None and stamp_s <= last:
+            return FaultKind.REPEATED if stamp_s == last else FaultKind.OUT_OF_ORDER
+        lim = self.limits
+        sat = lim.saturation
+        for x in v:
+            if abs(x) >= sat:
+                return FaultKind.SATURATED
+        if lim.stuck_n and v == self._last_values and self._repeat + 1 >= lim.stuck_n:
             return FaultKind.STUCK
         return None
 
@@ -387,10 +400,11 @@ class SensorMonitor:
             ``usable``: the sample may drive the controller and enter the metrics.
             ``event``: a :class:`FaultEvent` to log, or None.
         """
-        rx = float(stamp_s) if receive_s is None else float(receive_s)
+        stamp_s = float(stamp_s)
+        rx = stamp_s if receive_s is None else float(receive_s)
         self.n_samples += 1
         vt = self._as_tuple(values)
-        kind = self._classify(float(stamp_s), vt)
+        kind = self._classify(stamp_s, vt)
         self.last_kind = kind
         event: FaultEvent | None = None
         self._stale_flag = False
@@ -399,7 +413,7 @@ class SensorMonitor:
             self._repeat = self._repeat + 1 if vt == self._last_values else 1
             self._last_values = vt
             # compare the next stamp with this one, even if it went backwards (rewind tolerance)
-            self._last_stamp = float(stamp_s)
+            self._last_stamp = stamp_s
 
         if kind is not None:
             self.n_bad += 1

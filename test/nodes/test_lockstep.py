@@ -74,11 +74,15 @@ def test_clock_template() -> None:
 
 
 class _Pub:
-    def __init__(self) -> None:
+    def __init__(self, readers: int = 1) -> None:
         self.sent: list[bytes] = []
+        self.readers = readers
 
     def publish(self, data: bytes) -> None:
         self.sent.append(data)
+
+    def get_subscription_count(self) -> int:
+        return self.readers
 
 
 def test_batch_round_trip_is_a_uint8_multiarray() -> None:
@@ -139,6 +143,36 @@ def test_plant_feed_sends_the_same_bytes_on_topics_and_in_the_batch() -> None:
             assert data == sent[STEP_KEYS[key]].pop(0)
     assert feed.listeners("recorder", ("clock",)) == ("steps", "status")
     assert feed.listeners("controller", ("suspension", "status")) == ("suspension", "status")
+
+
+def test_plant_feed_skips_topics_without_readers_until_one_subscribes() -> None:
+    """A step topic with no matched reader is not published; a reader that subscribes mid-run receives it
+    from the next look-up on; the batch carries every step either way."""
+    pubs = {k: _Pub(readers=0) for k in ("clock", "suspension", "floor_imu", "seat_imu")}
+    pubs["suspension"].readers = 1  # the controller
+    feed = PlantFeed(_Node(), pubs, 9.81, None, every=1000, topic="/run/steps",
+                     joints=["seat_suspension", "seat_heave"])
+    n_steps = 3 * feed.refresh_every
+    late = feed.refresh_every + 7  # a reader subscribes by hand at this step
+    for k in range(n_steps):
+        if k == late:
+            pubs["seat_imu"].readers = 1
+        m = _M(e=0.01 * k, z_s=0.2, ec=-0.3, seat_vel=0.4, force=12.5, floor_acc=1.5, seat_acc=-0.5 + k)
+        feed.publish(k * 1_000_000, m, clock=True)
+        feed.step()
+    feed.flush()
+    assert len(pubs["suspension"].sent) == n_steps
+    assert pubs["clock"].sent == [] and pubs["floor_imu"].sent == []
+    seat = pubs["seat_imu"].sent
+    # received from the first look-up after it subscribed (at most refresh_every steps later) to the end
+    assert 0 < len(seat) <= n_steps - late and len(seat) >= n_steps - late - feed.refresh_every
+    first = n_steps - len(seat)
+    assert seat == [cdr_imu(k * 1_000_000, "seat", -0.5 + k + 9.81) for k in range(first, n_steps)]
+    recs = [(STEP_KEYS[key], data) for msg in pubs["steps"].sent for key, data in unpack_steps(msg)]
+    assert [k for k, _ in recs] == ["clock", "suspension", "floor_imu", "seat_imu"] * n_steps
+    assert [d for k, d in recs if k == "seat_imu"] == \
+        [cdr_imu(k * 1_000_000, "seat", -0.5 + k + 9.81) for k in range(n_steps)]
+    assert [d for k, d in recs if k == "clock"] == [cdr_clock(k * 1_000_000) for k in range(n_steps)]
 
 
 def test_suspension_reader_fixed_layout_or_none() -> None:

@@ -166,6 +166,7 @@ def test_remapping_and_noise_variance(ctx) -> None:
     sub = ctx.add(Node("remap_sink", context=ctx.context))
     sub.create_subscription(Imu, "/sim/seat_imu", got.append, _qos.SENSOR_QOS)
     assert ctx.spin_until(lambda: plant.pub["seat_imu"].get_subscription_count() >= 1, 5.0)
+    plant._feed.refresh()  # what a run does at its start: look up which step topics have readers
     plant._publish(0, FakePlant(0, 1).reset())
     assert ctx.spin_until(lambda: len(got) == 1, 5.0)
     cov = list(got[0].linear_acceleration_covariance)
