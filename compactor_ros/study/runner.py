@@ -178,43 +178,74 @@ def run_tasks(
 
 
 def _worker_signals() -> None:
-    # A forked worker inherits the CLI's SIGTERM/SIGHUP handlers; it stops by the default action, its
-    # parent cancels and waits for it (compactor_ros/cli/main.py).
+    # A worker ignores SIGINT (a terminal's Ctrl-C reaches the whole process group: only the parent acts on
+    # it) and stops by the default action on SIGTERM/SIGHUP; the parent cancels and waits for it. Until this
+    # runs, a forked worker has the parent's recording handler (_DeferredStop), which does nothing here.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, signal.SIGHUP):
         if signal.getsignal(sig) not in (signal.SIG_IGN, signal.SIG_DFL):
             signal.signal(sig, signal.SIG_DFL)
 
 
-def _submit_all(ex: ProcessPoolExecutor, fn: Callable[[Any], Any], tasks: list[Any]) -> dict[Any, int]:
-    """Submit every task. The first submit forks the workers; they are forked ignoring SIGINT, so a Ctrl-C
-    (sent to the whole process group) interrupts only this process, which cancels what is queued and
-    waits for the running tasks: no worker traceback, no orphan."""
-    if threading.current_thread() is not threading.main_thread():
-        return {ex.submit(fn, t): i for i, t in enumerate(tasks)}
-    prev = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        futs = {ex.submit(fn, tasks[0]): 0}
-    finally:
-        signal.signal(signal.SIGINT, prev)
-    futs.update({ex.submit(fn, t): i for i, t in enumerate(tasks) if i > 0})
-    return futs
+class _DeferredStop:
+    """While the pool runs, a stop signal (SIGINT/SIGTERM/SIGHUP) only records itself.
+
+    An exception raised from a signal handler can land inside ``concurrent.futures``' lock handling
+    (``wait``, ``submit``) and leave a lock held, so the cancelling ``shutdown`` hangs. Here the main loop
+    notices the recorded signal, cancels and waits for the workers, then re-delivers the signal through the
+    handler that was in place before (KeyboardInterrupt for SIGINT, the CLI's stop path for the others). A
+    signal inherited as ignored stays ignored. Only the main thread may install handlers; elsewhere it is a
+    no-op.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+    def __init__(self) -> None:
+        self.got: list[int] = []
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _DeferredStop:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                if signal.getsignal(sig) not in (signal.SIG_IGN, None):
+                    self._old[sig] = signal.signal(sig, self._record)
+        return self
+
+    def _record(self, signum: int, _frame: Any) -> None:
+        self.got.append(signum)
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+
+    def redeliver(self) -> None:
+        """Call the restored handler of the first recorded signal (after ``__exit__``)."""
+        sig = self.got[0]
+        handler = signal.getsignal(sig)
+        if callable(handler):
+            handler(sig, None)
+        signal.raise_signal(sig)  # SIG_DFL: the default action
 
 
 def _run_pool(fn: Callable[[Any], Any], tasks: list[Any], workers: int, bar: Progress) -> list[Any]:
     results: list[Any] = [None] * len(tasks)
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_worker_signals)
-    try:
-        futs = _submit_all(ex, fn, tasks)
-        pending = set(futs)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                results[futs[f]] = f.result()  # re-raises the task's exception
-                bar.update()
-    except BaseException:
-        ex.shutdown(wait=True, cancel_futures=True)
-        raise
-    ex.shutdown(wait=True)
+    with _DeferredStop() as stop:
+        ex = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_worker_signals)
+        try:
+            futs = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
+            pending = set(futs)
+            while pending and not stop.got:
+                done, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+                for f in done:
+                    results[futs[f]] = f.result()  # re-raises the task's exception
+                    bar.update()
+        except BaseException:
+            ex.shutdown(wait=True, cancel_futures=True)
+            if not stop.got:  # else: workers stopped by the same group signal (BrokenProcessPool)
+                raise
+        ex.shutdown(wait=True, cancel_futures=bool(stop.got))
+    if stop.got:
+        stop.redeliver()
     return results
 
 
