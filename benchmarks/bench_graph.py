@@ -34,7 +34,12 @@ Measured 2026-12-17 on the shared 2-core machine (load 4-6 from other jobs), --s
   plant_controller  1.66x (1.48-1.79)  plant 253, controller 218 (471)
 At load ~3 (--repeat 2 --variants topics,default): pingpong 3.23-3.45x, default 2.04-2.23x (CPU 470-512:
 plant 192-208, controller 172-188, metrics 42-44, recorder 64-72), topics 0.76-1.29x (~1075).
-What bounds it: the lock-step pair alone reaches ~0.58x the ping-pong; see docs/graph.md, "Throughput".
+After skipping step topics without readers, flushing the batch only when blocking and a cheaper
+SensorMonitor.feed (--sim 20 --repeat 1 --variants default,plant_controller, previous and current code
+alternately, 3 runs each, load 2.4-5.7; means): default CPU plant 209 -> 198, controller 190 -> 174, metrics
+43 -> 38, recorder 73 -> 68 (515 -> 478; ping-pong 304 -> 284 in the same runs), RTF 2.32x -> 2.61x (0.67 ->
+0.68 x the ping-pong); plant + controller 381 -> 347 us/step.
+What bounds the rest: docs/graph.md, "Throughput".
 
 Profiling a node: COMPACTOR_PROFILE=DIR makes ``compactor run`` start every node under cProfile and write
 DIR/<node>.prof (see compactor_ros/cli/run.py); read with ``python -m pstats``.
