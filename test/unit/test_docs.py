@@ -157,25 +157,6 @@ def test_link_scanner_flags_dangling_links_only() -> None:
 
 
 # ---- the repository ----------------------------------------------------------------------------------------
-#: The places allowed to quote the old citations: the tables that map them to this repository's docs.
-SECTION_MAP_PAGES = ("docs/model.md", "docs/comfort.md")
-SECTION_MAP_HEADING = "## Old design-note section numbers"
-
-
-def _without_section_map(rel: str, text: str) -> str:
-    """``text`` with the lines of the old-citation map blanked (line numbers kept)."""
-    if rel not in SECTION_MAP_PAGES:
-        return text
-    lines = text.split("\n")
-    inside = False
-    for i, line in enumerate(lines):
-        if line.startswith("#"):
-            inside = line.strip() == SECTION_MAP_HEADING
-        elif inside:
-            lines[i] = ""
-    return "\n".join(lines)
-
-
 def test_no_reference_leaves_the_repository() -> None:
     bad: list[str] = []
     for rel in tracked_files():
@@ -183,7 +164,7 @@ def test_no_reference_leaves_the_repository() -> None:
             continue
         text = _text(rel)
         if text is not None:
-            bad += reference_problems(rel, _without_section_map(rel, text))
+            bad += reference_problems(rel, text)
     assert not bad, f"{len(bad)} references outside the repository:\n" + "\n".join(bad)
 
 
