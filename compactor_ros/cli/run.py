@@ -184,12 +184,9 @@ def _child_setup(nice: int) -> None:
         signal.signal(sig, signal.SIG_DFL)
     if nice:
         os.nice(nice)
-    try:
-        import ctypes
+    from compactor_ros._proc import die_with_parent
 
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG = 1 (Linux)
-    except (OSError, AttributeError):
-        pass
+    die_with_parent(signal.SIGTERM)
 
 
 def _stop(procs: dict[str, subprocess.Popen[bytes]], names: list[str], grace: float = 15.0) -> None:

@@ -27,6 +27,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from compactor_ros._proc import die_with_parent
 from compactor_ros.config import Config, load_config
 from compactor_ros.errors import CompactorError, ConfigError
 from compactor_ros.jsonutil import json_safe
@@ -185,6 +186,7 @@ def _worker_signals() -> None:
     for sig in (signal.SIGTERM, signal.SIGHUP):
         if signal.getsignal(sig) not in (signal.SIG_IGN, signal.SIG_DFL):
             signal.signal(sig, signal.SIG_DFL)
+    die_with_parent(signal.SIGKILL)  # a SIGKILLed parent leaves no worker behind (even one ignoring SIGTERM)
 
 
 class _DeferredStop:

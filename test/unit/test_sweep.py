@@ -258,3 +258,34 @@ def test_a_stop_signal_to_the_process_group_stops_a_sweep_and_its_workers(tmp_pa
         time.sleep(0.05)
     assert not [w for w in workers if os.path.exists(f"/proc/{w}")]
     assert not csv.exists()
+
+
+def test_a_killed_sweep_leaves_no_worker_behind(tmp_path):
+    """SIGKILL of the parent (no handler runs): the kernel stops its pool workers too (PR_SET_PDEATHSIG)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    argv = [sys.executable, "-m", "compactor_ros.cli.main", "sweep", "--model", "1d", "--param",
+            "seat.mass=60:110:1", "--seeds", "4", "--duration", "30", "--workers", "2",
+            "--csv", str(tmp_path / "points.csv")]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        assert proc.stderr.readline().startswith("sweep: ")  # the pool runs
+        workers = _children(proc.pid)
+        assert workers
+        proc.kill()
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    deadline = time.monotonic() + 10
+    while any(os.path.exists(f"/proc/{w}") for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    left = [w for w in workers if os.path.exists(f"/proc/{w}")]
+    for w in left:
+        os.kill(w, signal.SIGKILL)
+    assert not left
