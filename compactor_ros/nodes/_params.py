@@ -126,7 +126,7 @@ _PLANT = (
     RosParam("pace", [""], "nodes (by ack name) whose progress acks pace the plant: it never leads "
              "them by more than max_lead_steps (no message lost); [] = automatic: every discovered "
              "ack publisher except the controller (metrics, recorder)"),
-    RosParam("discovery_s", 1.0, "wall time the plant looks for nodes publishing on topics.ack before the "
+    RosParam("discovery_s", 3.0, "wall time the plant looks for nodes publishing on topics.ack before the "
              "first step (automatic wait_for/pace)", "s", (0.0, 60.0)),
     RosParam("start_timeout", 30.0, "wall time to wait for the nodes in wait_for and their topic matches",
              "s", (0.0, 600.0)),

@@ -38,6 +38,9 @@ from compactor_ros.nodes._watch import status_pub_qos
 
 __all__ = ["LISTENERS", "PlantNode", "main"]
 
+#: How long [s] past ``discovery_s`` the plant waits for an ack writer DDS has not named yet.
+UNNAMED_GRACE_S = 5.0
+
 class _Stopped(Exception):
     """A stop signal arrived during the run."""
 
@@ -173,17 +176,25 @@ class PlantNode(Node):
             out.append(f"{self._cmd_sub.topic_name} (no publisher)")
         return out
 
-    def _discover(self) -> None:
-        """Automatic wait_for/pace: the nodes publishing on the ack topic (their readiness/progress)."""
+    def _discover(self) -> int:
+        """Automatic wait_for/pace: the nodes publishing on the ack topic (their readiness/progress).
+
+        Returns how many ack writers are known but not yet named (DDS has seen the participant, not yet its
+        node info): the discovery window stays open for them (bounded), else such a node would be neither
+        waited for nor paced on, and could fall behind and lose samples.
+        """
+        unnamed = 0
         for info in self.get_publishers_info_by_topic(self._ack_topic):
             n = info.node_name
             if n.startswith("_NODE_NAME_UNKNOWN_"):
-                continue  # its participant is known, its node name not yet: the next look sees it
+                unnamed += 1  # the next look sees its name
+                continue
             if self._auto_wait and n not in self.wait_for:
                 self.wait_for.append(n)
                 self.get_logger().info(f"found node {n}: waiting for it before the first step")
             if self._auto_pace and n != "controller" and n not in self.pace:
                 self.pace.append(n)
+        return unnamed
 
     def wait_ready(self, executor: Any) -> bool:
         """Wait (bounded by start_timeout) for the wait_for nodes' readiness and the topic matches."""
@@ -191,15 +202,15 @@ class PlantNode(Node):
         deadline = t0 + float(self.params["start_timeout"])
         auto = self._auto_wait or self._auto_pace
         discover_until = t0 + float(self.params["discovery_s"]) if auto else t0
+        unnamed_until = min(deadline, discover_until + UNNAMED_GRACE_S)
         waiting_logged = False
         while True:
             if stop_signal() or self.done:
                 raise _Stopped()
-            if auto:
-                self._discover()
+            unnamed = self._discover() if auto else 0
             missing = self._missing()
             now = time.monotonic()
-            if not missing and now >= discover_until:
+            if not missing and now >= discover_until and (not unnamed or now >= unnamed_until):
                 return True
             if missing and not waiting_logged and now >= t0 + 2.0:
                 waiting_logged = True
