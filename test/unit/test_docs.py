@@ -124,7 +124,7 @@ def heading_anchors(path: Path) -> set[str]:
 # ---- the scanners themselves -------------------------------------------------------------------------------
 def test_reference_scanner_flags_outside_references_and_accepts_repo_files() -> None:
     bad = "\n".join([
-        "see ../" + "shared/spec/model.md",
+        "see ../" + "shared/" + "spec/model.md",
         "(spec/" + "model.md §7)",
         "# model" + ".md (seat)",
         "ros2" + ".md: QoS",
@@ -140,7 +140,7 @@ def test_reference_scanner_flags_outside_references_and_accepts_repo_files() -> 
     assert reference_problems("compactor_ros/model/seat.py", ok) == []
     assert any("bare section" in f for f in reference_problems("compactor_ros/x.py", "at 1 kHz, §4)"))
     # inside docs/ the sibling page resolves
-    assert reference_problems("docs/x.md", "see [notes](architecture.md); a ros2.md elsewhere") != []
+    assert reference_problems("docs/x.md", "see [notes](architecture.md); a ros2" + ".md elsewhere") != []
     assert reference_problems("docs/x.md", "see docs/architecture.md") == []
 
 
