@@ -124,7 +124,7 @@ def heading_anchors(path: Path) -> set[str]:
 # ---- the scanners themselves -------------------------------------------------------------------------------
 def test_reference_scanner_flags_outside_references_and_accepts_repo_files() -> None:
     bad = "\n".join([
-        "see ../" + "shared/" + "spec/model.md",
+        "see ../" + "shared/spec/" + "model.md",
         "(spec/" + "model.md §7)",
         "# model" + ".md (seat)",
         "ros2" + ".md: QoS",
