@@ -222,29 +222,52 @@ def _children(pid):
         return []
 
 
+#: A sweep long enough to be stopped while its two pool workers run.
+_LONG_SWEEP = ["sweep", "--model", "1d", "--param", "seat.mass=60:110:1", "--seeds", "4", "--duration", "30",
+               "--workers", "2"]
+
+
+def _start_sweep(csv):
+    """A long sweep in its own session, once its pool runs: (process, worker PIDs)."""
+    import subprocess
+    import sys
+
+    # a shell's background job inherits SIGINT ignored; a terminal's foreground job does not
+    code_ = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+             "from compactor_ros.cli.main import main; sys.exit(main())")
+    proc = subprocess.Popen([sys.executable, "-c", code_, *_LONG_SWEEP, "--csv", str(csv)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert proc.stderr.readline().startswith("sweep: ")  # the pool runs
+        workers = _children(proc.pid)
+        assert workers
+    except BaseException:
+        proc.kill()
+        raise
+    return proc, workers
+
+
+def _left_running(workers, timeout):
+    """The workers still alive after ``timeout`` s (bounded wait)."""
+    import os
+    import time
+
+    deadline = time.monotonic() + timeout
+    while any(os.path.exists(f"/proc/{w}") for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return [w for w in workers if os.path.exists(f"/proc/{w}")]
+
+
 @pytest.mark.parametrize("sig,code", [("SIGTERM", 143), ("SIGINT", 130), ("SIGHUP", 129)])
 def test_a_stop_signal_to_the_process_group_stops_a_sweep_and_its_workers(tmp_path, sig, code):
     """Ctrl-C (SIGINT to the whole group), SIGTERM, a closed terminal: exit 128 + signal, one line, no
     traceback, no worker left running, no CSV half-written."""
     import os
     import signal
-    import subprocess
-    import sys
-    import time
 
     csv = tmp_path / "points.csv"
-    # a shell's background job inherits SIGINT ignored; a terminal's foreground job does not
-    code_ = ("import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-             "from compactor_ros.cli.main import main; sys.exit(main())")
-    argv = [sys.executable, "-c", code_,
-            "sweep", "--model", "1d", "--param", "seat.mass=60:110:1", "--seeds", "4", "--duration", "30",
-            "--workers", "2", "--csv", str(csv)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc, workers = _start_sweep(csv)
     try:
-        assert proc.stderr.readline().startswith("sweep: ")  # the pool runs
-        workers = _children(proc.pid)
-        assert workers
         os.killpg(proc.pid, getattr(signal, sig))
         _, err = proc.communicate(timeout=60)
     finally:
@@ -253,10 +276,7 @@ def test_a_stop_signal_to_the_process_group_stops_a_sweep_and_its_workers(tmp_pa
     assert proc.returncode == code, err
     assert err.strip().splitlines()[-1] == f"compactor sweep: interrupted ({sig})"
     assert "Traceback" not in err
-    deadline = time.monotonic() + 5
-    while any(os.path.exists(f"/proc/{w}") for w in workers) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not [w for w in workers if os.path.exists(f"/proc/{w}")]
+    assert not _left_running(workers, 5.0)
     assert not csv.exists()
 
 
@@ -264,28 +284,11 @@ def test_a_killed_sweep_leaves_no_worker_behind(tmp_path):
     """SIGKILL of the parent (no handler runs): the kernel stops its pool workers too (PR_SET_PDEATHSIG)."""
     import os
     import signal
-    import subprocess
-    import sys
-    import time
 
-    argv = [sys.executable, "-m", "compactor_ros.cli.main", "sweep", "--model", "1d", "--param",
-            "seat.mass=60:110:1", "--seeds", "4", "--duration", "30", "--workers", "2",
-            "--csv", str(tmp_path / "points.csv")]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    try:
-        assert proc.stderr.readline().startswith("sweep: ")  # the pool runs
-        workers = _children(proc.pid)
-        assert workers
-        proc.kill()
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    deadline = time.monotonic() + 10
-    while any(os.path.exists(f"/proc/{w}") for w in workers) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    left = [w for w in workers if os.path.exists(f"/proc/{w}")]
+    proc, workers = _start_sweep(tmp_path / "points.csv")
+    proc.kill()
+    proc.wait(timeout=10)
+    left = _left_running(workers, 10.0)
     for w in left:
         os.kill(w, signal.SIGKILL)
     assert not left
