@@ -226,7 +226,8 @@ class _DeferredStop:
         handler = signal.getsignal(sig)
         if callable(handler):
             handler(sig, None)
-        signal.raise_signal(sig)  # SIG_DFL: the default action
+        else:
+            signal.raise_signal(sig)  # SIG_DFL: the default action
 
 
 def _run_pool(fn: Callable[[Any], Any], tasks: list[Any], workers: int, bar: Progress) -> list[Any]:
