@@ -37,6 +37,7 @@ from typing import Any
 
 import yaml
 
+from compactor_ros._proc import die_with_parent
 from compactor_ros.cli._args import add_config_args, load_cli_config
 from compactor_ros.config import Config
 from compactor_ros.errors import BagError, CompactorError, ConfigError
@@ -184,8 +185,6 @@ def _child_setup(nice: int) -> None:
         signal.signal(sig, signal.SIG_DFL)
     if nice:
         os.nice(nice)
-    from compactor_ros._proc import die_with_parent
-
     die_with_parent(signal.SIGTERM)
 
 
