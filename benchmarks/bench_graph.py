@@ -1,13 +1,24 @@
-"""Real-time factor of the node graph at 1 kHz lock-step (SAC+NSS, 3-D) next to a bare rclpy ping-pong.
+"""Real-time factor of the node graph at 1 kHz lock-step (SAC+NSS, 3-D) next to two references.
 
 One run measures, alternately and on the same machine state:
-  pingpong   two processes, one reliable raw-CDR message each way per step (ping: JointState bytes as the
-             plant's /seat/suspension, pong: the controller's command bytes), the same executor as the
-             graph: the fastest lock-step two rclpy processes can do here (the reference)
-  graph      full ``compactor run`` graphs (variants below), separate processes
+  pingpong       two processes, one reliable raw-CDR message each way per step (ping: the plant's
+                 /seat/suspension bytes, pong: the controller's command bytes, both packed from the graph's
+                 byte templates), the same executor as the graph: the fastest lock-step two rclpy
+                 processes can do here (the reference; columns plant = ping, controller = pong)
+  skeleton       four processes with exactly the default graph's message traffic and zero numerics: the
+                 same topics, types, serialized sizes and QoS, /seat/suspension and the command reply every
+                 step, the /run/steps batch every 20 steps (same size; flushed early only when the plant
+                 must block), acks every 50 steps and the plant's pacing on them, /run/status with its
+                 liveliness watch, /controller/rules every 100 and /diagnostics, /metrics every 1000 steps,
+                 the recorder's subscriptions; no model, control law, supervision, comfort filter or MCAP
+                 writing (consumers at nice +5 as in the graph). What the graph's message structure costs
+                 on this machine: the bound for the graph with our code taken out.
+  skeleton_pair  the skeleton's plant and controller only (compare with plant_controller)
+  graph          full ``compactor run`` graphs (variants below), separate processes
 RTF = sim time / wall time of the stepping loop (start-up excluded). CPU us/step per process is read from
 /proc/<pid>/stat (utime + stime) at the start and the end of the loop (the plant's 'running' and
-'finished' log lines, resp. the ping's), divided by the number of steps.
+'finished' log lines), divided by the number of steps. The closing table puts every variant side by side:
+mean RTF (range over the repeats), its ratio to the ping-pong's and the skeleton's mean RTF, mean CPU.
 
 Graph variants:
   default            config/graph.yaml as shipped (EventsExecutor, raw-CDR step topics), metrics and
@@ -133,88 +144,260 @@ class LoopWindow(threading.Thread):
         return out
 
 
-# --- the reference: a bare two-process rclpy lock-step ping-pong -------------------------------------------
-def _pp_child(role: str, steps: int, executor: str) -> int:
+# --- the references: a bare two-process ping-pong and the graph's skeleton, zero numerics ------------------
+#: Which processes each reference starts (roles named as the graph's nodes; the ping-pong's ping is the
+#: plant, its pong the controller).
+REFERENCES: dict[str, tuple[str, ...]] = {
+    "pingpong": ("plant", "controller"),
+    "skeleton": NODES,
+    "skeleton_pair": ("plant", "controller"),
+}
+_WARM = 50        # exchanges before the timed loop (discovery in both directions, retried)
+_DT_NS = 1_000_000
+# the default graph's rates (config/graph.yaml; the node parameter defaults, compactor_ros/nodes/_params.py)
+_BATCH_EVERY = 20       # plant step_batch
+_MAX_LEAD = 400         # plant max_lead_steps
+_ACK_EVERY = 50         # metrics, recorder ack_every
+_RULES_EVERY = 100      # controller rules_decimation
+_PERIOD_STEPS = 1000    # controller diagnostics_period, metrics publish_period: 1 s of data time
+
+
+def _diag(name: str, n_values: int) -> Any:
+    """A DiagnosticArray of the graph's shape with ``n_values`` KeyValues (its size; the values do not
+    matter to the skeleton)."""
+    from compactor_ros.nodes._convert import diagnostic_array
+
+    return diagnostic_array(0, name, {f"key {i} [unit]": 0.123456789 * i for i in range(n_values)},
+                            message="ok")
+
+
+def _ref_child(role: str, kind: str, steps: int, executor: str) -> int:
+    """One process of a reference: ``kind`` pingpong (two processes, one raw message each way per step,
+    depth-10 reliable QoS) or skeleton / skeleton_pair (the default graph's topics, types, serialized
+    sizes, QoS, publish counts, batch, acks and status, without numerics or bag writing)."""
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState
 
-    from compactor_ros.bag.simbag import cdr_joint_state
-    from compactor_ros.nodes import make_executor
-    from compactor_ros.nodes._convert import stamp_from_cdr
+    from compactor_ros.nodes import _convert as cv
+    from compactor_ros.nodes import _lockstep as ls
+    from compactor_ros.nodes import _qos, make_executor
+    from compactor_ros.nodes._lockstep import _BATCH_HEAD, _ENCAP, _REC, JointStateCdr
+    from compactor_ros.nodes._watch import PlantWatch, status_pub_qos
 
     rclpy.init()
-    node = Node(f"bench_{role}")
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.VOLATILE)
+    node = Node(role if kind != "pingpong" else f"bench_{role}")
     ex = make_executor(executor)
     ex.add_node(node)
-    dt = 1_000_000
-    warm = 50
-    final = (warm + steps - 1) * dt
-    got = [-1]
-    if role == "pong":
-        pub = node.create_publisher(JointState, "/bench/pong", qos)
+    js, da, hdr = (cv.MSG_CLASSES[t] for t in ("sensor_msgs/msg/JointState",
+                                               "diagnostic_msgs/msg/DiagnosticArray", "std_msgs/msg/Header"))
+    from std_msgs.msg import UInt8MultiArray
 
-        def answer(data: bytes) -> None:
-            t = stamp_from_cdr(data)
-            pub.publish(cdr_joint_state(t, ["seat_actuator"], (), (), (0.0,)))
-            got[0] = t
+    pp = kind == "pingpong"
+    final = (_WARM + steps - 1) * _DT_NS
+    if pp:
+        qos_up = qos_down = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                                       reliability=ReliabilityPolicy.RELIABLE,
+                                       durability=DurabilityPolicy.VOLATILE)
+        up, down = "/bench/ping", "/bench/pong"
+    else:
+        qos_up, qos_down = _qos.topic_qos("suspension"), _qos.topic_qos("command")
+        up, down = "/seat/suspension", "/seat/command"
+    consumers = [r for r in REFERENCES[kind] if r in ("metrics", "recorder")]
+    stamp = ls._STAMP.unpack_from
 
-        node.create_subscription(JointState, "/bench/ping", answer, qos, raw=True)
+    def t_of(data: bytes) -> int:
+        sec, nsec = stamp(data, 4)
+        return sec * 1_000_000_000 + nsec
+
+    state = {"k": -1, "done": False}
+
+    def ack_pub() -> Any:
+        pub = node.create_publisher(hdr, "/run/ack", _qos.ACK_QOS)
+        pub.publish(cv.ack_msg(role, cv.ACK_NONE_NS))  # ready
+        return pub
+
+    if role == "controller":
+        cmd = JointStateCdr(cv.ACTUATOR_JOINTS, 0, 0, 1)
+        pub = node.create_publisher(js, down, qos_down)
+        zero = (0.0,)
+        if pp:
+            def answer(data: bytes) -> None:
+                t = t_of(data)
+                pub.publish(cmd.pack(t, zero))
+                state["k"] = t
+        else:
+            rules_pub = node.create_publisher(da, "/controller/rules", _qos.topic_qos("rules"))
+            diag_pub = node.create_publisher(da, "/diagnostics", _qos.topic_qos("status"))
+            rules, diag = _diag("controller/rules", 6), _diag("controller/sensors", 24)
+            n = [0]
+
+            def answer(data: bytes) -> None:
+                t = t_of(data)
+                pub.publish(cmd.pack(t, zero))
+                state["k"] = t
+                n[0] += 1
+                if n[0] % _RULES_EVERY == 0:
+                    rules_pub.publish(rules)
+                if n[0] % _PERIOD_STEPS == 0:
+                    diag_pub.publish(diag)
+
+            PlantWatch(node, "/run/status", lambda _m: None, lambda _r: None)
+            ack_pub()
+        node.create_subscription(js, up, answer, qos_up, raw=True)
         end = time.monotonic() + 60.0 + steps / 100.0
-        while got[0] < final and time.monotonic() < end:
+        while state["k"] < final and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.1)
         time.sleep(0.2)  # let the last reply go out
+    elif role in ("metrics", "recorder"):
+        ack = ack_pub()
+        met = node.create_publisher(da, "/metrics", _qos.topic_qos("metrics")) if role == "metrics" else None
+        met_msg = _diag("metrics/running", 10)
+        last = [cv.ACK_NONE_NS, 0]  # acked stamp, metrics periods published
+
+        def on_batch(msg: bytes) -> None:
+            _n, k, _size = _BATCH_HEAD.unpack_from(msg, 4)  # the skeleton's batch: last step in data_offset
+            t = k * _DT_NS
+            state["k"] = t
+            if t - last[0] >= _ACK_EVERY * _DT_NS or t >= final:
+                last[0] = t
+                ack.publish(cv.ack_msg(role, t))
+            if met is not None and (k - _WARM) // _PERIOD_STEPS > last[1]:
+                last[1] += 1
+                met.publish(met_msg)
+
+        node.create_subscription(UInt8MultiArray, "/run/steps", on_batch, ls._batch_qos(), raw=True)
+        PlantWatch(node, "/run/status", lambda _m: None, lambda _r: None)
+        if role == "recorder":  # the recorder's own subscriptions of the low-rate topics (raw)
+            for topic, key, typ in (("/run/status", "status", da), ("/controller/rules", "rules", da),
+                                    ("/diagnostics", "diagnostics", da), ("/metrics", "metrics", da)):
+                spec_qos = _qos.topic_qos(key)
+                node.create_subscription(typ, topic, lambda _d: None,
+                                         _qos.profile({"history": "keep_last", "reliability": "reliable",
+                                                       "durability": "transient_local" if key == "status"
+                                                       else "volatile",
+                                                       "depth": max(spec_qos.depth, _qos.RECORDER_DEPTH)}),
+                                         raw=True)
+        end = time.monotonic() + 60.0 + steps / 100.0
+        while state["k"] < final and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.1)
+        time.sleep(0.2)  # let the last ack go out
     else:
-        pub = node.create_publisher(JointState, "/bench/ping", qos)
+        pub = node.create_publisher(js, up, qos_up)
+        susp = JointStateCdr(cv.SUSPENSION_JOINTS, 2, 2, 2)
+        z2 = (0.0, 0.0)
+        parts: list[bytes] = []
+        batching = [False]
+        r_susp = _REC.pack(1, len(susp.pack(0, z2, z2, z2)))
+        r_cmd = _REC.pack(4, len(JointStateCdr(cv.ACTUATOR_JOINTS, 0, 0, 1).pack(0, (0.0,))))
+        # the batch's other records of a step (clock, both IMUs): constant bytes of the real sizes
+        recs = (ls.ClockCdr().pack(0), ls.ImuCdr("cab_floor").pack(0, 9.81), ls.ImuCdr("seat").pack(0, 9.81))
+        others = b"".join(_REC.pack(key, len(b)) + b for key, b in zip((0, 2, 3), recs, strict=True))
 
         def reply(data: bytes) -> None:
-            got[0] = stamp_from_cdr(data)
+            state["k"] = t_of(data)
+            if batching[0]:
+                parts.append(r_cmd)
+                parts.append(data)
 
-        sub = node.create_subscription(JointState, "/bench/pong", reply, qos, raw=True)
+        sub = node.create_subscription(js, down, reply, qos_down, raw=True)
+        acks: dict[str, int] = {}
+        batch_pub = status_pub = None
+        if not pp:
+            batch_pub = node.create_publisher(UInt8MultiArray, "/run/steps", ls._batch_qos())
+            status_pub = node.create_publisher(da, "/run/status", status_pub_qos())
+
+            def on_ack(msg: Any) -> None:
+                name, t = cv.ack_ns(msg)
+                if t > acks.get(name, cv.ACK_NONE_NS - 1):
+                    acks[name] = t
+
+            node.create_subscription(hdr, "/run/ack", on_ack, _qos.ACK_READER_QOS)
         end = time.monotonic() + 30.0
-        while (pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1) and time.monotonic() < end:
+
+        def unready() -> bool:
+            return (pub.get_subscription_count() < 1 or sub.get_publisher_count() < 1
+                    or (batch_pub is not None and batch_pub.get_subscription_count() < len(consumers))
+                    or any(c not in acks for c in consumers))
+
+        while unready() and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.02)
 
-        def exchange(t: int, timeout: float) -> bool:
-            pub.publish(cdr_joint_state(t, ["seat_suspension", "seat_heave"], (0.0, 0.0), (0.0, 0.0),
-                                        (0.0, 0.0)))
+        def flush(k: int) -> None:
+            data = b"".join(parts)
+            batch_pub.publish(_ENCAP + _BATCH_HEAD.pack(0, k, len(data)) + data)
+            parts.clear()
+
+        def exchange(k: int, t: int, timeout: float) -> bool:
+            data = susp.pack(t, z2, z2, z2)
+            pub.publish(data)
+            if batching[0]:
+                parts.append(others)
+                parts.append(r_susp)
+                parts.append(data)
             stop = time.monotonic() + timeout
-            while got[0] != t:
+            while state["k"] != t:
                 if time.monotonic() > stop:
                     return False
                 ex.spin_once(timeout_sec=timeout)
             return True
 
-        for k in range(warm):  # discovery in both directions: retry until every reply arrives
-            while not exchange(k * dt, 0.2):
+        for k in range(_WARM):  # discovery in both directions: retry until every reply arrives
+            while not exchange(k, k * _DT_NS, 0.2):
                 pass
+        if status_pub is not None:
+            status_pub.publish(_diag("plant", 16))  # 'running'
+        batching[0] = batch_pub is not None
         print("running", flush=True)
         t0 = time.monotonic()
-        for k in range(warm, warm + steps):
-            if not exchange(k * dt, 5.0):
+        pending = 0
+        lead = _MAX_LEAD * _DT_NS
+        for k in range(_WARM, _WARM + steps):
+            t = k * _DT_NS
+            if consumers and t - min(acks.get(c, cv.ACK_NONE_NS) for c in consumers) > lead // 2:
+                flushed = False  # the plant's pacing: flush only when it must block
+                while any(t - acks.get(c, cv.ACK_NONE_NS) > lead for c in consumers):
+                    if not flushed and pending:
+                        flush(k - 1)
+                        pending, flushed = 0, True
+                    ex.spin_once(timeout_sec=0.005)
+            if not exchange(k, t, 5.0):
                 print(f"lost reply at step {k}", flush=True)
                 return 1
+            if batching[0]:
+                pending += 1
+                if pending >= _BATCH_EVERY:
+                    flush(k)
+                    pending = 0
         wall = time.monotonic() - t0
+        if batching[0] and pending:
+            flush(_WARM + steps - 1)
+        if status_pub is not None:
+            status_pub.publish(_diag("plant", 16))  # 'finished'
         res = {"steps": steps, "wall_s": wall, "real_time_factor": steps * 1e-3 / wall}
         print("finished: " + json.dumps(res), flush=True)
+        end = time.monotonic() + 5.0
+        while any(acks.get(c, cv.ACK_NONE_NS) < final for c in consumers) and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0
 
 
-def pingpong(steps: int, executor: str, tmp: Path) -> dict[str, Any]:
-    """Run the two ping-pong processes; RTF and CPU us/step of each."""
-    logs = {r: tmp / f"pp_{r}_{time.monotonic_ns()}.log" for r in ("pong", "ping")}
+def reference(kind: str, steps: int, executor: str, tmp: Path, consumer_nice: int = 5) -> dict[str, Any]:
+    """Run the processes of reference ``kind``; RTF and CPU us/step of each (metrics and recorder at
+    ``consumer_nice``, as ``compactor run`` starts them)."""
+    roles = REFERENCES[kind]
+    logs = {r: tmp / f"{kind}_{r}_{time.monotonic_ns()}.log" for r in roles}
     procs = {}
-    for r in ("pong", "ping"):
+    for r in reversed(roles):  # the plant last: it starts the clock
+        nice = consumer_nice if r in ("metrics", "recorder") else 0
         with open(logs[r], "wb") as fh:
-            procs[r] = subprocess.Popen([sys.executable, __file__, "--pp-role", r, "--pp-steps", str(steps),
-                                         "--pp-executor", executor], stdout=fh, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL)
-    win = LoopWindow({r: p.pid for r, p in procs.items()}, logs["ping"], r"^running$", r"finished: ",
+            procs[r] = subprocess.Popen([sys.executable, __file__, "--ref-role", r, "--ref-kind", kind,
+                                         "--ref-steps", str(steps), "--ref-executor", executor],
+                                        stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                        preexec_fn=(lambda k=nice: os.nice(k)) if nice else None)
+    win = LoopWindow({r: procs[r].pid for r in roles}, logs["plant"], r"^running$", r"finished: ",
                      120.0 + steps / 50.0)
     win.start()
     for p in procs.values():
@@ -224,11 +407,11 @@ def pingpong(steps: int, executor: str, tmp: Path) -> dict[str, Any]:
             p.kill()
             p.wait()
     win.join(timeout=5.0)
-    m = re.search(r"finished: (\{.*\})", logs["ping"].read_text())
+    m = re.search(r"finished: (\{.*\})", logs["plant"].read_text())
     res = json.loads(m.group(1)) if m else {}
     return {"rtf": res.get("real_time_factor"), "steps": steps, "loop_wall_s": res.get("wall_s"),
             "exit_codes": {r: p.returncode for r, p in procs.items()},
-            "cpu_us_per_step": win.us_per_step(steps), "log": str(logs["ping"]) if not m else None}
+            "cpu_us_per_step": win.us_per_step(steps), "log": str(logs["plant"]) if not m else None}
 
 
 def graph(cfg: Any, name: str, bag: Path, sim_s: float) -> dict[str, Any]:
@@ -282,28 +465,64 @@ def _fmt_cpu(cpu: dict[str, float | None]) -> str:
     return ", ".join(f"{k} {v:.0f}" for k, v in cpu.items() if v is not None) + f"; sum {sum(vals):.0f}"
 
 
+def _mean(xs: list[float]) -> float:
+    return sum(xs) / len(xs)
+
+
+def table(out: list[dict[str, Any]], names: list[str]) -> list[str]:
+    """The side-by-side table: per variant mean RTF (range), its ratio to the ping-pong's and the
+    skeleton's mean of the same runs, mean CPU us/step per process (roles as the graph's nodes)."""
+    rtf = {n: [r["rtf"] for r in out if r["variant"] == n and r["rtf"]] for n in names}
+    lines = [f"  {'variant':<18} {'RTF mean (range)':<20} {'/pingpong':>9} {'/skeleton':>9}   CPU us/step: "
+             + ", ".join(NODES) + " (sum)"]
+    for n in names:
+        if not rtf[n]:
+            lines.append(f"  {n:<18} failed")
+            continue
+        m = _mean(rtf[n])
+        ratio = [f"{m / _mean(rtf[ref]):9.2f}" if rtf.get(ref) else f"{'-':>9}"
+                 for ref in ("pingpong", "skeleton")]
+        cpu = []
+        for node in NODES:
+            vals = [r["cpu_us_per_step"].get(node) for r in out if r["variant"] == n and r["rtf"]]
+            vals = [v for v in vals if v is not None]
+            cpu.append(_mean(vals) if vals else None)
+        have = [c for c in cpu if c is not None]
+        span = f"{m:.2f}x ({min(rtf[n]):.2f}-{max(rtf[n]):.2f})"
+        lines.append(f"  {n:<18} {span:<20} {ratio[0]} {ratio[1]}   "
+                     + ", ".join("-" if c is None else f"{c:.0f}" for c in cpu) + f" ({sum(have):.0f})")
+    return lines
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--sim", type=float, default=10.0, help="simulated seconds per graph run (warm-up 0)")
+    ap.add_argument("--sim", type=float, default=10.0, help="simulated seconds per run (warm-up 0)")
     ap.add_argument("--model", default="3d")
     ap.add_argument("--seat", default="sac+nss")
-    ap.add_argument("--variants", default="default", help=f"comma-separated, of {', '.join(VARIANTS)}")
-    ap.add_argument("--repeat", type=int, default=1, help="alternate ping-pong and graph this many times")
+    ap.add_argument("--variants", default="skeleton,default",
+                    help=f"comma-separated, of {', '.join([*list(REFERENCES)[1:], *VARIANTS])} (the "
+                         "ping-pong always runs first unless --no-pingpong)")
+    ap.add_argument("--repeat", type=int, default=1, help="alternate all variants this many times")
     ap.add_argument("--no-pingpong", action="store_true")
-    ap.add_argument("--executor", default="events", help="executor of the ping-pong (the graph's default)")
+    ap.add_argument("--executor", default="events",
+                    help="executor of the ping-pong and the skeleton (the graph's default)")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
-    ap.add_argument("--pp-role", choices=["ping", "pong"], help=argparse.SUPPRESS)
-    ap.add_argument("--pp-steps", type=int, default=0, help=argparse.SUPPRESS)
-    ap.add_argument("--pp-executor", default="events", help=argparse.SUPPRESS)
+    ap.add_argument("--ref-role", choices=NODES, help=argparse.SUPPRESS)
+    ap.add_argument("--ref-kind", choices=list(REFERENCES), default="pingpong", help=argparse.SUPPRESS)
+    ap.add_argument("--ref-steps", type=int, default=0, help=argparse.SUPPRESS)
+    ap.add_argument("--ref-executor", default="events", help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="bench-graph-roslog-"))
-    if args.pp_role:
-        return _pp_child(args.pp_role, args.pp_steps, args.pp_executor)
-    unknown = [v for v in args.variants.split(",") if v not in VARIANTS]
+    if args.ref_role:
+        return _ref_child(args.ref_role, args.ref_kind, args.ref_steps, args.ref_executor)
+    names = args.variants.split(",")
+    unknown = [v for v in names if v not in VARIANTS and v not in REFERENCES]
     if unknown:
-        ap.error(f"unknown variant(s) {', '.join(unknown)}; known: {', '.join(VARIANTS)}")
+        ap.error(f"unknown variant(s) {', '.join(unknown)}; known: {', '.join([*REFERENCES, *VARIANTS])}")
+    if not args.no_pingpong and "pingpong" not in names:
+        names.insert(0, "pingpong")
 
     from compactor_ros.config import load_config
 
@@ -316,12 +535,11 @@ def main() -> int:
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
     i = 0
     for rep in range(args.repeat):
-        todo = ([] if args.no_pingpong else ["pingpong"]) + args.variants.split(",")
-        for name in todo:
+        for name in names:
             load = os.getloadavg()[0]
-            if name == "pingpong":
-                rec = pingpong(steps, args.executor, tmp)
-                rec["variant"] = "pingpong"
+            if name in REFERENCES:
+                rec = reference(name, steps, args.executor, tmp)
+                rec["variant"] = name
             else:
                 rec = graph(cfg, name, tmp / f"{i}_{name}", args.sim)
             i += 1
@@ -337,12 +555,10 @@ def main() -> int:
                   f"  {'':<18} CPU us/step (/proc): {_fmt_cpu(rec['cpu_us_per_step'])}"
                   + (f"\n  {'':<18} CPU us/step (nodes' own): {_fmt_cpu(rec['node_cpu_us_per_step'])}"
                      if "node_cpu_us_per_step" in rec else ""), flush=True)
-    pp = [r["rtf"] for r in out if r["variant"] == "pingpong" and r["rtf"]]
-    for name in args.variants.split(","):
-        g = [r["rtf"] for r in out if r["variant"] == name and r["rtf"]]
-        if pp and g:
-            print(f"  {name}: {sum(g) / len(g):.2f}x real time = {sum(g) / sum(pp) * len(pp) / len(g):.2f} x "
-                  f"the ping-pong ({sum(pp) / len(pp):.2f}x)", flush=True)
+    loads = [r["load_avg_1min"] for r in out]
+    print(f"side by side ({args.repeat} alternating repeats, load {min(loads):.2f}-{max(loads):.2f}; "
+          "means of /proc CPU):", flush=True)
+    print("\n".join(table(out, names)), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
     return 0
