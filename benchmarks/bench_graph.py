@@ -33,6 +33,7 @@ Graph variants:
   clock_every_10     /clock every 10th exchange instead of every one
   plant_controller   only plant + controller (no metrics, no recorder): the lock-step loop alone
   lead_100           the plant leads paced consumers by at most 100 steps (acks every 20)
+  pinned             as default, plant + controller pinned to core 0, metrics + recorder to core 1
 
     .venv/bin/python benchmarks/bench_graph.py [--sim 10] [--repeat 1] [--variants default,plant_controller]
 
@@ -85,7 +86,19 @@ VARIANTS: dict[str, tuple[dict[str, list[str]], tuple[str, ...]]] = {
     "plant_controller": ({}, ("metrics", "recorder")),
     "lead_100": ({"plant": ["-p", "max_lead_steps:=100"], "metrics": ["-p", "ack_every:=20"],
                   "recorder": ["-p", "ack_every:=20"]}, ()),
+    "pinned": ({}, ()),  # CPU affinity: plant + controller on core 0, metrics + recorder on core 1 (see PINS)
 }
+#: The ``pinned`` variant's CPU per node (every thread of the process, set as soon as it is started).
+PINS = {"plant": {0}, "controller": {0}, "metrics": {1}, "recorder": {1}}
+
+
+def pin(pid: int, cpus: set[int]) -> None:
+    """Set the CPU affinity of every thread of ``pid`` (threads started later inherit it)."""
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            os.sched_setaffinity(int(task.name), cpus)
+        except OSError:
+            pass
 #: Node-specific values patched into a copy of config/graph.yaml (``-p`` cannot override those: rcl gives a
 #: params file's node-name entries precedence over the ``/**`` ones that ``-p`` writes).
 PATCHES: dict[str, dict[str, dict[str, Any]]] = {
@@ -435,6 +448,9 @@ def graph(cfg: Any, name: str, bag: Path, sim_s: float) -> dict[str, Any]:
     box: dict[str, LoopWindow] = {}
 
     def watch(pids: dict[str, int], run_dir: Path) -> None:
+        if name == "pinned" and (os.cpu_count() or 1) >= 2:
+            for n, pid in pids.items():
+                pin(pid, PINS[n])
         box["w"] = LoopWindow(pids, run_dir / "plant.log", r"running \S+ / \S+:", r"finished: \{",
                               120.0 + 30.0 * sim_s)
         box["w"].start()
