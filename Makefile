@@ -4,7 +4,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: run test lint bench clean venv
+.PHONY: run test lint bench clean venv native
 
 $(STAMP): requirements.txt setup.py
 	test -x $(PY) || python3 -m venv $(VENV)
@@ -15,12 +15,16 @@ $(STAMP): requirements.txt setup.py
 
 venv: $(STAMP)
 
+## make native: compile the numba kernels ahead of time when the sources changed (fast start; else JIT)
+native: $(STAMP)
+	@$(PY) -m compactor_ros._native build --if-stale || echo "make: no compiled kernels; numba's JIT is used"
+
 ## make run: the main job (paper's 3-D base case, SAC+NSS seat; bag under bags/, comfort report)
-run: $(STAMP)
+run: native
 	$(VENV)/bin/compactor run --model 3d --seat sac+nss
 
 ## make test: the whole test suite (unit, node and multi-process graph tests)
-test: $(STAMP)
+test: native
 	$(VENV)/bin/ruff check compactor_ros test benchmarks
 	$(PY) -m pytest -q test
 

@@ -21,8 +21,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from compactor_ros._native import njit
 from compactor_ros.control.actuator import damper_clipped, lagged_damper_force, semi_active_force
 from compactor_ros.control.fuzzy import _gains_jit
 from compactor_ros.model import depend_on

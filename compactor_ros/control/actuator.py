@@ -27,8 +27,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from compactor_ros._native import njit
 from compactor_ros.errors import ModelError
 
 __all__ = ["FirstOrderLag", "IdealActuator", "SemiActiveDamper", "damper_clipped", "lagged_damper_force",

@@ -31,9 +31,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
+from compactor_ros._native import njit
 from compactor_ros.errors import ModelError
 
 __all__ = [
@@ -279,7 +279,7 @@ def gains_python(
     return res[0], res[1], res[2]
 
 
-_gains_jit = numba.njit(cache=True, nogil=True)(gains_python)
+_gains_jit = njit(cache=True, nogil=True)(gains_python)
 
 
 class FiredRule(NamedTuple):

@@ -11,8 +11,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from compactor_ros._native import njit
 from compactor_ros.model._jitcache import depend_on
 from compactor_ros.model.seat import seat_force
 from compactor_ros.model.soil import bekker_force, drum_soil, wheel_ground_force

@@ -159,6 +159,8 @@ class Plant:
             self.tracks = terrain
             tr_q = np.ascontiguousarray(terrain.q, dtype=np.float64)
             x0, dxg = float(terrain.x0), float(terrain.dx)
+        tr_q = tr_q.view()
+        tr_q.setflags(write=False)  # the kernel reads it only: one compiled signature for every run
         # --- seat rig: floor motion sampled on the half-substep grid (RK4 stages), in windows of
         # FLOOR_WINDOW exchanges so that long rig runs need bounded memory
         self._floor_motion = None

@@ -34,10 +34,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from compactor_ros._native import njit
 from compactor_ros.errors import ConfigError
 
 __all__ = [
@@ -49,7 +49,7 @@ __all__ = [
 _F64 = NDArray[np.float64]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def floor_sine(t: float, amp: float, omega: float) -> tuple[float, float, float]:
     """Consistent sine floor kinematics at time ``t`` (kernel helper).
 
@@ -71,7 +71,7 @@ def floor_sine(t: float, amp: float, omega: float) -> tuple[float, float, float]
     return -amp / (omega * omega) * s, -amp / omega * math.cos(omega * t), amp * s
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def _hermite_uniform(h: float, y: _F64, dy: _F64, t: _F64) -> _F64:
     """Cubic Hermite interpolation of nodes ``y``, slopes ``dy`` on the grid ``k h`` at times ``t``."""
     n = y.shape[0]

@@ -19,7 +19,7 @@ Sign conventions (architecture.md "Signals and sign conventions")
 * The passive seat (seats 'passive' and 'sac') has its own spring and damper, ``seat.passive.k_s/c_s``; the
   NSS seat (seats 'nss' and 'sac+nss') uses Table 7's ``seat.k_s/c_s`` (docs/model.md, seat).
 
-All scalar laws are ``numba.njit(cache=True)`` functions of floats so the plant's jitted kernel can call them.
+All scalar laws are ``njit(cache=True)`` functions of floats so the plant's jitted kernel can call them.
 """
 
 from __future__ import annotations
@@ -28,8 +28,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numba
-
+from compactor_ros._native import njit
 from compactor_ros.errors import ConfigError, ModelError
 
 __all__ = [
@@ -46,7 +45,7 @@ __all__ = [
 ]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def nss_force(u: float, k_s: float, alpha: float, beta1: float, beta2: float, b: float) -> float:
     """Vertical force of the negative-stiffness structure on the seat (sign-corrected eq. 17-18).
 
@@ -82,7 +81,7 @@ def nss_force(u: float, k_s: float, alpha: float, beta1: float, beta2: float, b:
     return 2.0 * alpha * k_s * u * (1.0 + (1.0 - beta2) / math.sqrt(r))
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def nss_stiffness(u: float, k_s: float, alpha: float, beta1: float, beta2: float, b: float) -> float:
     """Tangent stiffness of the NSS seat springs, ``d(k_s u - F_N(u))/du`` [N/m].
 
@@ -107,7 +106,7 @@ def nss_stiffness(u: float, k_s: float, alpha: float, beta1: float, beta2: float
     return k_s - dfn
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def end_stop_force(u: float, udot: float, clearance: float, k: float, c: float) -> float:
     """Rubber end-stop (bump-stop) restoring force (docs/model.md (end-stops and validity)).
 
@@ -143,7 +142,7 @@ def end_stop_force(u: float, udot: float, clearance: float, k: float, c: float) 
     return 0.0
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def friction_force(udot: float, f_c: float, v_eps: float) -> float:
     """Smooth Coulomb friction of the seat linkage, ``F_f = F_c tanh(u̇ / v_eps)`` [N] (docs/model.md).
 
@@ -166,7 +165,7 @@ def friction_force(udot: float, f_c: float, v_eps: float) -> float:
     return f_c * math.tanh(udot / v_eps)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def seat_force(
     e: float,
     edot: float,
@@ -235,7 +234,7 @@ def seat_force(
     return f
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def seat_tangent_stiffness(
     e: float, k_s: float, nss_on: bool, alpha: float, beta1: float, beta2: float, b: float, u_eq: float
 ) -> float:

@@ -8,14 +8,14 @@ Sign conventions
 * Forces returned are the *upward* forces of the soil on the drum / tread node, ``>= 0`` (unilateral contact:
   the soil can push, never pull). Contact is tested on the total force, never on the dynamic part.
 
-All scalar laws are ``numba.njit(cache=True)`` so the plant's jitted kernel can call them.
+All scalar laws are ``njit(cache=True)`` so the plant's jitted kernel can call them.
 """
 
 from __future__ import annotations
 
 import math
 
-import numba
+from compactor_ros._native import njit
 
 __all__ = [
     "bekker_coefficient",
@@ -29,7 +29,7 @@ __all__ = [
 ]
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def drum_soil(delta: float, delta_e: float, k_ps: float, k_es: float, c_es: float) -> tuple[float, float]:
     """Drum-soil element: plastic spring ``k_ps`` in series with a Kelvin-Voigt layer ``k_es || c_es``.
 
@@ -89,7 +89,7 @@ def drum_static(W: float, k_ps: float, k_es: float) -> tuple[float, float]:
     return W / k_l, W / k_es
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def bekker_coefficient(n: float, k_c: float, k_phi: float, width: float, diameter: float) -> float:
     """Constant ``C`` of the rigid-wheel law ``F_B = C s^((2n+1)/2)`` [N/m^((2n+1)/2)].
 
@@ -101,7 +101,7 @@ def bekker_coefficient(n: float, k_c: float, k_phi: float, width: float, diamete
     return (3.0 - n) / 3.0 * (k_c + width * k_phi) * math.sqrt(diameter)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def bekker_force(s: float, n: float, k_c: float, k_phi: float, width: float, diameter: float) -> float:
     """Upward soil force on a rigid wheel (tread node) at sinkage ``s`` (docs/model.md (wheel-ground)).
 
@@ -133,7 +133,7 @@ def bekker_force(s: float, n: float, k_c: float, k_phi: float, width: float, dia
     return bekker_coefficient(n, k_c, k_phi, width, diameter) * s ** ((2.0 * n + 1.0) / 2.0)
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def bekker_stiffness(s: float, n: float, k_c: float, k_phi: float, width: float, diameter: float) -> float:
     """Tangent stiffness ``dF_B/ds = (2n+1)/2 · C s^((2n-1)/2)`` [N/m]; 0 for ``s <= 0``.
 
@@ -168,7 +168,7 @@ def bekker_sinkage(W: float, n: float, k_c: float, k_phi: float, width: float, d
     return (W / c) ** (2.0 / (2.0 * n + 1.0))
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def wheel_ground_force(delta: float, ddelta: float, k: float, c: float, gain: float, n: float, k_c: float,
                        k_phi: float, width: float, diameter: float) -> tuple[float, float]:
     """Wheel on the ground without a tread node (``soil.wheel.contact`` rigid / parallel, docs/model.md).

@@ -24,10 +24,10 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from compactor_ros._native import njit
 from compactor_ros.errors import ConfigError
 
 __all__ = [
@@ -110,7 +110,7 @@ def band_variance(n_lo: float, n_hi: float, iso_class: str, waviness: float = 2.
     return g0 * n0**waviness * (n_hi**p - n_lo**p) / p
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def interp_track(q_row: NDArray[np.float64], x0: float, dx: float, x: float) -> float:
     """Linear interpolation of one track at ``x`` (kernel helper).
 
@@ -141,7 +141,7 @@ def interp_track(q_row: NDArray[np.float64], x0: float, dx: float, x: float) -> 
     return q_row[i] + f * (q_row[i + 1] - q_row[i])
 
 
-@numba.njit(cache=True)
+@njit(cache=True)
 def interp_track_slope(q_row: NDArray[np.float64], x0: float, dx: float, x: float) -> float:
     """Slope dq/dx of the linear interpolant of :func:`interp_track` at ``x`` [-] (0 where the end is held).
 
@@ -222,6 +222,45 @@ class TerrainTracks:
         return np.interp(np.asarray(x, dtype=float), self.x, self.q[j])
 
 
+def next_fast_len(n: int) -> int:
+    """Smallest 2^a 3^b 5^c >= ``n``: a length numpy's (pocketfft) real FFT handles fast."""
+    if n <= 1:
+        return 1
+    best = 2 ** (n - 1).bit_length()
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            p = p35
+            while p < n:
+                p *= 2
+            best = min(best, p)
+            p35 *= 3
+        p5 *= 5
+    return best
+
+
+def moving_average(q: NDArray[np.float64], size: int, mode: str) -> NDArray[np.float64]:
+    """Centred moving average of ``size`` samples along the last axis (scipy.ndimage.uniform_filter1d's
+    window and arithmetic: a running sum of entering minus leaving samples, divided at each output).
+
+    ``mode``: ``"wrap"`` (periodic) or ``"nearest"`` (end samples repeated) beyond the ends.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    n = q.shape[-1]
+    lo = size // 2
+    hi = size - lo - 1
+    if mode == "wrap":
+        left, right = q[..., n - lo:], q[..., :hi]
+    else:
+        left = np.repeat(q[..., :1], lo, axis=-1)
+        right = np.repeat(q[..., -1:], hi, axis=-1)
+    ext = np.concatenate([left, q, right], axis=-1)
+    first = np.add.accumulate(ext[..., :size], axis=-1)[..., -1:]  # sequential sum of the first window
+    steps = ext[..., size:] - ext[..., :-size]
+    return np.add.accumulate(np.concatenate([first, steps], axis=-1), axis=-1) / size
+
+
 def _harmonic(rng: np.random.Generator, n_fft: int, dx: float, n_lo: float, n_hi: float, iso_class: str,
               waviness: float) -> NDArray[np.float64]:
     """One track by harmonic superposition (docs/model.md (terrain)) evaluated by an inverse real FFT.
@@ -230,8 +269,6 @@ def _harmonic(rng: np.random.Generator, n_fft: int, dx: float, n_lo: float, n_hi
     the exact band variance of its bin, A_k²/2 = ∫_{bin k ∩ band} G_d dn (bin edges (k ± ½)Δn), so
     Σ A_k²/2 = ∫_band G_d dn exactly; this is √(2 G_d(n_k) Δn) up to O(Δn²).
     """
-    from scipy import fft as sfft
-
     dn = 1.0 / (n_fft * dx)
     k_max = (n_fft - 1) // 2  # below Nyquist: every bin k has a conjugate partner
     k = np.arange(1, k_max + 1)
@@ -250,7 +287,7 @@ def _harmonic(rng: np.random.Generator, n_fft: int, dx: float, n_lo: float, n_hi
     spec = np.zeros(n_fft // 2 + 1, dtype=complex)
     # irfft: x_m = (1/N)[X_0 + 2 Re Σ_k X_k e^{2πikm/N}] ⇒ X_k = (N/2) A_k e^{iψ_k}.
     spec[1 : k_max + 1] = 0.5 * n_fft * amp * np.exp(1j * psi)
-    return sfft.irfft(spec, n=n_fft)
+    return np.fft.irfft(spec, n=n_fft)
 
 
 def _filtered_noise(rng: np.random.Generator, n_pts: int, dx: float, n00: float, iso_class: str
@@ -280,8 +317,6 @@ def _filtered_noise(rng: np.random.Generator, n_pts: int, dx: float, n00: float,
 def _periodic_road(seed: int, n_fft: int, dx: float, n_lo: float, n_hi: float, iso_class: str, w: float,
                    tracks: str, m: int) -> NDArray[np.float64]:
     """One period of both harmonic tracks (read-only; cached: many runs of a study share their seeds)."""
-    from scipy.ndimage import uniform_filter1d
-
     children = np.random.default_rng(seed).spawn(2)
     per = [_harmonic(children[j], n_fft, dx, n_lo, n_hi, iso_class, w) for j in range(2)]
     if tracks == "identical":
@@ -289,7 +324,7 @@ def _periodic_road(seed: int, n_fft: int, dx: float, n_lo: float, n_hi: float, i
     pq = np.vstack(per)
     if m > 1:
         # Envelopment: moving average over the contact length (docs/model.md (terrain), optional), periodic
-        pq = uniform_filter1d(pq, size=m, axis=1, mode="wrap")
+        pq = moving_average(pq, m, "wrap")
     pq = np.ascontiguousarray(pq, dtype=np.float64)
     pq.setflags(write=False)
     return pq
@@ -327,9 +362,6 @@ def make_tracks(cfg: Any, seed: int, length_m: float, speed_mps: float, wheelbas
     ConfigError
         Grid too coarse for the band (names ``terrain.dx``), filtered noise with w ≠ 2, bad lengths.
     """
-    from scipy import fft as sfft
-    from scipy.ndimage import uniform_filter1d
-
     t = cfg.terrain
     iso_class = str(t.iso_class)
     w = float(t.waviness)
@@ -357,7 +389,7 @@ def make_tracks(cfg: Any, seed: int, length_m: float, speed_mps: float, wheelbas
     m = round(float(t.envelope_length) / dx)
     period_q = None
     if method == "harmonic":
-        n_fft = sfft.next_fast_len(math.ceil(float(t.period_m) / dx - 1e-9), real=True)
+        n_fft = next_fast_len(math.ceil(float(t.period_m) / dx - 1e-9))
         period_q = _periodic_road(int(seed), n_fft, dx, n_lo, n_hi, iso_class, w, str(t.tracks), m)
         q = np.take(period_q, np.arange(i0, i0 + n_pts), axis=1, mode="wrap")
         dn = 1.0 / (n_fft * dx)
@@ -371,7 +403,7 @@ def make_tracks(cfg: Any, seed: int, length_m: float, speed_mps: float, wheelbas
             gen[1] = gen[0].copy()
         q = np.vstack(gen)
         if m > 1:
-            q = uniform_filter1d(q, size=m, axis=1, mode="nearest")
+            q = moving_average(q, m, "nearest")
     else:
         raise ConfigError(f"terrain.method: unknown method {method!r}")
     q = np.ascontiguousarray(q, dtype=np.float64)

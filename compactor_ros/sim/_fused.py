@@ -10,8 +10,7 @@ graph).
 
 from __future__ import annotations
 
-from numba import njit
-
+from compactor_ros._native import njit
 from compactor_ros.control import KERNEL_DEPS as CONTROL_DEPS
 from compactor_ros.control import kernel_update as update
 from compactor_ros.model import IP_SUB, KERNEL_DEPS, M_LEN, advance, depend_on

@@ -245,3 +245,24 @@ def _periodic(tr: TerrainTracks, j: int) -> tuple[np.ndarray, np.ndarray]:
     n = tr.period_q.shape[1]
     x = np.arange(2 * n) * tr.dx
     return x, np.concatenate([tr.period_q[j], tr.period_q[j]])
+
+
+def test_next_fast_len_is_scipys_real_fft_length() -> None:
+    from scipy import fft as sfft
+
+    from compactor_ros.model.terrain import next_fast_len
+
+    rng = np.random.default_rng(5)
+    for n in [*range(1, 3000), *rng.integers(3000, 10**7, 500).tolist()]:
+        assert next_fast_len(n) == sfft.next_fast_len(n, real=True), n
+
+
+def test_moving_average_is_scipys_uniform_filter_to_the_last_bit() -> None:
+    from scipy.ndimage import uniform_filter1d
+
+    from compactor_ros.model.terrain import moving_average
+
+    x = np.random.default_rng(6).standard_normal((2, 4001)) * 0.01
+    for size in (1, 2, 3, 8, 29, 30):
+        for mode in ("wrap", "nearest"):
+            assert np.array_equal(moving_average(x, size, mode), uniform_filter1d(x, size, axis=1, mode=mode))
