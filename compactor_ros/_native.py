@@ -225,7 +225,11 @@ def build(verbose: bool = False) -> Path:
         for name in KERNEL_MODULES:
             importlib.import_module(name)
         _exercise()
-        from numba.pycc import CC
+        import warnings
+
+        with warnings.catch_warnings():  # pending deprecation since numba 0.57; documented in architecture.md
+            warnings.simplefilter("ignore")
+            from numba.pycc import CC
 
         cc = CC(MODULE_NAME, source_module=__name__)
         cc.output_dir = str(Path(tmp) / "out")
