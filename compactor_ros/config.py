@@ -193,10 +193,13 @@ class Config(Section):
         blob = json.dumps(self.flat(), sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()
 
-    def with_overrides(self, overrides: Mapping[str, Any] | Iterable[str]) -> Config:
-        """A new Config with ``{dotted key: value}`` or ``["key=value", ...]`` applied."""
+    def with_overrides(self, overrides: Mapping[str, Any] | Iterable[str], source: str = "--set") -> Config:
+        """A new Config with ``{dotted key: value}`` or ``["key=value", ...]`` applied.
+
+        ``source`` prefixes an error (``--set: unknown parameter 'x'``); ``""`` leaves it to the caller.
+        """
         values = self.flat()
-        _apply(values, self._params, parse_overrides(overrides), "--set")
+        _apply(values, self._params, parse_overrides(overrides), source)
         return Config(values, self._params, self._source)
 
     def __repr__(self) -> str:
@@ -307,7 +310,7 @@ def _apply(values: dict[str, Any], params: Mapping[str, Param], updates: Mapping
     for key, val in updates.items():
         key = ALIASES.get(key, key)
         if key not in params:
-            raise ConfigError(f"{src}: unknown parameter '{key}'{_suggest(key, params)}")
+            raise ConfigError(f"{src + ': ' if src else ''}unknown parameter '{key}'{_suggest(key, params)}")
         values[key] = params[key].validate(val)
 
 

@@ -135,7 +135,7 @@ def load_targets(path: str | Path, cfg: Config) -> Targets:
     if not isinstance(common, dict):
         raise _fail(p, "overrides: expected a mapping of dotted keys")
     try:
-        cfg.with_overrides(common)
+        cfg.with_overrides(common, source="")
     except CompactorError as exc:
         raise _fail(p, f"overrides: {exc}") from None
     raw_cases = tree.get("cases")
@@ -157,9 +157,9 @@ def load_targets(path: str | Path, cfg: Config) -> Targets:
         if not isinstance(ov, dict):
             raise _fail(p, f"case {name}: overrides: expected a mapping of dotted keys")
         try:
-            cfg.with_overrides({**common, "run.model": model, "run.seat": seat, **ov})
+            cfg.with_overrides({**common, "run.model": model, "run.seat": seat, **ov}, source="")
         except CompactorError as exc:
-            raise _fail(p, f"case {name}: {exc}") from None
+            raise _fail(p, f"case {name}: overrides: {exc}") from None
         cases[str(name)] = TargetCase(str(name), model, seat, dict(ov))
     raw_t = tree.get("targets")
     if not isinstance(raw_t, list) or not raw_t:

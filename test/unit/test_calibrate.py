@@ -334,7 +334,12 @@ def test_a_start_value_outside_the_range_is_refused():
         (
             "cases: {a: {model: 1d, seat: passive, overrides: {seat.nope: 1}}}\n"
             "targets: [{case: a, metric: a_rms, value: 1}]",
-            "seat.nope",
+            "case a: overrides: unknown parameter 'seat.nope'",
+        ),
+        (  # the file's own section is named, not the command line's --set
+            "overrides: {run.nope: 1}\ncases: {a: {model: 1d, seat: passive}}\n"
+            "targets: [{case: a, metric: a_rms, value: 1}]",
+            ": overrides: unknown parameter 'run.nope'",
         ),
     ],
 )
