@@ -12,6 +12,8 @@ Every failure is a :class:`~compactor_ros.errors.BagError` whose message names t
 
 from __future__ import annotations
 
+import contextlib
+import io
 import struct
 from array import array
 from collections.abc import Iterable, Iterator
@@ -66,7 +68,8 @@ def _decoder(factory: DecoderFactory, path: str | Path, topic: str, ch: Channel,
                            "type is not a standard ROS 2 Jazzy message") from None
         sc = Schema(id=sc.id, name=sc.name, encoding="ros2msg", data=text.encode())
     try:
-        dec = factory.decoder_for(ch.message_encoding, sc)
+        with contextlib.redirect_stderr(io.StringIO()):  # mcap_ros2 prints "Error with: ..." on a bad schema
+            dec = factory.decoder_for(ch.message_encoding, sc)
     except Exception as exc:
         what = sc.name if sc else "no schema"
         raise BagError(f"{path}: cannot decode topic {topic} ({what}): {exc}") from None

@@ -283,3 +283,23 @@ def test_crc_mismatch_is_corrupt(tmp_path: Path) -> None:
     p.write_bytes(bytes(data))
     with pytest.raises(BagError, match="CRC mismatch"):
         read_imu(p, "/imu/data")
+
+
+def test_a_schema_the_parser_rejects_is_one_error_and_nothing_else_on_stderr(
+        tmp_path: Path, capfd: pytest.CaptureFixture[str]) -> None:
+    """A service-event-style schema line without a field name: mcap_ros2's parser prints on stderr."""
+    from mcap.writer import Writer as McapWriter
+
+    p = tmp_path / "bad_schema.mcap"
+    with p.open("wb") as f:
+        w = McapWriter(f)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema("pkg/msg/Odd", "ros2msg", b"int32 a\n---\n")
+        cid = w.register_channel("/odd", "cdr", sid)
+        w.add_message(cid, log_time=1, publish_time=1, data=b"\x00\x01\x00\x00\x01\x00\x00\x00")
+        w.finish()
+    capfd.readouterr()
+    with pytest.raises(BagError, match="cannot decode topic /odd"):
+        list(iter_messages(p))
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
