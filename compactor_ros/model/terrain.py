@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from compactor_ros._native import njit
+from compactor_ros.comfort.dsp import next_fast_len_real  # numpy-only DSP helpers
 from compactor_ros.errors import ConfigError
 
 __all__ = [
@@ -222,24 +223,6 @@ class TerrainTracks:
         return np.interp(np.asarray(x, dtype=float), self.x, self.q[j])
 
 
-def next_fast_len(n: int) -> int:
-    """Smallest 2^a 3^b 5^c >= ``n``: a length numpy's (pocketfft) real FFT handles fast."""
-    if n <= 1:
-        return 1
-    best = 2 ** (n - 1).bit_length()
-    p5 = 1
-    while p5 < best:
-        p35 = p5
-        while p35 < best:
-            p = p35
-            while p < n:
-                p *= 2
-            best = min(best, p)
-            p35 *= 3
-        p5 *= 5
-    return best
-
-
 def moving_average(q: NDArray[np.float64], size: int, mode: str) -> NDArray[np.float64]:
     """Centred moving average of ``size`` samples along the last axis (scipy.ndimage.uniform_filter1d's
     window and arithmetic: a running sum of entering minus leaving samples, divided at each output).
@@ -389,7 +372,7 @@ def make_tracks(cfg: Any, seed: int, length_m: float, speed_mps: float, wheelbas
     m = round(float(t.envelope_length) / dx)
     period_q = None
     if method == "harmonic":
-        n_fft = next_fast_len(math.ceil(float(t.period_m) / dx - 1e-9))
+        n_fft = next_fast_len_real(math.ceil(float(t.period_m) / dx - 1e-9))
         period_q = _periodic_road(int(seed), n_fft, dx, n_lo, n_hi, iso_class, w, str(t.tracks), m)
         q = np.take(period_q, np.arange(i0, i0 + n_pts), axis=1, mode="wrap")
         dn = 1.0 / (n_fft * dx)

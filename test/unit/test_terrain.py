@@ -247,16 +247,6 @@ def _periodic(tr: TerrainTracks, j: int) -> tuple[np.ndarray, np.ndarray]:
     return x, np.concatenate([tr.period_q[j], tr.period_q[j]])
 
 
-def test_next_fast_len_is_scipys_real_fft_length() -> None:
-    from scipy import fft as sfft
-
-    from compactor_ros.model.terrain import next_fast_len
-
-    rng = np.random.default_rng(5)
-    for n in [*range(1, 3000), *rng.integers(3000, 10**7, 500).tolist()]:
-        assert next_fast_len(n) == sfft.next_fast_len(n, real=True), n
-
-
 def test_moving_average_is_scipys_uniform_filter_to_the_last_bit() -> None:
     from scipy.ndimage import uniform_filter1d
 
