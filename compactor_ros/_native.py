@@ -47,6 +47,7 @@ KERNEL_MODULES = (
     "compactor_ros.comfort.dsp",
 )
 MODULE_NAME = "compactor_native"
+KEEP_BUILDS = 4  # builds kept in the cache directory (the current one included)
 
 #: key ("module.qualname") → (python function, numba options, the object njit returned)
 _REGISTRY: dict[str, tuple[Callable[..., Any], dict[str, Any], Any]] = {}
@@ -254,9 +255,11 @@ def build(verbose: bool = False) -> Path:
         if target.exists():
             shutil.rmtree(target)
         os.replace(staging, target)
-    for old in target.parent.glob("native-*"):
-        if old != target and old.is_dir() and not old.name.startswith(target.name):
-            shutil.rmtree(old, ignore_errors=True)
+    # keep the newest few builds (other checkouts or branches may share the directory), drop older ones
+    others = [d for d in target.parent.glob("native-*") if d.is_dir() and d != target and "." not in d.name]
+    builds = sorted(others, key=lambda d: d.stat().st_mtime, reverse=True)  # (a "." is a build in progress)
+    for old in builds[KEEP_BUILDS - 1:]:
+        shutil.rmtree(old, ignore_errors=True)
     return next(target.glob(f"{MODULE_NAME}.*.so"))
 
 
