@@ -7,6 +7,11 @@ a bare two-process ping-pong (docs/graph.md, "Throughput"):
 * :class:`ImuCdr`, :class:`JointStateCdr`, :class:`ClockCdr` — the plant's and the controller's per-step
   messages as byte templates: only the stamp and the values are packed into a pre-built buffer
   (``struct.pack_into``), byte-identical to ``bag.cdr.cdr_imu`` / ``cdr_joint_state`` / ``cdr_clock``.
+  On the critical path the same templates are one ``struct.Struct`` each (constant chunks and fields,
+  :func:`_frame`): :class:`StepRecord` builds all four step messages of an exchange with their batch
+  record headers in one ``pack``, :class:`CommandCdr` the command, and :class:`SuspensionReader` /
+  :class:`CommandReader` read a message by one ``unpack_from`` (fewer Python calls per step: in the graph
+  each costs several times what it costs in a tight loop, its caches being cold after the DDS hand-off).
 * :class:`StepBatch` / :func:`unpack_steps` — the batched feed ``topics.steps``: every ``step_batch`` steps
   the plant publishes one raw ``std_msgs/msg/UInt8MultiArray`` carrying the exact serialized bytes of that
   span's /clock, /seat/suspension, /cab_floor/imu, /seat/imu and of the /seat/command replies it received.
@@ -20,6 +25,7 @@ order the plant sent or received them; key index = position in :data:`STEP_KEYS`
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Iterator, Sequence
 from typing import Any
@@ -29,11 +35,13 @@ __all__ = [
     "BATCH_MSGTYPE",
     "STEP_KEYS",
     "ClockCdr",
+    "CommandCdr",
     "CommandReader",
     "ImuCdr",
     "JointStateCdr",
     "PlantFeed",
     "StepBatch",
+    "StepRecord",
     "SuspensionReader",
     "subscribe_steps",
     "unpack_steps",
@@ -64,6 +72,27 @@ def _string(buf: bytearray, s: str) -> None:
     b = s.encode()
     buf += b"\x00" * ((-(len(buf) - 4)) % 4)
     buf += _U32.pack(len(b) + 1) + b + b"\x00"
+
+
+def _frame(template: bytes | bytearray, fields: Sequence[tuple[int, str]]
+           ) -> tuple[struct.Struct, tuple[bytes, ...]]:
+    """A byte template with variable fields as one ``struct.Struct`` and its constant chunks.
+
+    ``fields``: (offset, struct codes) in increasing offset order, e.g. ``(4, "iI")`` for a stamp.
+    ``st.pack(c[0], *field_0, c[1], *field_1, ..., c[n])`` is the template with the fields packed in (one C
+    call instead of a copy and a ``pack_into`` per field); ``st.unpack_from(data)`` gives the constant
+    chunks and the fields of ``data`` in the same order (a reader compares the chunks with ``c``).
+    """
+    fmt, consts, pos = "<", [], 0
+    for off, codes in fields:
+        if off < pos:
+            raise ValueError("fields overlap or are not in offset order")
+        fmt += f"{off - pos}s{codes}"
+        consts.append(bytes(template[pos:off]))
+        pos = off + struct.calcsize("<" + codes)
+    fmt += f"{len(template) - pos}s"
+    consts.append(bytes(template[pos:]))
+    return struct.Struct(fmt), tuple(consts)
 
 
 class ClockCdr:
@@ -135,24 +164,79 @@ class JointStateCdr:
         return bytes(buf)
 
 
+class CommandCdr:
+    """The controller's /seat/command bytes (JointState ``joints``, effort [u]) for a stamp and u [N] in one
+    ``struct.pack`` (== ``JointStateCdr(joints, 0, 0, 1).pack(t_ns, (u,))``)."""
+
+    __slots__ = ("_c0", "_c1", "_c2", "_st")
+
+    def __init__(self, joints: Sequence[str]) -> None:
+        t = JointStateCdr(joints, 0, 0, 1)
+        ((eff, _),) = t._off
+        self._st, (self._c0, self._c1, self._c2) = _frame(t._buf, [(4, "iI"), (eff, "d")])
+
+    def pack(self, t_ns: int, u: float) -> bytes:
+        sec, nsec = divmod(t_ns, 1_000_000_000)
+        return self._st.pack(self._c0, sec, nsec, self._c1, u, self._c2)
+
+
+class StepRecord:
+    """The plant's four step messages of one exchange as batch records, built by one ``struct.pack``.
+
+    ``pack(t_ns, e, z_s, ec, seat_vel, force, floor_z, seat_z)`` returns the records ``[clock][suspension]
+    [floor_imu][seat_imu]`` (each a ``_REC`` header and the message bytes, == ``ClockCdr``,
+    ``JointStateCdr(joints, 2, 2, 2)`` with position (e, z_s), velocity (ec, seat_vel), effort (force, 0),
+    ``ImuCdr('cab_floor')`` and ``ImuCdr('seat')``); each message is ``rec[sl]`` for its slice in
+    :attr:`slices` (clock, suspension, floor_imu, seat_imu).
+    """
+
+    __slots__ = ("_c", "_st", "slices")
+
+    def __init__(self, joints: Sequence[str], acc_covariance: Sequence[float] | None = None) -> None:
+        susp = JointStateCdr(joints, 2, 2, 2)
+        floor, seat = ImuCdr("cab_floor", acc_covariance), ImuCdr("seat", acc_covariance)
+        template = bytearray()
+        fields: list[tuple[int, str]] = []
+        slices = []
+        for key, (buf, own) in enumerate(((ClockCdr()._buf, []),
+                                          (susp._buf, [(o, f"{st.size // 8}d") for o, st in susp._off]),
+                                          (floor._buf, [(floor._z, "d")]), (seat._buf, [(seat._z, "d")]))):
+            template += _REC.pack(key, len(buf))
+            base = len(template)
+            template += buf
+            fields += [(base + 4, "iI")] + [(base + o, c) for o, c in own]
+            slices.append(slice(base, base + len(buf)))
+        self._st, self._c = _frame(template, fields)
+        self.slices = tuple(slices)
+
+    def pack(self, t_ns: int, e: float, z_s: float, ec: float, seat_vel: float, force: float,
+             floor_z: float, seat_z: float) -> bytes:
+        s, ns = divmod(t_ns, 1_000_000_000)
+        c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = self._c
+        return self._st.pack(c0, s, ns, c1, s, ns, c2, e, z_s, c3, ec, seat_vel, c4, force, 0.0,
+                             c5, s, ns, c6, floor_z, c7, s, ns, c8, seat_z, c9)
+
+
 class SuspensionReader:
     """(stamp [ns], e, e', z_s') of the plant's /seat/suspension bytes by fixed offsets; None for any other
     layout (other joint names or order, other lengths, big endian: decode those in general)."""
 
-    __slots__ = ("_head", "_len", "_pos", "_vel")
+    __slots__ = ("_c", "_len", "_st")
 
     def __init__(self, joints: Sequence[str]) -> None:
         t = JointStateCdr(joints, 2, 2, 2)
-        (self._pos, _), (self._vel, _), _eff = t._off
+        (pos, _), (vel, _), _eff = t._off
         self._len = len(t._buf)
-        self._head = bytes(t._buf[12:self._pos - 4])  # frame_id, names, position length (+ padding)
+        # encapsulation | stamp | frame_id, names, position length | e, z_s | velocity length | e', z_s' |
+        # the rest
+        self._st, self._c = _frame(t._buf, [(4, "iI"), (pos, "2d"), (vel, "2d")])
 
     def read(self, data: bytes) -> tuple[int, float, float, float] | None:
-        if len(data) != self._len or data[1] != 1 or data[12:self._pos - 4] != self._head:
+        if len(data) != self._len:
             return None
-        sec, nsec = _STAMP.unpack_from(data, 4)
-        (e,) = _F64.unpack_from(data, self._pos)
-        ec, vel = _F64X2.unpack_from(data, self._vel)
+        c0, sec, nsec, c1, e, _zs, c2, ec, vel, _rest = self._st.unpack_from(data)
+        if c0 != self._c[0] or c1 != self._c[1] or c2 != self._c[2]:
+            return None
         return sec * 1_000_000_000 + nsec, e, ec, vel
 
 
@@ -160,19 +244,22 @@ class CommandReader:
     """(stamp [ns], u [N]) of a controller's /seat/command bytes (JointState ['seat_actuator'], effort [u]) by
     fixed offsets; None for any other layout."""
 
-    __slots__ = ("_eff", "_head", "_len")
+    __slots__ = ("_c", "_len", "_st")
 
     def __init__(self, joints: Sequence[str]) -> None:
         t = JointStateCdr(joints, 0, 0, 1)
-        ((self._eff, _),) = t._off
+        ((eff, _),) = t._off
         self._len = len(t._buf)
-        self._head = bytes(t._buf[12:self._eff - 4])  # frame_id, names, empty position/velocity (+ padding)
+        # encapsulation | stamp | frame_id, names, empty position/velocity, effort length | u
+        self._st, self._c = _frame(t._buf, [(4, "iI"), (eff, "d")])
 
     def read(self, data: bytes) -> tuple[int, float] | None:
-        if len(data) != self._len or data[1] != 1 or data[12:self._eff - 4] != self._head:
+        if len(data) != self._len:
             return None
-        sec, nsec = _STAMP.unpack_from(data, 4)
-        return sec * 1_000_000_000 + nsec, _F64.unpack_from(data, self._eff)[0]
+        c0, sec, nsec, c1, u, _rest = self._st.unpack_from(data)
+        if c0 != self._c[0] or c1 != self._c[1]:
+            return None
+        return sec * 1_000_000_000 + nsec, u
 
 
 class StepBatch:
@@ -257,21 +344,20 @@ class PlantFeed:
     def __init__(self, node: Any, pubs: dict[str, Any], g: float, acc_covariance: Sequence[float] | None,
                  every: int, topic: str, joints: Sequence[str]) -> None:
         self.pubs, self.g = pubs, float(g)
-        self._clock = ClockCdr()
-        self._susp = JointStateCdr(joints, 2, 2, 2)
-        self._floor = ImuCdr("cab_floor", acc_covariance)
-        self._seat = ImuCdr("seat", acc_covariance)
+        self._rec = StepRecord(joints, acc_covariance)
+        self._sl_clock, self._sl_susp, self._sl_floor, self._sl_seat = self._rec.slices
+        # the records without the clock's (a step without /clock): everything after the clock message
+        self._no_clock = slice(self._sl_clock.stop, None)
         self.batch: StepBatch | None = None
+        self._parts: list[bytes] | None = None
         if every > 0:
             from std_msgs.msg import UInt8MultiArray
 
             pub = node.create_publisher(UInt8MultiArray, topic, _batch_qos())
             pubs["steps"] = pub
             self.batch = StepBatch(pub, every)
+            self._parts = self.batch._parts
         self._keys = ("clock", "suspension", "floor_imu", "seat_imu")
-        # the templates have fixed lengths: the batch's record headers are constants
-        self._rec = tuple(_REC.pack(i, len(t._buf)) for i, t in
-                          enumerate((self._clock, self._susp, self._floor, self._seat)))
         self._p: list[Any] = [None] * 4
         self._n = 0
         self.refresh()
@@ -286,28 +372,23 @@ class PlantFeed:
         self._n += 1
         if self._n >= self.refresh_every:
             self.refresh()
-        g, b = self.g, self.batch
+        g = self.g
         p_clock, p_susp, p_floor, p_seat = self._p
-        c = self._clock.pack(t_ns) if clock else None
-        if c is not None and p_clock is not None:
-            p_clock(c)  # /clock first, then the stamped sensors (docs/graph.md, lock-step timing)
-        susp = self._susp.pack(t_ns, (m.e, getattr(m, "z_s", float("nan"))), (m.ec, m.seat_vel),
-                               (m.force, 0.0))
+        rec = self._rec.pack(t_ns, m.e, getattr(m, "z_s", math.nan), m.ec, m.seat_vel, m.force,
+                             m.floor_acc + g, m.seat_acc + g)
+        if clock and p_clock is not None:
+            p_clock(rec[self._sl_clock])  # /clock first, then the stamped sensors (docs/graph.md)
         if p_susp is not None:
-            p_susp(susp)  # the controller's input next: its reply overlaps the rest of the step (2 cores)
-        if b is None and p_floor is None and p_seat is None:
-            return
-        floor = self._floor.pack(t_ns, m.floor_acc + g)
-        seat = self._seat.pack(t_ns, m.seat_acc + g)
+            # the controller's input next: its reply overlaps the rest of the step (2 cores)
+            p_susp(rec[self._sl_susp])
         if p_floor is not None:
-            p_floor(floor)
+            p_floor(rec[self._sl_floor])
         if p_seat is not None:
-            p_seat(seat)
-        if b is not None:
-            r_clock, r_susp, r_floor, r_seat = self._rec
-            if c is not None:
-                b.extend((r_clock, c), 1)
-            b.extend((r_susp, susp, r_floor, floor, r_seat, seat), 3)
+            p_seat(rec[self._sl_seat])
+        parts = self._parts
+        if parts is not None:
+            parts.append(rec if clock else rec[self._no_clock])
+            self.batch.n += 4 if clock else 3  # type: ignore[union-attr]
 
     def command(self, data: bytes) -> None:
         if self.batch is not None:

@@ -38,7 +38,7 @@ from rclpy.node import Node
 from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes import _convert as cv
-from compactor_ros.nodes._lockstep import JointStateCdr, SuspensionReader
+from compactor_ros.nodes._lockstep import CommandCdr, SuspensionReader
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import explicit, wait_config
 from compactor_ros.nodes._typecheck import TopicTypeGuard
@@ -88,7 +88,7 @@ class ControllerNode(cv.ImuCallbacks, Node):
         # per-step hot path (nodes/_lockstep.py): the plant's suspension layout by fixed offsets, the
         # command from a byte template
         self._susp_reader = SuspensionReader(cv.SUSPENSION_JOINTS)
-        self._cmd_cdr = JointStateCdr(cv.ACTUATOR_JOINTS, 0, 0, 1)
+        self._cmd_cdr = CommandCdr(cv.ACTUATOR_JOINTS)
         self.deflection_source = str(v["deflection_source"])
         js, imu = cv.MSG_CLASSES["sensor_msgs/msg/JointState"], cv.MSG_CLASSES["sensor_msgs/msg/Imu"]
         self.sensor_qos = _qos.sensor_reliability(str(v["sensor_qos"]), self.lockstep)
@@ -229,7 +229,8 @@ class ControllerNode(cv.ImuCallbacks, Node):
     def _suspension(self, t_ns: int, e: float, ec: float, seat_vel: float) -> None:
         t = t_ns / 1e9
         got, ev = self.inputs.suspension(t, e, ec, self._now(t))
-        self._log(ev)
+        if ev:
+            self._log(ev)
         self._answer(t_ns, got, seat_vel)
 
     def _floor_sample(self, t_ns: int, z: float) -> None:
@@ -255,7 +256,7 @@ class ControllerNode(cv.ImuCallbacks, Node):
             # t from the stamp of the sample answered, never now() (docs/graph.md, lock-step timing)
             u = self.ctrl.update(t_ns / 1e9, got[0], got[1], seat_vel)
         if self.fast:
-            self.cmd_pub.publish(self._cmd_cdr.pack(t_ns, (u,)))
+            self.cmd_pub.publish(self._cmd_cdr.pack(t_ns, u))
         else:
             self.cmd_pub.publish(cv.command_msg(t_ns, u))
         self._n += 1

@@ -40,6 +40,8 @@ __all__ = ["LISTENERS", "PlantNode", "main"]
 
 #: How long [s] past ``discovery_s`` the plant waits for an ack writer DDS has not named yet.
 UNNAMED_GRACE_S = 5.0
+#: "Lowest paced ack" when nothing is paced: no stamp is ahead of it by more than max_lead_steps.
+_NO_PACE = 1 << 62
 
 class _Stopped(Exception):
     """A stop signal arrived during the run."""
@@ -99,6 +101,8 @@ class PlantNode(Node):
         self._feed = PlantFeed(self, self.pub, self.g, self._acc_cov, batch, v["topics.steps"],
                                cv.SUSPENSION_JOINTS)
         self._cmd_reader = CommandReader(cv.ACTUATOR_JOINTS)  # the controller's layout by fixed offsets
+        # every reply as received goes into the batched feed (the recorder's copy of /seat/command)
+        self._batch_add = self._feed.batch.add if self._feed.batch is not None else None
         self._cmd_sub = None
         if self.lockstep:
             self._cmd_sub = self.create_subscription(cv.MSG_CLASSES["sensor_msgs/msg/JointState"],
@@ -122,6 +126,8 @@ class PlantNode(Node):
         if self._auto_wait and self.lockstep:
             self.wait_for.append("controller")
         self.max_lead_ns = int(v["max_lead_steps"]) * self.timing.dt_ns
+        self._reply_timeout = float(v["reply_timeout"])
+        self._slowest = _NO_PACE  # the lowest ack among self.pace (see _slowest_ack)
         self.misses = 0
         self.dropped_pace: list[str] = []
         self._want = -1
@@ -139,7 +145,9 @@ class PlantNode(Node):
         # stale replies (t < wanted: answered after a timeout) are dropped
 
     def _on_command_raw(self, data: bytes) -> None:
-        self._feed.command(data)  # every reply as received, for the batched feed (the recorder's copy)
+        add = self._batch_add
+        if add is not None:
+            add(4, data)  # every reply as received, for the batched feed (STEP_KEYS[4]: command)
         fixed = self._cmd_reader.read(data)
         if fixed is not None:
             if fixed[0] == self._want:
@@ -153,6 +161,13 @@ class PlantNode(Node):
         name, t = cv.ack_ns(msg)
         if t > self.acks.get(name, cv.ACK_NONE_NS - 1):
             self.acks[name] = t
+            if name in self.pace:
+                self._slowest_ack()
+
+    def _slowest_ack(self) -> None:
+        """Cache the lowest ack of the paced nodes (the per-step check compares with it; recomputed when an
+        ack arrives or the pace list changes)."""
+        self._slowest = min((self.acks.get(n, cv.ACK_NONE_NS) for n in self.pace), default=_NO_PACE)
 
     # --- helpers -----------------------------------------------------------------------------------
     def _warn(self, text: str) -> None:
@@ -227,8 +242,8 @@ class PlantNode(Node):
         """Block (bounded) while a paced node lags more than max_lead_steps behind t_ns."""
         if not self.pace:
             return
-        lag = t_ns - min(self.acks.get(n, cv.ACK_NONE_NS) for n in self.pace)
-        if lag <= self.max_lead_ns // 2:
+        self._slowest_ack()
+        if t_ns - self._slowest <= self.max_lead_ns // 2:
             return
         if not self.lockstep:  # lock-step: the acks came in while the plant waited for the last command
             executor.spin_once(timeout_sec=0.0)
@@ -251,6 +266,7 @@ class PlantNode(Node):
                 for n in slow:
                     self.pace.remove(n)
                     self.dropped_pace.append(n)
+                self._slowest_ack()
                 return
             executor.spin_once(timeout_sec=0.005)
 
@@ -273,7 +289,7 @@ class PlantNode(Node):
                 raise _Stopped()
             now = time.monotonic()
             if deadline is None:
-                deadline = now + float(self.params["reply_timeout"])
+                deadline = now + self._reply_timeout
             elif now >= deadline:
                 self.misses += 1
                 u = last_u if self.params["fallback"] == "hold" else 0.0
@@ -362,22 +378,34 @@ class PlantNode(Node):
         log.info(f"running {self.cfg.run.model} / {self.cfg.run.seat}: {tm.n_total} steps of "
                  f"{tm.dt_ns / 1e6:g} ms ({tm.n_warmup} warm-up), "
                  f"{'lock-step with the controller' if self.lockstep else 'free-running'}")
+        # the loop's per-step work with as few Python calls as it takes (docs/graph.md, "Throughput")
+        self._slowest_ack()
+        half_lead = self.max_lead_ns // 2
+        lockstep = self.lockstep
+        publish = self._feed.publish if self.fast else self._publish
+        batch = self._feed.batch
+        dt_ns, last = tm.dt_ns, tm.n_total - 1
+        monotonic = time.monotonic
         for k in range(tm.n_total):
             self._k = k
-            t_ns = k * tm.dt_ns
-            self._pace(executor, t_ns)
-            if self.lockstep:
+            t_ns = k * dt_ns
+            if t_ns - self._slowest > half_lead:
+                self._pace(executor, t_ns)
+            if lockstep:
                 self._want, self._cmd = t_ns, None
             # /clock first, then the stamped sensors (docs/graph.md, lock-step timing)
-            self._publish(t_ns, m, k % clock_every == 0 or k == tm.n_total - 1)
-            if self.lockstep:
+            publish(t_ns, m, k % clock_every == 0 or k == last)
+            if lockstep:
                 u = self._wait_command(executor, t_ns, u)
             elif (k & 127) == 0 and (stop() or self.done):
                 raise _Stopped()
-            self._feed.step()
-            if k < tm.n_total - 1:
+            if batch is not None:  # one exchange done: a batch goes out every step_batch steps
+                batch.steps += 1
+                if batch.steps >= batch.every:
+                    batch.flush()
+            if k < last:
                 m = plant.step(u)  # [t_k, t_k+1) with u_k held (zero-order hold)
-            now = time.monotonic()
+            now = monotonic()
             if now >= next_log:
                 next_log = now + period
                 sim = t_ns / 1e9

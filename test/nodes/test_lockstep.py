@@ -17,10 +17,12 @@ from compactor_ros.bag.cdr import cdr_clock, cdr_imu, cdr_joint_state
 from compactor_ros.nodes._lockstep import (
     STEP_KEYS,
     ClockCdr,
+    CommandCdr,
     ImuCdr,
     JointStateCdr,
     PlantFeed,
     StepBatch,
+    StepRecord,
     unpack_steps,
 )
 
@@ -64,6 +66,33 @@ def test_joint_state_templates_fields_and_bytes() -> None:
         assert data == cdr_joint_state(t, ["seat_actuator"], (), (), (u,))
     nan = susp.pack(5, (0.1, math.nan), (0.0, 0.0), (0.0, 0.0))
     assert math.isnan(TS.deserialize_cdr(nan, "sensor_msgs/msg/JointState").position[1])
+
+
+@pytest.mark.parametrize("cov", [None, (0.25, 0, 0, 0, 0.25, 0, 0, 0, 0.25)])
+def test_step_record_is_the_four_messages_as_batch_records(cov) -> None:
+    """One pack = the records [clock][suspension][floor_imu][seat_imu] of the general encoders."""
+    joints = ["seat_suspension", "seat_heave"]
+    rec = StepRecord(joints, cov)
+    for t in STAMPS:
+        e, z, ec, v, f, af, a_s = (RNG.uniform(-1e3, 1e3) for _ in range(7))
+        data = rec.pack(t, e, z, ec, v, f, af, a_s)
+        msgs = [cdr_clock(t), cdr_joint_state(t, joints, (e, z), (ec, v), (f, 0.0)),
+                cdr_imu(t, "cab_floor", af, cov), cdr_imu(t, "seat", a_s, cov)]
+        assert [data[sl] for sl in rec.slices] == msgs
+        batch = _Pub()
+        b = StepBatch(batch, every=1)
+        b.extend([data], 4)
+        b.flush()
+        assert list(unpack_steps(batch.sent[0])) == list(enumerate(msgs))
+    nan = rec.pack(5, 0.1, math.nan, 0.0, 0.0, 0.0, 9.81, 9.81)
+    assert math.isnan(TS.deserialize_cdr(nan[rec.slices[1]], "sensor_msgs/msg/JointState").position[1])
+
+
+def test_command_cdr_is_the_general_encoders_bytes() -> None:
+    cmd = CommandCdr(["seat_actuator"])
+    for t in STAMPS:
+        u = RNG.uniform(-2e3, 2e3)
+        assert cmd.pack(t, u) == cdr_joint_state(t, ["seat_actuator"], (), (), (u,))
 
 
 def test_clock_template() -> None:
@@ -189,6 +218,10 @@ def test_suspension_reader_fixed_layout_or_none() -> None:
     assert r.read(cdr_joint_state(1, ["seat_suspension", "seat_heave"], (1, 2, 3), (3, 4), (5, 6))) is None
     assert r.read(cdr_joint_state(1, ["seat_suspension"], (1,), (3,), (5,))) is None
     assert r.read(cdr_joint_state(1, ["seat_suspensiom", "seat_heave"], (1, 2), (3, 4), (5, 6))) is None
+    # the same total length, other sequence lengths (velocity 1, effort 3): not the plant's layout
+    assert r.read(cdr_joint_state(1, ["seat_suspension", "seat_heave"], (1, 2), (3,), (5, 6, 7))) is None
+    le = cdr_joint_state(1, ["seat_suspension", "seat_heave"], (1, 2), (3, 4), (5, 6))
+    assert r.read(b"\x00\x00" + le[2:]) is None  # big endian encapsulation
 
 
 def test_command_reader_fixed_layout_or_none() -> None:
