@@ -32,8 +32,12 @@ Graph variants:
   single_executor    SingleThreadedExecutor everywhere
   clock_every_10     /clock every 10th exchange instead of every one
   plant_controller   only plant + controller (no metrics, no recorder): the lock-step loop alone
+  no_recorder        as default without the recorder (what its MCAP writing costs the others)
+  no_metrics         as default without metrics (what the ISO evaluation costs the others)
   lead_100           the plant leads paced consumers by at most 100 steps (acks every 20)
   pinned             as default, plant + controller pinned to core 0, metrics + recorder to core 1
+  nice_19            as default, metrics and recorder at nice +19 (instead of +5)
+  idle_consumers     as default, metrics and recorder under SCHED_IDLE (every thread, once started)
 
     .venv/bin/python benchmarks/bench_graph.py [--sim 10] [--repeat 1] [--variants default,plant_controller]
 
@@ -84,9 +88,13 @@ VARIANTS: dict[str, tuple[dict[str, list[str]], tuple[str, ...]]] = {
     "single_executor": ({n: ["-p", "executor:=single"] for n in NODES}, ()),
     "clock_every_10": ({"plant": ["-p", "clock_every:=10"]}, ()),
     "plant_controller": ({}, ("metrics", "recorder")),
+    "no_recorder": ({}, ("recorder",)),
+    "no_metrics": ({}, ("metrics",)),
     "lead_100": ({"plant": ["-p", "max_lead_steps:=100"], "metrics": ["-p", "ack_every:=20"],
                   "recorder": ["-p", "ack_every:=20"]}, ()),
     "pinned": ({}, ()),  # CPU affinity: plant + controller on core 0, metrics + recorder on core 1 (see PINS)
+    "nice_19": ({}, ()),  # consumer_nice=19 (see graph)
+    "idle_consumers": ({}, ()),  # metrics + recorder under SCHED_IDLE (see graph)
 }
 #: The ``pinned`` variant's CPU per node (every thread of the process, set as soon as it is started).
 PINS = {"plant": {0}, "controller": {0}, "metrics": {1}, "recorder": {1}}
@@ -451,6 +459,14 @@ def graph(cfg: Any, name: str, bag: Path, sim_s: float) -> dict[str, Any]:
         if name == "pinned" and (os.cpu_count() or 1) >= 2:
             for n, pid in pids.items():
                 pin(pid, PINS[n])
+        if name == "idle_consumers":
+            for n, pid in pids.items():
+                if n in ("metrics", "recorder"):
+                    for task in Path(f"/proc/{pid}/task").iterdir():
+                        try:
+                            os.sched_setscheduler(int(task.name), os.SCHED_IDLE, os.sched_param(0))
+                        except OSError:
+                            pass
         box["w"] = LoopWindow(pids, run_dir / "plant.log", r"running \S+ / \S+:", r"finished: \{",
                               120.0 + 30.0 * sim_s)
         box["w"].start()
@@ -458,7 +474,7 @@ def graph(cfg: Any, name: str, bag: Path, sim_s: float) -> dict[str, Any]:
     t0 = time.monotonic()
     run = run_graph(cfg, bag, params_file=params, quiet=True, extra_args=extra, without=without,
                     analyze=False, timeout=60.0 + 20.0 * sim_s, keep_logs=True,
-                    consumer_nice=0 if name == "no_nice" else 5, on_start=watch)
+                    consumer_nice={"no_nice": 0, "nice_19": 19}.get(name, 5), on_start=watch)
     pl = run.plant or {}
     steps = int(pl.get("steps") or 0)
     if "w" in box:
