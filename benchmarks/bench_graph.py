@@ -39,9 +39,24 @@ Graph variants:
   nice_19            as default, metrics and recorder at nice +19 (instead of +5)
   idle_consumers     as default, metrics and recorder under SCHED_IDLE (every thread, once started)
 
-    .venv/bin/python benchmarks/bench_graph.py [--sim 10] [--repeat 1] [--variants default,plant_controller]
+    .venv/bin/python benchmarks/bench_graph.py [--sim 10] [--repeat 1] [--variants skeleton,default]
 
-Measured 2026-12-17 on the shared 2-core machine (load 4-6 from other jobs), --sim 5 --repeat 3
+Measured 2026-12-17 on a quiet machine (load 1.0-2.0), --sim 5 --variants skeleton,skeleton_pair,default,
+plant_controller,no_recorder,no_metrics,pinned, six invocations (previous and current node code alternately,
+pooled: their graph numbers agree within the scatter); means (range), ratio to the ping-pong of the same run,
+CPU us/step from /proc (plant, controller, metrics, recorder):
+  pingpong          4.74x (3.83-5.35)  1.00  126, 127 (254)
+  skeleton          4.66x (3.91-5.22)  0.99  131, 121, 11, 12 (275)
+  skeleton_pair     5.08x (4.44-5.91)  1.08  124, 119 (242)
+  default           3.05x (2.84-3.23)  0.65  168, 155, 44, 78 (445)
+  plant_controller  3.80x (3.46-4.28)  0.81  157, 150 (307)
+  no_recorder       3.44x (2.58-3.92)  0.73  169, 157, 44 (370)
+  no_metrics        3.22x (2.46-3.57)  0.68  167, 157, 79 (403)
+  pinned            2.80x (2.54-3.12)  0.60  187, 170, 54, 102 (513)
+At load 0.4-2.5 the skeleton ran at 0.85-0.93 of the ping-pong, the default graph at 0.58-0.60.
+
+Earlier (before the skeleton; the ping-pong then built its messages with the general encoder, ~10 us/step
+slower), measured 2026-12-17 on the shared 2-core machine (load 4-6 from other jobs), --sim 5 --repeat 3
 --variants topics,sim_time,default,plant_controller; means (range), CPU us/step from /proc:
   pingpong          2.84x (2.18-3.62)  ping 190, pong 174 (sum 364)
   topics            0.71x (0.49-0.87)  plant 391, controller 346, metrics 228, recorder 309 (1274)
