@@ -305,14 +305,12 @@ def _ref_child(role: str, kind: str, steps: int, executor: str) -> int:
         node.create_subscription(UInt8MultiArray, "/run/steps", on_batch, ls._batch_qos(), raw=True)
         PlantWatch(node, "/run/status", lambda _m: None, lambda _r: None)
         if role == "recorder":  # the recorder's own subscriptions of the low-rate topics (raw)
-            for topic, key, typ in (("/run/status", "status", da), ("/controller/rules", "rules", da),
-                                    ("/diagnostics", "diagnostics", da), ("/metrics", "metrics", da)):
-                spec_qos = _qos.topic_qos(key)
-                node.create_subscription(typ, topic, lambda _d: None,
-                                         _qos.profile({"history": "keep_last", "reliability": "reliable",
-                                                       "durability": "transient_local" if key == "status"
-                                                       else "volatile",
-                                                       "depth": max(spec_qos.depth, _qos.RECORDER_DEPTH)}),
+            from compactor_ros.bag.schema import topic as spec
+
+            for key in ("status", "rules", "diagnostics", "metrics"):
+                qos = spec(key).qos
+                node.create_subscription(da, spec(key).name, lambda _d: None,
+                                         _qos.profile(qos, depth=max(int(qos["depth"]), _qos.RECORDER_DEPTH)),
                                          raw=True)
         end = time.monotonic() + 60.0 + steps / 100.0
         while state["k"] < final and time.monotonic() < end:
