@@ -295,9 +295,11 @@ def _ref_child(role: str, kind: str, steps: int, executor: str) -> int:
             _n, k, _size = _BATCH_HEAD.unpack_from(msg, 4)  # the skeleton's batch: last step in data_offset
             t = k * _DT_NS
             state["k"] = t
+            # as the consumers: an ack when ack_every steps are done since the last one (at most one per
+            # batch, the stamp of the step that completed them), the final stamp at once
             if t - last[0] >= _ACK_EVERY * _DT_NS or t >= final:
-                last[0] = t
-                ack.publish(cv.ack_msg(role, t))
+                last[0] = t if t >= final else min(t, last[0] + _ACK_EVERY * _DT_NS)
+                ack.publish(cv.ack_msg(role, last[0]))
             if met is not None and (k - _WARM) // _PERIOD_STEPS > last[1]:
                 last[1] += 1
                 met.publish(met_msg)
