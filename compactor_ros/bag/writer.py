@@ -2,7 +2,8 @@
 
 Follows ``rosbag2_storage_mcap/src/mcap_storage.cpp`` (jazzy): full
 concatenated schemas, channel metadata ``offered_qos_profiles`` + ``topic_type_hash``, a ``rosbag2``
-metadata record, a Statistics record, uncompressed chunks. Every record goes straight to the OS when it is
+metadata record, a Statistics record, uncompressed chunks; the MCAP records themselves are written by
+:class:`compactor_ros.bag.mcap_file.McapFile`. Every record goes straight to the OS when it is
 complete, so a writer killed with SIGKILL loses at most the chunk in progress. No rclpy: the caller hands
 in CDR bytes (raw subscriptions, or ``rclpy.serialization.serialize_message`` in cli code).
 """
@@ -10,57 +11,27 @@ in CDR bytes (raw subscriptions, or ``rclpy.serialization.serialize_message`` in
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.writer import CompressionType, Writer
 
+from compactor_ros.bag.mcap_file import McapFile
 from compactor_ros.bag.schema import SENSOR_QOS, full_definition, qos_metadata_yaml, qos_v9, type_hash
 from compactor_ros.errors import BagError
 
 __all__ = ["BagWriter"]
 
-_COMPRESSION = {"none": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
-
-
-class _DirectStream:
-    """Unbuffered append-only file: every write goes to the OS at once (mcap would wrap a RawIOBase
-    in a BufferedWriter, whose buffer a SIGKILL would lose)."""
-
-    def __init__(self, path: Path) -> None:
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-        self._pos = 0
-
-    def write(self, data: Any) -> int:
-        view = memoryview(data)
-        n = 0
-        while n < len(view):
-            n += os.write(self._fd, view[n:])
-        self._pos += n
-        return n
-
-    def tell(self) -> int:
-        return self._pos
-
-    def flush(self) -> None:
-        pass
-
-    def fsync(self) -> None:
-        os.fsync(self._fd)
-
-    def close(self) -> None:
-        if self._fd >= 0:
-            os.close(self._fd)
-            self._fd = -1
+_COMPRESSION = {"none": "", "zstd": "zstd", "lz4": "lz4"}  # option → MCAP chunk compression name
 
 
 class _Topic:
-    __slots__ = ("channel_id", "count", "msgtype", "name", "qos", "type_hash")
+    __slots__ = ("channel_id", "msgtype", "name", "qos", "type_hash")
 
     def __init__(self, name: str, msgtype: str, qos: dict[str, Any], channel_id: int, thash: str) -> None:
         self.name, self.msgtype, self.qos = name, msgtype, qos
-        self.channel_id, self.type_hash, self.count = channel_id, thash, 0
+        self.channel_id, self.type_hash = channel_id, thash
 
 
 class BagWriter:
@@ -99,21 +70,18 @@ class BagWriter:
             parent = p
         try:
             parent.mkdir(parents=True, exist_ok=self.directory is None)
-            self._raw = _DirectStream(self.mcap_path)
+            self._file = McapFile(self.mcap_path, chunk_size=chunk_size,
+                                  compression=_COMPRESSION[compression],
+                                  profile="ros2", library="compactor_ros")
         except FileExistsError:
             raise BagError(f"bag already exists, refusing to overwrite: {p}") from None
         except OSError as exc:
             raise BagError(f"cannot create bag {p}: {exc.strerror}") from None
         self.path = p
         self.ros_distro = ros_distro
-        self._writer = Writer(self._raw, chunk_size=chunk_size,  # type: ignore[arg-type]
-                              compression=_COMPRESSION[compression])
-        self._writer.start(profile="ros2", library="compactor_ros")
         self._compression = compression
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
-        self._t_min: int | None = None
-        self._t_max = 0
         self._closed = False
 
     # --- topics --------------------------------------------------------------------------------
@@ -129,9 +97,9 @@ class BagWriter:
         qos = dict(qos if qos is not None else SENSOR_QOS)
         if msgtype not in self._schemas:
             text = full_definition(msgtype)
-            self._schemas[msgtype] = self._writer.register_schema(msgtype, "ros2msg", text.encode())
+            self._schemas[msgtype] = self._file.register_schema(msgtype, "ros2msg", text.encode())
         thash = type_hash(msgtype)
-        cid = self._writer.register_channel(
+        cid = self._file.register_channel(
             topic=name, message_encoding="cdr", schema_id=self._schemas[msgtype],
             metadata={"offered_qos_profiles": qos_metadata_yaml(qos), "topic_type_hash": thash},
         )
@@ -141,11 +109,12 @@ class BagWriter:
     @property
     def counts(self) -> dict[str, int]:
         """Messages written per topic."""
-        return {n: t.count for n, t in self._topics.items()}
+        per_channel = self._file.message_counts
+        return {n: per_channel[t.channel_id] for n, t in self._topics.items()}
 
     @property
     def message_count(self) -> int:
-        return sum(t.count for t in self._topics.values())
+        return sum(self._file.message_counts.values())
 
     # --- messages ------------------------------------------------------------------------------
     def write(self, name: str, data: bytes, log_time: int, publish_time: int | None = None) -> None:
@@ -168,25 +137,31 @@ class BagWriter:
         if self._closed:
             raise BagError(f"bag {self.path} is closed")
         log_time = int(log_time)
-        self._writer.add_message(t.channel_id, log_time, bytes(data),
-                                 int(publish_time) if publish_time is not None else log_time, 0)
-        t.count += 1
-        if self._t_min is None or log_time < self._t_min:
-            self._t_min = log_time
-        if log_time > self._t_max:
-            self._t_max = log_time
+        self._file.add_message(t.channel_id, log_time,
+                               int(publish_time) if publish_time is not None else log_time, data)
+
+    def write_many(self, messages: Iterable[tuple[int, int, bytes]]) -> None:
+        """Append ``(channel id, log_time [ns], CDR bytes)`` messages in order (publish time = log time).
+
+        The channel id is what :meth:`add_topic` returned; the bulk path of a recorder that receives many
+        messages at once (one call instead of one :meth:`write` per message).
+        """
+        if self._closed:
+            raise BagError(f"bag {self.path} is closed")
+        self._file.add_messages(messages)
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS (survives a later SIGKILL)."""
         if not self._closed:
-            self._writer.flush()
+            self._file.flush()
 
     # --- metadata ------------------------------------------------------------------------------
     def metadata(self, custom_data: dict[str, str] | None = None) -> dict[str, Any]:
         """The rosbag2 BagMetadata (version 9) of what has been written so far."""
-        start = self._t_min if self._t_min is not None else 0
-        duration = max(0, self._t_max - start) if self._t_min is not None else 0
-        count = self.message_count
+        span = self._file.time_range()
+        start, duration = (span[0], span[1] - span[0]) if span is not None else (0, 0)
+        counts = self.counts
+        count = sum(counts.values())
         name = self.mcap_path.name
         return {
             "version": 9,
@@ -203,7 +178,7 @@ class BagWriter:
                         "offered_qos_profiles": [qos_v9(t.qos)],
                         "type_description_hash": t.type_hash,
                     },
-                    "message_count": t.count,
+                    "message_count": counts[t.name],
                 }
                 for t in self._topics.values()
             ],
@@ -229,11 +204,11 @@ class BagWriter:
         self._closed = True
         meta = self.metadata(custom_data)
         try:
-            self._writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
+            self._file.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
                 meta, sort_keys=False, default_flow_style=False)})
-            self._writer.finish()
+            self._file.finish()
         finally:
-            self._raw.close()
+            self._file.close()
         if self.directory is not None:
             tmp = self.directory / "metadata.yaml.tmp"
             tmp.write_text(yaml.safe_dump({"rosbag2_bagfile_information": meta}, sort_keys=False,

@@ -267,3 +267,64 @@ def test_sim_bag_decodes_with_rosbags(tmp_path: Path, seat: str) -> None:
     assert t_end == k[-1] * 1_000_000 and status.status[0].message == "finished"
     kv = {x.key: x.value for x in status.status[0].values}
     assert kv["state"] == "finished" and kv["seat"] == seat
+
+
+@pytest.mark.parametrize("compression", ["", "zstd", "lz4"])
+def test_mcap_file_is_byte_identical_to_the_mcap_librarys_writer(tmp_path: Path, compression: str) -> None:
+    """Same records in the same order (schemas, channels, many small messages over several chunks, a
+    channel without messages, metadata written while a chunk is open) through both writers."""
+    from mcap.writer import CompressionType, Writer
+
+    from compactor_ros.bag.mcap_file import McapFile
+
+    rng = np.random.default_rng(1)
+    msgs = [(int(rng.integers(1, 3)), 1_000_000 * k + int(rng.integers(0, 999)),
+             rng.bytes(int(rng.integers(1, 400)))) for k in range(4000)]
+    ours = McapFile(tmp_path / "ours.mcap", chunk_size=32 * 1024, compression=compression,
+                    profile="ros2", library="test")
+    with open(tmp_path / "lib.mcap", "wb") as f:
+        kind = {"": CompressionType.NONE, "zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+        lib = Writer(f, chunk_size=32 * 1024, compression=kind[compression])
+        lib.start(profile="ros2", library="test")
+        for w in (ours, lib):
+            s1 = w.register_schema("a/msg/A", "ros2msg", b"int32 a")
+            s2 = w.register_schema("b/msg/B", "ros2msg", b"float64 b")
+            w.register_channel(topic="/a", message_encoding="cdr", schema_id=s1, metadata={"k": "v"})
+            w.register_channel(topic="/b", message_encoding="cdr", schema_id=s2, metadata={})
+            w.register_channel(topic="/silent", message_encoding="cdr", schema_id=s2, metadata={})
+        for cid, t, data in msgs[:1500]:
+            ours.add_message(cid, t, t, data)
+            lib.add_message(cid, t, data, t)
+        ours.add_messages(msgs[1500:])
+        for cid, t, data in msgs[1500:]:
+            lib.add_message(cid, t, data, t)
+        for w in (ours, lib):
+            w.add_metadata("rosbag2", {"serialized_metadata": "x: 1"})
+        lib.finish()
+    ours.finish()
+    assert (tmp_path / "ours.mcap").read_bytes() == (tmp_path / "lib.mcap").read_bytes()
+    assert ours.message_counts == {1: sum(m[0] == 1 for m in msgs), 2: sum(m[0] == 2 for m in msgs), 3: 0}
+    assert ours.time_range() == (min(m[1] for m in msgs), max(m[1] for m in msgs))
+
+
+def test_write_many_equals_write(tmp_path: Path) -> None:
+    t, az = (np.arange(300, dtype=np.int64) + 5) * 1_000_000, np.linspace(9.0, 10.0, 300)
+    bags = []
+    for how in ("one", "many"):
+        with BagWriter(tmp_path / how / "bag", chunk_size=8 * 1024) as w:
+            cid = w.add_topic("/seat/imu", IMU, schema.SENSOR_QOS)
+            items = [(cid, int(tk), _imu_cdr(int(tk), float(a))) for tk, a in zip(t, az, strict=True)]
+            if how == "one":
+                for _cid, tk, data in items:
+                    w.write("/seat/imu", data, tk)
+            else:
+                w.write_many(items[:100])
+                w.write_many(iter(items[100:]))
+            assert w.counts == {"/seat/imu": 300}
+        bags.append(tmp_path / how / "bag")
+    assert (bags[0] / "bag_0.mcap").read_bytes() == (bags[1] / "bag_0.mcap").read_bytes()
+    assert (bags[0] / "metadata.yaml").read_text() == (bags[1] / "metadata.yaml").read_text()
+    meta = yaml.safe_load((bags[1] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["duration"] == {"nanoseconds": int(t[-1] - t[0])} and meta["message_count"] == 300
+    with Reader(bags[1]) as r:  # rosbags: counts and times
+        assert r.message_count == 300 and r.start_time == t[0] and r.end_time == t[-1] + 1
