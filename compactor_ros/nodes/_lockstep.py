@@ -43,6 +43,7 @@ __all__ = [
     "StepBatch",
     "StepRecord",
     "SuspensionReader",
+    "subscribe_step_batches",
     "subscribe_steps",
     "unpack_steps",
 ]
@@ -407,11 +408,17 @@ class PlantFeed:
         return BATCH_LISTENERS if self.batch is not None and node in ("recorder", "metrics") else default
 
 
+def subscribe_step_batches(node: Any, topic: str, on_batch: Any) -> Any:
+    """A raw subscription of the batched feed handing each whole sample to ``on_batch(msg: bytes)`` (it
+    iterates :func:`unpack_steps` itself: one Python call per batch instead of one per record)."""
+    from std_msgs.msg import UInt8MultiArray
+
+    return node.create_subscription(UInt8MultiArray, topic, on_batch, _batch_qos(), raw=True)
+
+
 def subscribe_steps(node: Any, topic: str, handlers: dict[str, Any]) -> Any:
     """A raw subscription of the batched feed; each record goes to ``handlers[key](data)`` (keys of
     :data:`STEP_KEYS`; records of other keys are skipped)."""
-    from std_msgs.msg import UInt8MultiArray
-
     table = [handlers.get(k) for k in STEP_KEYS]
 
     def on_batch(msg: bytes) -> None:
@@ -420,4 +427,4 @@ def subscribe_steps(node: Any, topic: str, handlers: dict[str, Any]) -> Any:
             if h is not None:
                 h(data)
 
-    return node.create_subscription(UInt8MultiArray, topic, on_batch, _batch_qos(), raw=True)
+    return subscribe_step_batches(node, topic, on_batch)

@@ -26,7 +26,7 @@ from compactor_ros.bag.writer import BagWriter
 from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import CpuMeter, _qos, spin_main
 from compactor_ros.nodes._convert import ACK_NONE_NS, MSG_CLASSES, ack_msg, diagnostic_values, stamp_from_cdr
-from compactor_ros.nodes._lockstep import BATCH_MSGTYPE, STEP_KEYS, subscribe_steps
+from compactor_ros.nodes._lockstep import BATCH_MSGTYPE, STEP_KEYS, subscribe_step_batches, unpack_steps
 from compactor_ros.nodes._params import declare, load_node_config, timing
 from compactor_ros.nodes._scenario import explicit, wait_config
 from compactor_ros.nodes._typecheck import TopicTypeGuard
@@ -78,13 +78,12 @@ class RecorderNode(Node):
         self.cpu = CpuMeter()
         self._subs = []
         self._names: dict[str, str] = {}
-        batched: dict[str, Any] = {}  # step topics taken from the plant's batch (nodes/_lockstep.py)
+        batched: dict[str, int] = {}  # step topic -> bag channel, from the plant's batch (nodes/_lockstep.py)
         for k in keys:
             spec = topic(k)
             if v["step_source"] == "batch" and k in STEP_KEYS:
-                batched[k] = self._callback(k)
                 self._names[k] = self.resolve_topic_name(v[f"topics.{k}"])
-                self.bag.add_topic(self._names[k], spec.msgtype, spec.qos)
+                batched[k] = self.bag.add_topic(self._names[k], spec.msgtype, spec.qos)
                 continue
             sub = self.create_subscription(MSG_CLASSES[spec.msgtype], v[f"topics.{k}"],
                                            self._callback(k),
@@ -95,7 +94,8 @@ class RecorderNode(Node):
             self.bag.add_topic(sub.topic_name, spec.msgtype, spec.qos)
             self._subs.append((sub, spec.msgtype))
         if batched:
-            self._subs.append((subscribe_steps(self, v["topics.steps"], batched), BATCH_MSGTYPE))
+            self._subs.append((subscribe_step_batches(self, v["topics.steps"], self._batch_callback(batched)),
+                               BATCH_MSGTYPE))
         self._watch = PlantWatch(self, v["topics.status"], self._on_status, self._plant_gone)
         self.exit_code = 0
         self._type_guard = TopicTypeGuard(self, self._subs)  # a wrong -r remapping: one line, exit 2
@@ -122,6 +122,35 @@ class RecorderNode(Node):
                     self.get_logger().info(self.cpu.report(timing_.n_total))
             if tracked and t > self._last[key]:
                 self._last[key] = t
+            self._maybe_ack()
+
+        return cb
+
+    def _batch_callback(self, channels: dict[str, int]) -> Any:
+        """One batch of the plant's step feed → one ``bag.write_many`` (the records, filter and order of
+        :meth:`_callback` per message; the progress ack once per batch)."""
+        cid = [channels.get(k) for k in STEP_KEYS]
+        tracked = [k in self._last for k in STEP_KEYS]
+        first, last = self.timing.first_ns, self.timing.last_ns
+        bag, latest = self.bag, self._last
+
+        def cb(msg: bytes) -> None:
+            if bag.closed:
+                return
+            out, newest = [], [ACK_NONE_NS] * len(STEP_KEYS)
+            for key, data in unpack_steps(msg):
+                c = cid[key] if key < len(cid) else None
+                if c is None:
+                    continue
+                t = stamp_from_cdr(data)
+                if t >= first and (t <= last or not tracked[key]):
+                    out.append((c, t, data))
+                if t > newest[key]:
+                    newest[key] = t
+            bag.write_many(out)
+            for key, t in enumerate(newest):
+                if tracked[key] and t > latest[STEP_KEYS[key]]:
+                    latest[STEP_KEYS[key]] = t
             self._maybe_ack()
 
         return cb
