@@ -22,6 +22,7 @@ compiled for it. This module imports neither numba nor numpy at import.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.machinery
 import importlib.util
@@ -31,7 +32,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["KERNEL_MODULES", "available", "build", "digest", "mode", "native_dir", "njit"]
+__all__ = ["KERNEL_MODULES", "NativeKernel", "available", "build", "digest", "mode", "native_dir", "njit"]
 
 #: every module that declares kernels with :func:`njit` (test/unit/test_native.py checks the list is whole)
 KERNEL_MODULES = (
@@ -143,8 +144,39 @@ def available() -> bool:
     return mode() == "native" or "numba" in sys.modules
 
 
+class NativeKernel:
+    """A kernel from the ahead-of-time module.
+
+    Called from Python it runs the compiled function. Used inside a caller's own ``numba.njit`` function
+    (an element law in a user's integrator, say) it is, through numba's ``_numba_type_`` protocol, the
+    JIT dispatcher of the same source, compiled on that first use (uncached: its callees are resolved the
+    same way, so it is always the current source).
+    """
+
+    def __init__(self, compiled: Callable[..., Any], f: Callable[..., Any], options: dict[str, Any]) -> None:
+        self._compiled = compiled
+        self.py_func = f
+        self._options = {k: v for k, v in options.items() if k != "cache"}
+        self._jit: Any = None
+        functools.update_wrapper(self, f)
+
+    def __call__(self, *args: Any) -> Any:
+        return self._compiled(*args)
+
+    @property
+    def _numba_type_(self) -> Any:
+        if self._jit is None:
+            import numba
+
+            self._jit = numba.njit(**self._options)(self.py_func)
+        return self._jit._numba_type_
+
+    def __repr__(self) -> str:
+        return f"<compiled kernel {self.__module__}.{self.__qualname__}>"
+
+
 def njit(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
-    """``numba.njit(**options)`` or, when the ahead-of-time module is in use, its compiled function."""
+    """``numba.njit(**options)`` or, when the ahead-of-time module is in use, a :class:`NativeKernel`."""
 
     def decorate(f: Callable[..., Any]) -> Any:
         key = f"{f.__module__}.{f.__qualname__}"
@@ -155,8 +187,9 @@ def njit(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
                     f"compactor_ros: the compiled kernels in {native_dir()} lack {key} (a broken build); "
                     f"delete that directory or rebuild with 'python -m compactor_ros._native build'"
                 )
-            _REGISTRY[key] = (f, options, compiled)
-            return compiled
+            kernel = NativeKernel(compiled, f, options)
+            _REGISTRY[key] = (f, options, kernel)
+            return kernel
         import numba
 
         dispatcher = numba.njit(**options)(f)

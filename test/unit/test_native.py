@@ -92,6 +92,32 @@ def test_compiled_module_gives_the_jit_floats_and_imports_no_numba(native_env: d
     assert np.abs(jit["rig/sine"][0]).max() > 0.1
 
 
+_USER_KERNEL = r"""
+import sys, numba
+from compactor_ros import _native
+from compactor_ros.model.seat import nss_force, seat_force
+from compactor_ros.model.soil import drum_soil
+
+@numba.njit(cache=False)
+def mine(u):  # a user's own compiled code calling the package's element laws
+    f, r = drum_soil(0.02 + u, 0.01, 8e7, 6e7, 2e5)
+    return nss_force(u, 4000.0, 0.6, 1.2, 1.1, 0.1) + f + r
+
+u = 0.003
+f, r = drum_soil(0.02 + u, 0.01, 8e7, 6e7, 2e5)
+print(_native.mode(), type(seat_force).__name__, mine(u) == nss_force(u, 4000.0, 0.6, 1.2, 1.1, 0.1) + f + r)
+"""
+
+
+def test_a_users_own_numba_code_can_call_the_compiled_kernels(native_env: dict[str, str],
+                                                               tmp_path: Path) -> None:
+    env = {**native_env, "NUMBA_CACHE_DIR": str(tmp_path / "cold")}  # typed afresh, no cache entry
+    r = subprocess.run([sys.executable, "-c", _USER_KERNEL], env=env, capture_output=True, text=True,
+                       timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["native", "NativeKernel", "True"]
+
+
 def test_a_broken_module_file_falls_back_to_the_jit(tmp_path: Path) -> None:
     env = {**os.environ, "COMPACTOR_NATIVE_DIR": str(tmp_path)}
     env.pop("COMPACTOR_NATIVE", None)
