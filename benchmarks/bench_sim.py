@@ -3,8 +3,9 @@
 Measures, for the 3-D model with the NSS seat (60 s recorded + 10 s warm-up, the paper's base case) and a few
 other cases (controlled seats: the fused closed loop of sim/_fused.py, and once the per-step path the node
 graph uses, Plant.step + SeatController.update from Python, for comparison):
-* ``cold``: first run in a fresh process (numba cache loaded, terrain built, plant assembled); the
-  ``fresh`` row runs with an empty ``NUMBA_CACHE_DIR``, so its cold time includes compiling the kernel;
+* ``cold``: first run in a fresh process (kernels loaded — the ahead-of-time module when built, else numba's
+  cache —, terrain built, plant assembled); the ``fresh`` row runs numba's JIT (``COMPACTOR_NATIVE=0``)
+  with an empty ``NUMBA_CACHE_DIR``, so its cold time includes compiling the kernel;
 * ``warm``: the same run again in the same process (integration only, plus plant construction);
 * CPU time of the warm run (``time.process_time``), which is what the machine's other load cannot inflate.
 
@@ -101,6 +102,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory(prefix="bench-numba-") as tmp:
             if cache == "fresh":
                 env["NUMBA_CACHE_DIR"] = tmp
+                env["COMPACTOR_NATIVE"] = "0"  # the compiled module would skip the compile being measured
             r = subprocess.run([sys.executable, "-c", _CHILD, model, seat, str(dur), cache,
                                 json.dumps({**_VARIANTS[variant], **extra}), args.config],
                                capture_output=True, text=True, timeout=900, env=env)
@@ -121,8 +123,11 @@ def main() -> int:
               f"{r['sim_s'] / r['cold_s']:8.0f} {r['warm_s']:7.3f} {r['sim_s'] / r['warm_s']:8.0f} "
               f"{r['warm_cpu_s']:6.3f} "
               f"{r['sim_s'] / r['warm_cpu_s']:8.0f} {r['build_s']:7.3f}")
+    from compactor_ros import _native
+
+    print(f"kernels (cached rows): {_native.mode()}")
     print("RTF = simulated time incl. warm-up / wall (cpu: / process CPU time). cold = first run in a fresh "
-          "process (numba cache load, terrain, plant); warm = second run (plant rebuilt). sac/sac+nss run "
+          "process (kernel load, terrain, plant); warm = second run (plant rebuilt). sac/sac+nss run "
           "the fused closed loop (sim/_fused.py) unless 'per-step' (Plant.step + SeatController.update from "
           "Python, the node graph's path); semi-active = semi-active damper with 10 ms lag.")
     return 0
