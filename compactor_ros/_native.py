@@ -128,11 +128,15 @@ def _load_native() -> Any:
         return None
 
 
+def _forced_jit() -> bool:
+    return os.environ.get("COMPACTOR_NATIVE", "1").strip().lower() in ("0", "jit", "no", "false", "off")
+
+
 def mode() -> str:
     """``"native"`` (ahead-of-time module in use) or ``"jit"``; decided once, at the first kernel."""
     if "mode" not in _STATE:
         module = None
-        if os.environ.get("COMPACTOR_NATIVE", "1").strip().lower() not in ("0", "jit", "no", "false", "off"):
+        if not _forced_jit():
             module = _load_native()
         _STATE["module"] = module
         _STATE["mode"] = "native" if module is not None else "jit"
@@ -252,6 +256,10 @@ def build(verbose: bool = False) -> Path:
     _STATE["mode"] = "jit"
     _STATE["module"] = None
     target = native_dir()
+    try:  # fail before the compile, not after it
+        _mkdir(target.parent)
+    except OSError as exc:
+        raise RuntimeError(f"cannot create {target.parent}: {exc.strerror}") from None
     with tempfile.TemporaryDirectory(prefix="compactor-native-") as tmp:
         os.environ["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba-cache")  # cold: every callee records its types
         import importlib
@@ -317,8 +325,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"compactor_ros._native: up to date ({native_dir()})")
         return 0
     if args.action == "status":
-        m = mode()
-        print(f"{m}: {native_dir()}" if m == "native" else f"jit (no module at {native_dir()})")
+        if mode() == "native":
+            print(f"native: {native_dir()}")
+        elif _forced_jit():
+            print("jit (COMPACTOR_NATIVE forces it)")
+        else:
+            print(f"jit (no module for these sources at {native_dir()}; build it with "
+                  "'python -m compactor_ros._native build')")
         return 0
     t0 = time.perf_counter()
     try:
