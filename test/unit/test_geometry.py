@@ -222,6 +222,22 @@ def _bisect(f, lo, hi):
     return 0.5 * (lo + hi)
 
 
+def _hand_ground_stiffness(c, vm, contact):
+    """The wheel pair's ground stiffness by hand: series = 2k_w ‖ 2k_B (massless tread node), rigid = 2k_w,
+    parallel = 2k_w + 2k_B at the common static compression s0 of k_w s0 + F_B(s0) = W/2 per wheel."""
+    ty, sw = c.vehicle.tyre, c.soil.wheel
+    C = _hand_bekker(sw.n, sw.k_c, sw.k_phi, ty.width, ty.diameter)
+    m = (2 * sw.n + 1) / 2
+    W = support_loads(vm)["bekker" if contact == "series" else "wheel"] / 2  # per wheel (+ tread weight)
+    if contact == "series":
+        kb = m * C * ((W / C) ** (1 / m)) ** (m - 1)
+        return 2 * ty.k * 2 * kb / (2 * ty.k + 2 * kb)
+    if contact == "rigid":
+        return 2 * ty.k
+    s0 = _bisect(lambda s: ty.k * s + C * s**m - W, 0.0, W / ty.k)
+    return 2 * ty.k + 2 * m * C * s0 ** (m - 1)
+
+
 @pytest.mark.parametrize("contact", ["series", "rigid", "parallel"])
 def test_wheel_ground_stiffness_matches_hand_formula(cfg, contact):
     # 2-D: the wheel pair adds k_g r rᵀ to K (r: the axle point's kinematic row); k_g by hand:
@@ -229,19 +245,7 @@ def test_wheel_ground_stiffness_matches_hand_formula(cfg, contact):
     # static compression s0 of k_w s0 + F_B(s0) = W/2 per wheel
     c = cfg.with_overrides({"soil.wheel.contact": contact})
     vm = _vm(c, "2d")
-    ty, sw = c.vehicle.tyre, c.soil.wheel
-    C = _hand_bekker(sw.n, sw.k_c, sw.k_phi, ty.width, ty.diameter)
-    m = (2 * sw.n + 1) / 2
-    W = support_loads(vm)["bekker" if contact == "series" else "wheel"] / 2  # per wheel (+ tread weight)
-    if contact == "series":
-        s = (W / C) ** (1 / m)
-        kb = m * C * s ** (m - 1)
-        k_g = 2 * ty.k * 2 * kb / (2 * ty.k + 2 * kb)
-    elif contact == "rigid":
-        k_g = 2 * ty.k
-    else:
-        s0 = _bisect(lambda s: ty.k * s + C * s**m - W, 0.0, W / ty.k)
-        k_g = 2 * ty.k + 2 * m * C * s0 ** (m - 1)
+    k_g = _hand_ground_stiffness(c, vm, contact)
     g = c.vehicle.geometry
     dofs, _, K, _ = linear_matrices(vm, wheels="series")
     r = np.zeros(len(dofs))
@@ -292,7 +296,7 @@ def test_rigid_vehicle_bounce_and_pitch_match_the_hand_2dof_formula(cfg, contact
         if el.name.startswith(("mount", "isolator")):
             el.k *= 1e4
     vm.seat_k_lin *= 1e4
-    v, g, ty, sw, sd = c.vehicle, c.vehicle.geometry, c.vehicle.tyre, c.soil.wheel, c.soil.drum
+    v, g, ty, sd = c.vehicle, c.vehicle.geometry, c.vehicle.tyre, c.soil.drum
     x_front, x_cab = g.l6 + g.l8, g.l3 + g.l4
     bodies = [(c.seat.mass, x_cab - g.l1), (v.mass.cab, x_cab), (v.mass.rear_frame, 0.0),
               (v.mass.front_frame, x_front), (v.mass.drum, x_front)]
@@ -303,17 +307,7 @@ def test_rigid_vehicle_bounce_and_pitch_match_the_hand_2dof_formula(cfg, contact
     inertia = sum(b[0] * (b[1] - x_cg) ** 2 for b in bodies[:5]) + v.inertia.cab_pitch + v.inertia.rear_pitch
     inertia += v.inertia.front_pitch
     k1 = sd.k_ps * sd.k_es / (sd.k_ps + sd.k_es)
-    C = _hand_bekker(sw.n, sw.k_c, sw.k_phi, ty.width, ty.diameter)
-    mm = (2 * sw.n + 1) / 2
-    W = support_loads(vm)["bekker" if contact == "series" else "wheel"] / 2
-    if contact == "series":
-        kb = mm * C * ((W / C) ** (1 / mm)) ** (mm - 1)
-        k2 = 2 * ty.k * 2 * kb / (2 * ty.k + 2 * kb)
-    elif contact == "rigid":
-        k2 = 2 * ty.k
-    else:
-        s0 = _bisect(lambda s: ty.k * s + C * s**mm - W, 0.0, W / ty.k)
-        k2 = 2 * ty.k + 2 * mm * C * s0 ** (mm - 1)
+    k2 = _hand_ground_stiffness(c, vm, contact)
     a1, a2 = x_front - x_cg, -g.l5 - x_cg
     A, Cc = (k1 + k2) / m, (k1 * a1**2 + k2 * a2**2) / inertia
     B = (k1 * a1 + k2 * a2) / np.sqrt(m * inertia)
