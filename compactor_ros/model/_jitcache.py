@@ -12,7 +12,6 @@ if they are absent the default behaviour is kept.
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 from typing import Any
 
 __all__ = ["depend_on", "source_digest"]
@@ -20,17 +19,12 @@ __all__ = ["depend_on", "source_digest"]
 
 def source_digest(modules: tuple[str, ...]) -> str:
     """SHA-1 over the source files of the named modules (dotted names), in the given order."""
+    from compactor_ros._native import _file_bytes  # the one "module source without importing it"
+
     h = hashlib.sha1()
     for name in modules:
-        spec = importlib.util.find_spec(name)
-        origin = spec.origin if spec is not None else None
         h.update(name.encode())
-        if origin:
-            try:
-                with open(origin, "rb") as f:
-                    h.update(f.read())
-            except OSError:
-                h.update(b"?")
+        h.update(_file_bytes(name))
     return h.hexdigest()
 
 
