@@ -140,28 +140,10 @@ class McapFile:
             self.flush()
 
     def add_messages(self, messages: Iterable[tuple[int, int, bytes | bytearray]]) -> None:
-        """Append ``(channel_id, log_time, data)`` messages (publish time = log time), in order; the same
-        records and chunk boundaries as one :meth:`add_message` per message."""
-        buf, index, counts, pack, limit = self._buf, self._index, self._counts, _MSG.pack, self._chunk_size
-        lo, hi = self._c_start, self._c_end
+        """Append ``(channel_id, log_time, data)`` messages (publish time = log time), in order."""
+        add = self.add_message
         for cid, t, data in messages:
-            idx = index.get(cid)
-            if idx is None:
-                idx = index[cid] = array("Q")
-            idx.append(t)
-            idx.append(len(buf))
-            buf += pack(OP_MESSAGE, _MSG_FIXED + len(data), cid, 0, t, t)
-            buf += data
-            counts[cid] += 1
-            if lo < 0 or t < lo:
-                lo = t
-            if t > hi:
-                hi = t
-            if len(buf) > limit:
-                self._c_start, self._c_end = lo, hi
-                self.flush()
-                buf, index, lo, hi = self._buf, self._index, -1, 0
-        self._c_start, self._c_end = lo, hi
+            add(cid, t, t, data)
 
     def add_metadata(self, name: str, values: Mapping[str, str]) -> None:
         """A metadata record, written at once (outside the chunk in progress, as the mcap library does)."""
