@@ -55,8 +55,8 @@ _REGISTRY: dict[str, tuple[Callable[..., Any], dict[str, Any], Any]] = {}
 _STATE: dict[str, Any] = {}  # "mode": "native" | "jit", "module": the loaded extension
 
 
-def _export_name(key: str, i: int) -> str:
-    return key.replace(".", "__") + f"__{i}"
+def _export_name(key: str) -> str:
+    return key.replace(".", "__")
 
 
 def _file_bytes(name: str) -> bytes:
@@ -185,8 +185,8 @@ def njit(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
     def decorate(f: Callable[..., Any]) -> Any:
         key = f"{f.__module__}.{f.__qualname__}"
         if mode() == "native":
-            compiled = getattr(_STATE["module"], _export_name(key, 0), None)
-            if compiled is None or hasattr(_STATE["module"], _export_name(key, 1)):
+            compiled = getattr(_STATE["module"], _export_name(key), None)
+            if compiled is None:
                 raise ImportError(
                     f"compactor_ros: the compiled kernels in {native_dir()} lack {key} (a broken build); "
                     f"delete that directory or rebuild with 'python -m compactor_ros._native build'"
@@ -283,7 +283,7 @@ def build(verbose: bool = False) -> Path:
             if len(sigs) != 1:
                 missing.append(f"{key} ({len(sigs)} signatures)")
                 continue
-            cc.export(_export_name(key, 0), sigs[0])(f)
+            cc.export(_export_name(key), sigs[0])(f)
         if missing:
             raise RuntimeError("kernels without exactly one signature after the exercise: "
                                + ", ".join(missing))

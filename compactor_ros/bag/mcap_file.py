@@ -80,7 +80,6 @@ class McapFile:
         self._chunk_indexes: list[bytes] = []
         self._metadata_indexes: list[bytes] = []
         self._counts: dict[int, int] = {}
-        self._n_messages = 0
         self._t_start = 0
         self._t_end = 0
         self._n_chunks = 0
@@ -158,7 +157,6 @@ class McapFile:
         if not self._index:
             return
         records = bytes(self._buf)
-        n_msg = sum(len(a) for a in self._index.values()) // 2
         body = self._compress(records) if self._compression else records
         chunk = _record(OP_CHUNK, struct.pack("<QQQI", self._c_start, self._c_end, len(records),
                                               zlib.crc32(records))
@@ -181,7 +179,6 @@ class McapFile:
         self._t_start = self._c_start if self._n_chunks == 0 else min(self._t_start, self._c_start)
         self._t_end = max(self._t_end, self._c_end)
         self._n_chunks += 1
-        self._n_messages += n_msg
         self._reset_chunk()
 
     def finish(self) -> None:
@@ -195,8 +192,8 @@ class McapFile:
             (OP_SCHEMA, b"".join(self._schemas)),
             (OP_CHANNEL, b"".join(self._channels)),
             (OP_STATISTICS, _record(OP_STATISTICS, struct.pack(
-                "<QHIIIIQQ", self._n_messages, len(self._schemas), len(self._channels), 0, self._n_metadata,
-                self._n_chunks, self._t_start, self._t_end)
+                "<QHIIIIQQ", sum(self._counts.values()), len(self._schemas), len(self._channels), 0,
+                self._n_metadata, self._n_chunks, self._t_start, self._t_end)
                 + struct.pack("<I", 10 * sum(1 for n in self._counts.values() if n))
                 + b"".join(struct.pack("<HQ", c, n) for c, n in self._counts.items() if n))),
             (OP_CHUNK_INDEX, b"".join(self._chunk_indexes)),
