@@ -1,5 +1,5 @@
 # ROS 2 parameters that `compactor run` and launch/compactor.launch.py give the node graph on top of the
-# nodes' own defaults. Every default lives once, in the node parameter table (compactor_ros/nodes/_params.py;
+# nodes' own defaults. Every default lives once, in the node parameter table (config/nodes.yaml;
 # `<node> --help` lists it, docs/graph.md explains it): list here only what the graph sets differently.
 # Model, controller and evaluation numbers come from the configuration (config/compactor.yaml + overrides).
 #

@@ -17,10 +17,12 @@ from typing import Any
 
 from rclpy.clock import Clock, ClockType
 
+from compactor_ros.bag.schema import TOPICS
 from compactor_ros.errors import ConfigError
 from compactor_ros.nodes import error_line
+from compactor_ros.nodes._rosargs import rcl_error_text
 
-__all__ = ["TopicTypeGuard", "type_conflicts"]
+__all__ = ["TopicTypeGuard", "check_topic_types", "type_conflicts"]
 
 
 def type_conflicts(node: Any, endpoints: Iterable[tuple[str, str]]) -> list[str]:
@@ -76,3 +78,41 @@ class TopicTypeGuard:
             self._left -= 1
             if self._left == 0:
                 self.timer.cancel()
+
+
+#: Message types of the ``topics.*`` parameters that are not bag topics (schema.TOPICS has the others).
+_TOPIC_TYPES = {"ack": "std_msgs/msg/Header", "config": "std_msgs/msg/String",
+                "steps": "std_msgs/msg/UInt8MultiArray"}
+
+
+def _rclpy_topics(node: Any) -> list[tuple[str, str, str]]:
+    """(label, topic, type) of the endpoints rclpy itself gives the node (log, parameter events, clock)."""
+    out = [("the node's log", "/rosout", "rcl_interfaces/msg/Log"),
+           ("the node's parameter events", "/parameter_events", "rcl_interfaces/msg/ParameterEvent")]
+    if node.has_parameter("use_sim_time") and node.get_parameter("use_sim_time").value:
+        out.append(("use_sim_time's clock", "/clock", "rosgraph_msgs/msg/Clock"))
+    return out
+
+
+def check_topic_types(node: Any, values: dict[str, Any]) -> None:
+    """ConfigError when two of the node's endpoints of different types resolve to one topic.
+
+    Every ``topics.*`` value is resolved as rclpy will (``node.resolve_topic_name``: ``-r`` remappings and
+    the namespace applied); rmw would otherwise refuse the second endpoint with a multi-line error dump.
+    """
+    seen = {node.resolve_topic_name(topic): (label, msgtype) for label, topic, msgtype in _rclpy_topics(node)}
+    for name, value in values.items():
+        key = name.removeprefix("topics.")
+        msgtype = TOPICS[key].msgtype if key in TOPICS else _TOPIC_TYPES.get(key)
+        if not name.startswith("topics.") or msgtype is None or not isinstance(value, str):
+            continue
+        try:
+            resolved = node.resolve_topic_name(value)
+        except Exception as exc:  # InvalidTopicNameException / RCLError: one line
+            raise ConfigError(f"{node.get_name()}: {name}: {value!r} is not a valid topic name "
+                              f"({rcl_error_text(exc)})") from None
+        other = seen.setdefault(resolved, (name, msgtype))
+        if other[1] != msgtype:
+            raise ConfigError(f"{node.get_name()}: topic type mismatch: {other[0]} ({other[1]}) and {name} "
+                              f"({msgtype}) both resolve to {resolved} (check the -r remappings and "
+                              "topics.* values)")

@@ -198,7 +198,8 @@ def test_colcon_build_installs_runnable_nodes(tmp_path: Path) -> None:
         assert (lib / n).is_file() and os.access(lib / n, os.X_OK), n  # where `ros2 run` looks
     share = tmp_path / "install" / "compactor_ros" / "share"
     assert (share / "ament_index" / "resource_index" / "packages" / "compactor_ros").is_file()
-    assert (share / "compactor_ros" / "config" / "graph.yaml").is_file()
+    for name in ("graph.yaml", "nodes.yaml", "compactor.yaml"):
+        assert (share / "compactor_ros" / "config" / name).is_file(), name
     assert (share / "compactor_ros" / "launch" / "compactor.launch.py").is_file()
     setup = tmp_path / "install" / "setup.bash"  # colcon-bash (requirements.txt)
     assert setup.is_file() and (tmp_path / "install" / "setup.sh").is_file()

@@ -78,6 +78,31 @@ def test_validate_ranges_types_choices() -> None:
     assert "--ros-args" in usage("plant") and "reply_timeout" in usage("plant")
 
 
+def test_the_table_file_is_typed_and_complete() -> None:
+    """config/nodes.yaml: every range has the default's type (an integer parameter integer bounds), every
+    recorded bag topic is a recorder parameter, the scenario choices are the catalogue's; a malformed entry
+    is refused naming the file and the entry."""
+    from compactor_ros.bag.schema import TOPICS
+    from compactor_ros.catalogue import MODELS, SEATS
+    from compactor_ros.nodes._params import _entry
+
+    for node, params in TABLE.items():
+        assert len({p.name for p in params}) == len(params), node
+        for p in params:
+            assert p.description, (node, p.name)
+            if p.range is not None:
+                assert all(type(b) is type(p.default) for b in p.range), (node, p.name, p.range)
+                assert p.range[0] <= p.default <= p.range[1], (node, p.name)
+    names = {p.name for p in TABLE["recorder"]}
+    assert {f"topics.{k}" for k in TOPICS} <= names
+    plant = {p.name: p for p in TABLE["plant"]}
+    assert plant["model"].choices == ("", *MODELS) and plant["seat"].choices == ("", *SEATS)
+    with pytest.raises(ConfigError, match=r"nodes.yaml: gain: .*not colour"):
+        _entry("gain", {"default": 1.0, "doc": "a gain", "colour": "red"}, "nodes.yaml")
+    with pytest.raises(ConfigError, match="gain: needs default and doc"):
+        _entry("gain", {"default": 1.0}, "nodes.yaml")
+
+
 @pytest.fixture
 def command_line() -> Iterator[Callable[..., Any]]:
     """A private context initialised with a node's command line as spin_main does (init_ros, recorded)."""
