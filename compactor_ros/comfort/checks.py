@@ -19,6 +19,7 @@ Thresholds are named constants, each with its reason in docs/validity.md. Pure n
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -71,9 +72,11 @@ _MAX_RUNS_KEPT = 100_000
 G_UNIT_TOL = 0.15
 
 
+@functools.lru_cache(maxsize=32)
 def rate_limits(weighting: Any) -> tuple[float, float]:
     """(refuse below, warn below) for the Nyquist frequency fs/2 [Hz] of a weighting: the upper −3 dB
-    frequency of |W| (capped at the band top), and the top of the ISO 2631-1 range the weighting covers."""
+    frequency of |W| (capped at the band top), and the top of the ISO 2631-1 range the weighting covers.
+    Computed once per weighting (a frozen, hashable Annex A parameter set): 2 ms of every evaluation."""
     top = BAND_TOP_HZ.get(weighting.name, 80.0)
     f = np.geomspace(0.01, 400.0, 40_000)
     m = weighting.magnitude(f)

@@ -46,9 +46,16 @@ def _ci_label(n: int) -> str:
             else "one seed: no error bars")
 
 
+#: The figure parts of a reproduction, in the report's order; write_reports hands them to its workers
+#: costliest first (:data:`COSTLIEST_FIRST`), one part per task, so no worker idles behind a whole report.
+PARTS = ("fig8c", "fig11b", "psd", "fig12", "sensitivity")
+COSTLIEST_FIRST = ("sensitivity", "psd", "fig12", "fig11b", "fig8c")
+
+
 def figures(out: Path, comp: dict[str, Any], cases: Sequence[Any], results: Sequence[dict[str, Any]],
-            refs: Mapping[str, Any]) -> dict[str, str]:
-    """Write the reproduction's PNGs under ``out``; returns name → path.
+            refs: Mapping[str, Any], parts: Sequence[str] = PARTS) -> dict[str, str]:
+    """Write the reproduction's PNGs under ``out`` (only those of ``parts``, :data:`PARTS`); returns name →
+    path.
 
     ``cases`` are the reproduction's cases (``group``, ``meta``, ``psd``), ``results`` their runs;
     ``refs``: ``model_label``, ``seat_label``, ``seats`` (the paper's seat order), ``implied_aws`` and the
@@ -56,14 +63,17 @@ def figures(out: Path, comp: dict[str, Any], cases: Sequence[Any], results: Sequ
     """
     figs: dict[str, str] = {}
     nseeds = int(comp["settings"].get("seeds", 1))
-    if comp["table6"]["models"]:
-        figs["fig8c"] = _fig8c(out / "fig8c.png", comp["table6"]["models"], refs, nseeds)
-    if comp["table8"]:
-        figs["fig11b"] = _fig11b(out / "fig11b.png", comp["table8"], refs, nseeds)
-    figs.update(_psd_figures(out, comp, cases, results, refs))
-    figs.update(_fig12(out, comp, refs))
-    if comp["sensitivity"]["parameters"]:
-        figs["sensitivity"] = _sensitivity_figure(out / "sensitivity.png", comp, refs)
+    for part in parts:
+        if part == "fig8c" and comp["table6"]["models"]:
+            figs["fig8c"] = _fig8c(out / "fig8c.png", comp["table6"]["models"], refs, nseeds)
+        elif part == "fig11b" and comp["table8"]:
+            figs["fig11b"] = _fig11b(out / "fig11b.png", comp["table8"], refs, nseeds)
+        elif part == "psd":
+            figs.update(_psd_figures(out, comp, cases, results, refs))
+        elif part == "fig12":
+            figs.update(_fig12(out, comp, refs))
+        elif part == "sensitivity" and comp["sensitivity"]["parameters"]:
+            figs["sensitivity"] = _sensitivity_figure(out / "sensitivity.png", comp, refs)
     return figs
 
 

@@ -107,6 +107,26 @@ def small(tmp_path_factory):
     return comp, out
 
 
+def test_reports_drawn_in_parallel_are_the_one_process_reports(tmp_path):
+    """write_reports spreads the figures of several reports over worker processes, one figure part per task:
+    the same files, byte for byte, as one process drawing report after report."""
+    from compactor_ros.study.reproduction.reproduce import reproduce_sets
+
+    paper_cfg = load_config(ROOT / "config" / "paper.yaml")
+    dirs = {}
+    for w in (1, 2):
+        base = tmp_path / f"w{w}"
+        comp, done = reproduce_sets(load_config(), [("paper", paper_cfg, base / "paper")], SMALL, out=base,
+                                    workers=w)
+        assert set(comp["paths"]) == set(done[0][1]["paths"])
+        assert {"fig8c", "sensitivity"} <= set(comp["paths"])
+        dirs[w] = base
+    names = sorted(p.relative_to(dirs[1]) for p in dirs[1].rglob("*.png"))
+    assert names == sorted(p.relative_to(dirs[2]) for p in dirs[2].rglob("*.png")) and len(names) >= 8
+    for n in names:
+        assert (dirs[1] / n).read_bytes() == (dirs[2] / n).read_bytes(), n
+
+
 def _single(overrides):
     """An independent run: config from scratch, simulate, plain r.m.s. and the evaluation."""
     from compactor_ros.comfort import evaluate

@@ -14,7 +14,8 @@ from compactor_ros.study.calibration.calreport import _rel
 from compactor_ros.study.reproduction import paper
 from compactor_ros.study.reproduction.cases import MODEL_LABEL, SEAT_LABEL, Case
 
-__all__ = ["claims_markdown", "figure_refs", "fms", "fmt", "markdown", "stats_label", "write_report"]
+__all__ = ["claims_markdown", "figure_refs", "fms", "fmt", "markdown", "report_dir", "stats_label",
+           "write_report"]
 
 def fmt(x: Any, nd: int = 3) -> str:
     if x is None:
@@ -62,22 +63,32 @@ def figure_refs() -> dict[str, Any]:
             "model_label": dict(MODEL_LABEL), "seat_label": dict(SEAT_LABEL), "seats": tuple(paper.SEATS)}
 
 
+def report_dir(out_dir: str | Path) -> Path:
+    """``out_dir``, created; ConfigError naming it when it cannot be."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create directory ({exc.strerror})") from None
+    return out
+
+
 def write_report(out_dir: str | Path, comp: dict[str, Any], cases: Sequence[Case],
-                 results: Sequence[dict[str, Any]], figures: bool = True) -> dict[str, str]:
-    """Write REPORT.md, reproduction.json, runs.json and PNG figures under ``out_dir``.
+                 results: Sequence[dict[str, Any]], figures: bool = True,
+                 drawn: dict[str, str] | None = None) -> dict[str, str]:
+    """Write REPORT.md, reproduction.json, runs.json and PNG figures under ``out_dir`` (``drawn``: the
+    figures already written there, name → path, e.g. by write_reports' workers; then none is drawn here).
 
     Returns
     -------
     dict
         Paths written, by kind.
     """
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {out}: cannot create directory ({exc.strerror})") from None
+    out = report_dir(out_dir)
     paths: dict[str, str] = {}
-    if figures:
+    if drawn is not None:
+        figs = dict(drawn)
+    elif figures:
         from compactor_ros.plots.reproduction import figures as draw  # matplotlib only when drawing
 
         figs = draw(out, comp, cases, results, figure_refs())

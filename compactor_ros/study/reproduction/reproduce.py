@@ -31,7 +31,7 @@ from compactor_ros.config import Config, load_config
 from compactor_ros.errors import CompactorError
 from compactor_ros.study.reproduction.analysis import analyse, side_by_side
 from compactor_ros.study.reproduction.cases import PSD_FMAX, Case, Plan, base_config, build_cases
-from compactor_ros.study.reproduction.report import write_report
+from compactor_ros.study.reproduction.report import figure_refs, report_dir, write_report
 from compactor_ros.study.reproduction.variants import (
     TOLERANCE_PP,
     outcome,
@@ -265,30 +265,40 @@ def reproduce_sets(
 _REPORT_JOBS: list[tuple[Any, ...]] = []
 
 
-def _write_job(i: int, figures: bool) -> dict[str, str]:
+def _draw_job(i: int, part: str) -> dict[str, str]:
+    from compactor_ros.plots.reproduction import figures as draw
+
     out, comp, cases, results = _REPORT_JOBS[i]
-    return write_report(out, comp, cases, results, figures=figures)
+    return draw(Path(out), comp, cases, results, figure_refs(), parts=(part,))
 
 
 def write_reports(jobs: Sequence[tuple[str | Path, dict[str, Any], list[Case], list[dict[str, Any]]]], *,
                   figures: bool = True, workers: int = 1) -> list[dict[str, str]]:
-    """:func:`write_report` of every (out, comparison, cases, results), in up to ``workers`` forked processes
-    (Linux; elsewhere, or with one worker or one report, here one after the other). Returns the paths."""
+    """:func:`write_report` of every (out, comparison, cases, results); the figures drawn in up to
+    ``workers`` forked processes (Linux; elsewhere, or with one worker, here one after the other), one
+    figure part of one report per task, costliest first (a whole report per task left a worker idle
+    behind the last one). Returns the paths."""
     import multiprocessing
     import sys
 
-    n = min(len(jobs), max(int(workers), 1))
-    if n <= 1 or not sys.platform.startswith("linux"):
+    n = max(int(workers), 1)
+    if not figures or n <= 1 or not sys.platform.startswith("linux"):
         return [write_report(o, c, cs, rs, figures=figures) for o, c, cs, rs in jobs]
     from concurrent.futures import ProcessPoolExecutor
 
-    if figures:
-        import compactor_ros.plots.reproduction  # noqa: F401  matplotlib once, before the fork
+    from compactor_ros.plots.reproduction import COSTLIEST_FIRST, PARTS  # matplotlib once, before the fork
+
+    for o, *_ in jobs:
+        report_dir(o)
+    tasks = [(i, part) for part in COSTLIEST_FIRST for i in range(len(jobs))]
     _REPORT_JOBS[:] = list(jobs)
     try:
-        with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("fork"),
+        fork = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=min(n, len(tasks)), mp_context=fork,
                                  initializer=_worker_signals) as ex:
-            futs = [ex.submit(_write_job, i, figures) for i in range(len(jobs))]
-            return [f.result() for f in futs]
+            futs = {t: ex.submit(_draw_job, *t) for t in tasks}
+            drawn = [{k: v for part in PARTS for k, v in futs[(i, part)].result().items()}
+                     for i in range(len(jobs))]
     finally:
         _REPORT_JOBS.clear()
+    return [write_report(o, c, cs, rs, drawn=d) for (o, c, cs, rs), d in zip(jobs, drawn, strict=True)]
