@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
-from test.graph.test_hil_run import _run
+from test.graph._hil import params_file as _params_file
+from test.graph._hil import run_realtime as _run
 from test.nodes._procs import NodeProc, wait_until
 
 pytestmark = pytest.mark.graph
@@ -172,17 +172,6 @@ def test_killed_controller_zero_force_within_the_timeout(tmp_path: Path) -> None
     assert delay_ms <= TIMEOUT_MS + 1.0 + pl["period_jitter_max_ms"] + 25.0, delay_ms
     print(f"\nforce to zero {delay_ms:.1f} ms after the SIGKILL (timeout {TIMEOUT_MS:g} ms, plant lateness "
           f"max {pl['period_jitter_max_ms']:.1f} ms); {n - s} stale steps of {n}")
-
-
-def _params_file(tmp: Path, **plant: object) -> Path:
-    """config/graph.yaml plus plant parameters."""
-    from compactor_ros.cli.run import graph_params_file
-
-    doc = yaml.safe_load(graph_params_file().read_text())
-    doc["/**/plant"]["ros__parameters"].update(plant)
-    p = tmp / "graph.yaml"
-    p.write_text(yaml.safe_dump(doc))
-    return p
 
 
 def test_slow_controller_fresh_fraction_low_and_latency_from_the_stamp(tmp_path: Path) -> None:

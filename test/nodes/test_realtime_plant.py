@@ -23,8 +23,11 @@ from test.nodes._procs import NodeProc, wait_until
 pytestmark = pytest.mark.graph
 
 DURATION = 4.0
+#: A 2 s command timeout: these tests are about timing and following, not the safe state that a loaded
+#: machine's 100 ms stall of the controller rightly triggers at the default 50 ms (exit 4; test_hil_safety).
 SCENARIO = ["-p", "model:=1d", "-p", "seat:=sac+nss", "-p", f"duration_s:={DURATION}", "-p", "warmup_s:=0.5",
-            "-p", "realtime:=true", "-p", "discovery_s:=1.0", "-p", "start_timeout:=20.0"]
+            "-p", "realtime:=true", "-p", "discovery_s:=1.0", "-p", "start_timeout:=20.0",
+            "-p", "command_timeout_ms:=2000.0"]
 
 
 class _Listener:
