@@ -41,7 +41,6 @@
   <exec_depend>ros2launch</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-pytest-rerunfailures-pip</test_depend>
   <test_depend>python3-mcap-pip</test_depend>
   <test_depend>python3-scikit-fuzzy-pip</test_depend>
   <test_depend>python3-networkx</test_depend>  <!-- skfuzzy.control imports it undeclared -->

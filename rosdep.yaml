@@ -42,19 +42,6 @@ python3-mcap-pip:
   ubuntu:
     pip:
       packages: [mcap]
-python3-pytest-rerunfailures-pip:
-  debian:
-    pip:
-      packages: [pytest-rerunfailures]
-  fedora:
-    pip:
-      packages: [pytest-rerunfailures]
-  osx:
-    pip:
-      packages: [pytest-rerunfailures]
-  ubuntu:
-    pip:
-      packages: [pytest-rerunfailures]
 python3-scikit-fuzzy-pip:
   debian:
     pip:

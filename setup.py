@@ -39,7 +39,6 @@ RUN = [
 DASK = ["dask[distributed]>=2024.1"]  # only for --dask (a scheduler you run); without it: a one-line error
 TEST = [
     "pytest>=8",
-    "pytest-rerunfailures>=14",
     "mcap>=1.0",  # an independent MCAP writer/reader
     "scikit-fuzzy>=0.5",  # control/reference.py: the independent check of the fuzzy scheduler
     "networkx>=3",  # skfuzzy.control imports it; scikit-fuzzy does not declare it

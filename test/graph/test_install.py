@@ -66,7 +66,6 @@ TEST = {
 }
 TEST_INDIRECT = {
     "networkx": ("python3-networkx", "networkx"),  # skfuzzy.control imports it; scikit-fuzzy omits it
-    "pytest_rerunfailures": ("python3-pytest-rerunfailures-pip", "pytest-rerunfailures"),  # test/conftest.py
 }
 # The message packages' own runtime; nodes/_rosidl.py falls back to the normal import without it.
 TRANSITIVE = {"rosidl_generator_py"}
