@@ -94,6 +94,7 @@ CODES: dict[str, CodeInfo] = {
     "CHANNEL_DEAD": CodeInfo("invalid", (*_ALL_EXPOSURE, "seat"), "dead channel (no signal)"),
     "CHANNEL_STUCK": CodeInfo("warning", (), "channel stuck at one value for stretches"),
     "NON_FINITE": CodeInfo("invalid", (*_ALL_EXPOSURE, "seat"), "NaN or infinite values"),
+    "VALUE_IMPLAUSIBLE": CodeInfo("warning", (), "weighted r.m.s. beyond any seated whole-body vibration"),
     # --- transmissibility (comfort/transmissibility.py, cli/sim.py) ------------------------------------
     "LOW_COHERENCE": CodeInfo("warning", ("transmissibility",), "low seat/floor coherence"),
     "TRANSFER_FEW_AVERAGES": CodeInfo("warning", ("transmissibility",),

@@ -202,7 +202,7 @@ def _build(specs: list[dict[str, Any]], cfg: Any) -> tuple[list[Any], list[Any],
     """Tasks, the findings of their inputs, and each file task's record summary."""
     from dataclasses import replace
 
-    from compactor_ros.comfort.exposure import Task
+    from compactor_ros.comfort.exposure import Task, given_findings
     from compactor_ros.validity import findings_from
 
     tasks, found, records = [], [], {}
@@ -225,6 +225,7 @@ def _build(specs: list[dict[str, Any]], cfg: Any) -> tuple[list[Any], list[Any],
                 raise ConfigError(f"--task {s['name']}: {', '.join(s['reader'])} apply to a file source")
             tasks.append(Task(name=s["name"], hours=s["hours"], a_w=s.get("a_w", {}), vdv=s.get("vdv", {}),
                               measured_s=s.get("measured_s"), source="given"))
+            found += given_findings(tasks[-1], float(cfg.comfort.running_tau_s))
         else:
             raise ConfigError(f"--task {s['name']}: no source (a bag or CSV, or aw=...)")
     return tasks, found, records

@@ -28,6 +28,7 @@ import numpy as np
 from compactor_ros.validity import ValidityError, finding
 
 __all__ = [
+    "AW_PLAUSIBLE_MAX",
     "BAND_TOP_HZ",
     "CLIP_SLOPE_FACTOR",
     "DEAD_STD",
@@ -36,6 +37,7 @@ __all__ = [
     "ChannelChecker",
     "channel_findings",
     "duration_findings",
+    "level_findings",
     "mean_findings",
     "rate_findings",
     "rate_limits",
@@ -68,6 +70,10 @@ CLIP_MIN_RUNS = 2
 CLIP_LONG_RUN = 5
 #: Entering steps kept per rail (more runs at one exact value than this: saturated whatever their steps).
 _MAX_RUNS_KEPT = 100_000
+#: A weighted r.m.s. above this is no seated whole-body vibration [m/s²]: about 1 g r.m.s., whose peaks
+#: lift the body off the seat, and beyond ISO 2631-1 Annex B's guidance (its caution zone ends near
+#: 6 m/s² for 10 min); mm/s² or cm/s² read as m/s², or a peak given as an r.m.s., land here.
+AW_PLAUSIBLE_MAX = 10.0
 #: A mean within this of 1 (in the record's unit) with gravity removed, or of 1 + 1 g... : a record in g.
 G_UNIT_TOL = 0.15
 
@@ -82,6 +88,19 @@ def rate_limits(weighting: Any) -> tuple[float, float]:
     m = weighting.magnitude(f)
     upper = float(f[np.flatnonzero(m >= m.max() / math.sqrt(2.0))[-1]])
     return min(upper, top), top
+
+
+def level_findings(a_w: float, source: str = "seat",
+                   hint: str = "say the unit (the header's [mm/s2], --units)") -> list[Any]:
+    """VALUE_IMPLAUSIBLE (warning) when the weighted r.m.s. ``a_w`` [m/s²] exceeds AW_PLAUSIBLE_MAX."""
+    if not a_w > AW_PLAUSIBLE_MAX:
+        return []
+    return [finding("VALUE_IMPLAUSIBLE",
+                    f"{source}: a_w {a_w:.4g} m/s² > {AW_PLAUSIBLE_MAX:g} m/s² (about 1 g r.m.s.: no seated "
+                    "whole-body vibration reaches it): values in mm/s² or cm/s² read as m/s², or a peak "
+                    f"given as an r.m.s.? If so, {hint}",
+                    value=a_w, limit=AW_PLAUSIBLE_MAX, unit="m/s²", source=source,
+                    clause="ISO 2631-1 Annex B; product rule")]
 
 
 def rate_findings(fs: float, weighting: Any, source: str = "seat") -> list[Any]:

@@ -31,7 +31,8 @@ from typing import Any
 from compactor_ros.comfort.metrics import EU_VDV_ACTION, EU_VDV_LIMIT, K_HEALTH, T0_S
 from compactor_ros.errors import ConfigError
 
-__all__ = ["AXES", "AxisExposure", "DailyExposure", "Task", "daily_exposure", "time_to_reach"]
+__all__ = ["AXES", "AxisExposure", "DailyExposure", "Task", "daily_exposure", "given_findings",
+           "time_to_reach"]
 
 #: Axis names in the order of the k factors (ISO 2631-1 4.1: x fore-aft, y lateral, z vertical).
 AXES = ("x", "y", "z")
@@ -189,6 +190,27 @@ class DailyExposure:
 
 def _h(t_s: float) -> float | None:
     return t_s / 3600.0 if math.isfinite(t_s) else None
+
+
+def given_findings(task: Task, tau_s: float = 1.0) -> list[Any]:
+    """The checks a task of given values gets in place of a record's (docs/validity.md): VALUE_IMPLAUSIBLE
+    for an a_w beyond seated whole-body vibration, RECORD_TOO_SHORT for a VDV measured over fewer than
+    MIN_RECORD_TAUS running-r.m.s. windows of ``tau_s`` (scaled to the day by the fourth-power rule)."""
+    from compactor_ros.comfort.checks import MIN_RECORD_TAUS, level_findings
+    from compactor_ros.validity import finding
+
+    out: list[Any] = []
+    for ax, aw in sorted(task.a_w.items()):
+        out += level_findings(aw, source=f"{task.name}: given a_w{ax}", hint="give aw= in m/s², r.m.s.")
+    need = MIN_RECORD_TAUS * tau_s
+    if task.vdv and task.measured_s is not None and task.measured_s < need:
+        out.append(finding(
+            "RECORD_TOO_SHORT",
+            f"{task.name}: VDV measured over {task.measured_s:.4g} s < {need:g} s ({MIN_RECORD_TAUS:g} x tau "
+            f"= {tau_s:g} s), scaled to {task.hours:g} h by the fourth-power rule: no verdict",
+            value=task.measured_s, limit=need, unit="s", source=task.name,
+            clause="ISO 2631-1 6.3.3; product rule"))
+    return out
 
 
 def daily_exposure(tasks: Sequence[Task], *, eav: float, elv: float, vdv_eav: float = EU_VDV_ACTION,

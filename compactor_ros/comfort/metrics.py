@@ -31,7 +31,13 @@ from typing import Any
 
 import numpy as np
 
-from compactor_ros.comfort.checks import channel_findings, duration_findings, mean_findings, rate_findings
+from compactor_ros.comfort.checks import (
+    channel_findings,
+    duration_findings,
+    level_findings,
+    mean_findings,
+    rate_findings,
+)
 from compactor_ros.comfort.dsp import exp_smooth, next_fast_len_real
 from compactor_ros.comfort.psd import PsdResult, peak, peak_below, welch_runs
 from compactor_ros.comfort.settings import ComfortSettings, comfort_settings
@@ -413,6 +419,7 @@ def _finish(c: ComfortSettings, fs: float, w: Weighting, s: _Sums, psd: PsdResul
     found = list(findings)
     found += mean_findings(s.sum_a / s.n, c.gravity)
     found += duration_findings(T, c.running_tau_s, c.psd_segment_s, psd.averages, psd.df)
+    found += level_findings(a_w)
     if extra.get("excluded_samples"):
         found.append(finding("EXCLUDED_SAMPLES", str(extra["warning"]), value=extra["excluded_s"], unit="s",
                              source="seat"))

@@ -190,3 +190,22 @@ def test_an_invalid_input_withholds_the_days_eu_verdicts(tmp_path, capsys):
     assert d["eu_action_exceeded"] is None and d["a8"] > 0          # the number stays, the verdict goes
     assert main(["exposure", "--task", "c", "5h", str(p)]) == 0
     assert "not evaluated: SATURATED" in capsys.readouterr().out
+
+
+def test_given_values_get_the_checks_a_record_gets(capsys: pytest.CaptureFixture[str]) -> None:
+    """aw=50 (a peak, or cm/s²): VALUE_IMPLAUSIBLE, a warning (--strict: exit 5); a VDV measured over 5 s and
+    scaled to 8 h: RECORD_TOO_SHORT, the EU verdicts withheld; measured over 5 min: no finding."""
+    assert main(["exposure", "--task", "drive", "8h", "aw=50", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert [w["code"] for w in d["warnings"]] == ["VALUE_IMPLAUSIBLE"] and d["valid"] is True
+    assert d["a8"] == pytest.approx(50.0)  # the number is shown, flagged
+    assert main(["exposure", "--task", "drive", "8h", "aw=50", "--strict"]) == 5
+    capsys.readouterr()
+    assert main(["exposure", "--task", "drive", "8h", "aw=0.5", "vdv=8", "measured=5s", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert [w["code"] for w in d["warnings"]] == ["RECORD_TOO_SHORT"] and d["valid"] is False
+    assert d["eu_vdv_action_exceeded"] is None and "eu" in d["verdicts_withheld"]
+    assert main(["exposure", "--task", "drive", "8h", "aw=0.5", "vdv=8", "measured=5min", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["warnings"] == [] and d["eu_vdv_action_exceeded"] is True  # 8 (8 h / 5 min)^(1/4) = 25 > 9.1
+    assert d["vdv"] == pytest.approx(8.0 * (8 * 3600 / 300) ** 0.25)

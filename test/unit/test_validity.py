@@ -168,6 +168,25 @@ def test_checks_do_not_depend_on_the_blocks(cut: int) -> None:
     assert [(f.code, f.message) for f in c.findings()] == whole and len(whole) == 2
 
 
+def test_an_implausible_level_is_flagged_offline_and_streaming(tmp_path: Path) -> None:
+    """a_w scales linearly with the signal: scaled to 9 m/s² no finding, to 11 m/s² VALUE_IMPLAUSIBLE (the
+    10 m/s² bound), in evaluate() and in the streaming accumulator alike; a record in mm/s² with gravity
+    removed and no unit in its header (mean 0: no unit check can see it) is flagged, its a_w 1000x."""
+    a = _ride()
+    a0 = evaluate(a, FS).a_w
+    assert _codes(evaluate(a * 9.0 / a0, FS).findings) == []
+    assert _codes(evaluate(a * 11.0 / a0, FS).findings) == ["VALUE_IMPLAUSIBLE"]
+    acc = ComfortAccumulator(FS)
+    acc.add_block(a * 11.0 / a0)
+    res = acc.result()
+    assert _codes(res.findings) == ["VALUE_IMPLAUSIBLE"] and res.a_w == pytest.approx(11.0, rel=1e-3)
+    t = np.arange(a.size) / FS
+    rec = analyze_file(_write(tmp_path / "mm.csv", "t,seat", [t, a * 1e3]), cfg=load_config())
+    assert _codes(rec["warnings"]) == ["VALUE_IMPLAUSIBLE"]
+    assert rec["a_w"] == pytest.approx(1e3 * a0, rel=1e-6)
+    assert "mm/s" in rec["warnings"][0]["message"]
+
+
 # --- units through every route -----------------------------------------------------------------------
 @pytest.fixture()
 def ride_csvs(tmp_path: Path) -> dict[str, Path]:
