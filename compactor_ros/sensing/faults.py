@@ -283,9 +283,10 @@ class SensorMonitor:
     not a permanent one.
     """
 
-    def __init__(self, name: str, limits: MonitorLimits) -> None:
+    def __init__(self, name: str, limits: MonitorLimits, action: str = "controller passive") -> None:
         self.name = name
         self.limits = limits
+        self.action = action  # what the consumer does with a fault episode, for its log line
         self.intervals = FaultIntervals()
         self.episodes: list[FaultEpisode] = []
         self.n_samples = 0
@@ -475,8 +476,7 @@ class SensorMonitor:
         }[kind]
         at = f"{start_s:.6f}" if math.isfinite(start_s) else "start"
         return FaultEvent("fault", self.name, ep,
-                          f"{self.name}: sensor fault ({kind.value}: {what}) at t={at} s; "
-                          "controller passive, interval excluded from metrics")
+                          f"{self.name}: sensor fault ({kind.value}: {what}) at t={at} s; {self.action}")
 
     def _close(self, end_s: float, rx: float) -> FaultEvent:
         ep = self._current

@@ -166,9 +166,10 @@ class MetricsInputs:
 
         self.g = float(gravity)
         self.with_floor = names[1] is not None
+        excluded = "interval excluded from the metrics"
         self.monitors: tuple[SensorMonitor, ...] = (
-            (SensorMonitor(names[0], limits), SensorMonitor(str(names[1]), limits)) if self.with_floor
-            else (SensorMonitor(names[0], limits),))
+            (SensorMonitor(names[0], limits, excluded), SensorMonitor(str(names[1]), limits, excluded))
+            if self.with_floor else (SensorMonitor(names[0], limits, excluded),))
         self._pairer: Any = None
         if rate_hz is not None:
             self._pairer = (PairedResampler(rate_hz, limits.stale_after_s) if self.with_floor

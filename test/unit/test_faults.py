@@ -315,7 +315,11 @@ def test_metrics_inputs_lock_step_pairs_by_stamp_and_flags_the_episode():
     assert out[k][2] == pytest.approx(0.5 * math.cos(k * 0.02))
     bad = ~valid
     assert bad[200:205 + LIM.recover_after_n - 1].all() and bad.sum() == 5 + LIM.recover_after_n - 1
-    assert [e.what for e in mi.pop_events()] == ["fault", "recovered"] and mi.pop_events() == []
+    events = mi.pop_events()
+    assert [e.what for e in events] == ["fault", "recovered"] and mi.pop_events() == []
+    # the metrics node's log line says what the metrics do with it, not what a controller would
+    msg = events[0].message
+    assert msg.endswith("interval excluded from the metrics") and "controller" not in msg
     s = mi.summary()
     assert s["excluded_samples"] == bad.sum() and s["valid_samples"] == valid.sum()
     assert s["unpaired_samples"] == 1 and len(s["excluded_intervals"]) == 1
