@@ -70,6 +70,7 @@ CLIP_MIN_RUNS = 2
 CLIP_LONG_RUN = 5
 #: Entering steps kept per rail (more runs at one exact value than this: saturated whatever their steps).
 _MAX_RUNS_KEPT = 100_000
+_ALL_VERDICTS = ("validity", "comfort", "health", "eu")
 #: A weighted r.m.s. above this is no seated whole-body vibration [m/s²]: about 1 g r.m.s., whose peaks
 #: lift the body off the seat, and beyond ISO 2631-1 Annex B's guidance (its caution zone ends near
 #: 6 m/s² for 10 min); mm/s² or cm/s² read as m/s², or a peak given as an r.m.s., land here.
@@ -162,21 +163,80 @@ def duration_findings(duration_s: float, tau_s: float, psd_segment_s: float, psd
     return out
 
 
-def mean_findings(mean: float, g: float, source: str = "seat") -> list[Any]:
-    """The mean of a record said to be in m/s² with gravity removed: ≈ 1 → ACC_UNIT (invalid: a record in
-    g); |mean| > g/2 → GRAVITY_MEAN (gravity still included?)."""
-    if abs(mean - 1.0) <= G_UNIT_TOL:
-        return [finding("ACC_UNIT",
-                        f"{source}: mean {mean:.4g} m/s² with gravity removed: no vehicle seat averages ~1 "
-                        "m/s² (that is a record in g with gravity included); convert to m/s² and remove "
-                        "gravity",
-                        value=mean, unit="m/s²", source=source)]
-    if abs(mean) > 0.5 * g:
-        return [finding("GRAVITY_MEAN",
-                        f"{source}: mean {mean:.4g} m/s² (> g/2 = {0.5 * g:.4g}) after gravity handling: is "
-                        "gravity still included? a_rms keeps the mean; a_w (high-pass) does not",
-                        value=mean, limit=0.5 * g, unit="m/s²", source=source)]
-    return []
+#: Share of a_w or of VDV that the start transient of the record's mean may be before GRAVITY_MEAN warns,
+#: and before it withholds the verdicts (the weighting starts at rest: a DC level is a step into it).
+MEAN_TRANSIENT_WARN = 0.01
+MEAN_TRANSIENT_INVALID = 0.05
+#: Length of the unit-step response whose energy is the transient of a DC level [s]: the slowest corner of
+#: any weighting (W_f's 0.08 Hz) has decayed by e^-30 long before.
+_STEP_S = 60.0
+
+
+@functools.lru_cache(maxsize=64)
+def step_energies(w: Any, fs: float) -> tuple[float, float]:
+    """(∫ s² dt [s], ∫ s⁴ dt [s]) of the weighting's response s to a unit step from rest at ``fs``: a DC
+    level m adds m²·∫s² to the weighted record's ∫a_w² dt and m⁴·∫s⁴ to VDV⁴."""
+    from compactor_ros.comfort.metrics import weight_signal
+
+    s = weight_signal(np.ones(round(_STEP_S * fs)), fs, w)
+    return float(np.sum(s * s) / fs), float(np.sum(s**4) / fs)
+
+
+def mean_transient(mean: float, a_w: float, vdv: float, duration_s: float, w: Any, fs: float
+                   ) -> tuple[float, float]:
+    """The shares of ``a_w`` and ``vdv`` that the start transient m·s of a DC level m = ``mean`` accounts for
+    (1.0 = all of it), estimated: a_w² = a_true² + m²∫s²/T and VDV⁴ = VDV_true⁴ + m⁴∫s⁴ + 6 m² a_true² ∫s²
+    (the odd cross terms neglected: they vanish for a signal uncorrelated with the transient)."""
+    e2, e4 = step_energies(w, float(fs))
+    t2 = mean * mean * e2 / duration_s
+    t4 = mean**4 * e4 + 6.0 * mean * mean * max(a_w * a_w - t2, 0.0) * e2
+    share_a = 1.0 - math.sqrt(max(1.0 - t2 / a_w**2, 0.0)) if a_w > 0 else (1.0 if t2 > 0 else 0.0)
+    share_v = 1.0 - max(1.0 - t4 / vdv**4, 0.0) ** 0.25 if vdv > 0 else (1.0 if t4 > 0 else 0.0)
+    return share_a, share_v
+
+
+def _pct(share: float) -> str:
+    if share >= 0.99:
+        return "nearly all"
+    return f"{100 * share:.0f} %" if share >= 0.1 else f"{100 * share:.1f} %"
+
+
+def mean_findings(mean: float, g: float, source: str = "seat", *, a_w: float = math.nan,
+                  vdv: float = math.nan, duration_s: float = math.nan, weighting: Any = None,
+                  fs: float = math.nan) -> list[Any]:
+    """The mean of a record said to be in m/s² with gravity removed: ≈ 1, or ≈ 1 − g (g subtracted from a
+    record in g) → ACC_UNIT (invalid); a mean whose start transient is more than 1 % of a_w or VDV →
+    GRAVITY_MEAN (invalid above 5 %; without a_w, vdv, weighting: |mean| > g/2)."""
+    for unit_mean, how in ((1.0, "that is a record in g with gravity included"),
+                           (1.0 - g, f"that is a record in g with gravity included, from which g = {g:.4g} "
+                                     "m/s² was subtracted: an IMU publishing g, not m/s²")):
+        if abs(mean - unit_mean) <= G_UNIT_TOL:
+            return [finding("ACC_UNIT",
+                            f"{source}: mean {mean:.4g} m/s² with gravity removed: no vehicle seat averages "
+                            f"{unit_mean:.3g} m/s² ({how}); convert to m/s² (REP-103) and remove gravity",
+                            value=mean, unit="m/s²", source=source)]
+    big = abs(mean) > 0.5 * g
+    why = ("gravity still included, or removed twice (an IMU that already removed it, against REP-145)?"
+           if big else "a tilted or offset sensor?")
+    if weighting is None or not (math.isfinite(a_w) and duration_s > 0 and fs > 0):
+        if not big:
+            return []
+        return [finding("GRAVITY_MEAN", f"{source}: mean {mean:.4g} m/s² (> g/2 = {0.5 * g:.4g}) after "
+                        f"gravity handling: {why}", value=mean, limit=0.5 * g, unit="m/s²", source=source)]
+    share_a, share_v = mean_transient(mean, a_w, vdv, duration_s, weighting, fs)
+    share = max(share_a, share_v)
+    if share <= MEAN_TRANSIENT_WARN:
+        return []
+    bad = share > MEAN_TRANSIENT_INVALID
+    return [finding("GRAVITY_MEAN",
+                    f"{source}: mean {mean:.4g} m/s² after gravity handling ({why}): the weighting starts at "
+                    f"rest, so the offset is a step into it whose transient makes up about "
+                    f"{_pct(share_a)} of a_w and {_pct(share_v)} of VDV"
+                    + ("; no verdict (remove the offset)" if bad else ""),
+                    severity="invalid" if bad else "warning",
+                    invalidates=_ALL_VERDICTS if bad else (),
+                    value=share, limit=MEAN_TRANSIENT_INVALID if bad else MEAN_TRANSIENT_WARN, unit="",
+                    source=source, mean=mean)]
 
 
 class _Rail:

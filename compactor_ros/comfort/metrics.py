@@ -417,7 +417,7 @@ def _finish(c: ComfortSettings, fs: float, w: Weighting, s: _Sums, psd: PsdResul
         floor_vdv = (floor.sum_aw4 * dt) ** 0.25
     hours = c.check_exposure_hours(c.exposure_hours if exposure_hours is None else exposure_hours)
     found = list(findings)
-    found += mean_findings(s.sum_a / s.n, c.gravity)
+    found += mean_findings(s.sum_a / s.n, c.gravity, a_w=a_w, vdv=vdv, duration_s=T, weighting=w, fs=fs)
     found += duration_findings(T, c.running_tau_s, c.psd_segment_s, psd.averages, psd.df)
     found += level_findings(a_w)
     if extra.get("excluded_samples"):

@@ -69,6 +69,7 @@ def live(tmp_path_factory) -> dict:
     reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     pubs = {"be": node.create_publisher(Imu, "/be_seat/imu", qos_profile_sensor_data),
             "rel": node.create_publisher(Imu, "/rel_seat/imu", reliable),
+            "g": node.create_publisher(Imu, "/g_seat/imu", qos_profile_sensor_data),  # a driver in g
             "ctl_seat": node.create_publisher(Imu, "/ctl/seat_imu", reliable),
             "ctl_floor": node.create_publisher(Imu, "/ctl/floor_imu", reliable)}
     cmds: list[int] = []
@@ -92,6 +93,9 @@ def live(tmp_path_factory) -> dict:
         "metrics_rel": NodeProc("metrics", ["--ros-args", "-r", "__node:=metrics_rel", "-r",
                                             "/seat/imu:=/rel_seat/imu", "-p",
                                             f"summary_path:={d / 'rel.json'}"], d, "metrics_rel"),
+        "metrics_g": NodeProc("metrics", ["--ros-args", "-r", "__node:=metrics_g", "-r",
+                                          "/seat/imu:=/g_seat/imu", "-p", f"summary_path:={d / 'g.json'}"],
+                              d, "metrics_g"),
         "controller": NodeProc("controller", [
             "--ros-args", "-p", "use_sim_time:=false", "-p", "deflection_source:=estimate",
             "-p", "overrides:=[run.seat=sac+nss]", "-p", "sensor_qos:=reliable",
@@ -118,6 +122,7 @@ def live(tmp_path_factory) -> dict:
             z = AMP * math.sin(2 * math.pi * F_HZ * tau) + G
             pubs["be"].publish(_imu(t_ns, z, "seat"))
             pubs["rel"].publish(_imu(t_ns, z, "seat"))
+            pubs["g"].publish(_imu(t_ns, z / G, "seat"))
             # the controller's pair: the floor first (it is held until the seat sample at that stamp)
             pubs["ctl_floor"].publish(_imu(t_ns, G + 0.3 * math.sin(2 * math.pi * 7.0 * tau), "cab_floor"))
             pubs["ctl_seat"].publish(_imu(t_ns, z, "seat"))
@@ -135,6 +140,7 @@ def live(tmp_path_factory) -> dict:
         t_stop = time.monotonic()
         procs["metrics_be"].signal(signal.SIGINT)
         procs["metrics_rel"].signal(signal.SIGTERM)
+        procs["metrics_g"].signal(signal.SIGINT)
         procs["controller"].signal(signal.SIGINT)
         out["codes"] = {k: p.wait(30.0) for k, p in procs.items()}
         out["stop_s"] = time.monotonic() - t_stop
@@ -173,6 +179,18 @@ def test_metrics_live_seat_imu_alone_summary_on_signal(live, which: str) -> None
     mine = [kv for hw, kv in live["running"] if hw == f"/{which}_seat/imu"]
     assert len(mine) >= DURATION_S - 2
     assert float(mine[-1]["a_w [m/s^2]"]) == pytest.approx(truth, rel=0.05)
+
+
+def test_an_imu_publishing_g_gets_no_verdict(live) -> None:
+    """The same signal published in g (against REP-103): the node subtracts g [m/s²] as REP-145 says, the mean
+    left is 1 - g; it says so within the first second and its summary withholds every verdict (ACC_UNIT)."""
+    err = live["stderr"]["metrics_g"]
+    assert live["codes"]["metrics_g"] == 0 and "Traceback" not in err, err
+    early = [ln for ln in err.splitlines() if "ACC_UNIT" in ln and "the first 0.5 s" in ln]
+    assert early and "publishing g" in early[0], err
+    s = json.loads((live["dir"] / "g.json").read_text())
+    assert "ACC_UNIT" in {w["code"] for w in s["warnings"]} and s["valid"] is False
+    assert s["comfort"].startswith("not evaluated") and s["health_zone"].startswith("not evaluated")
 
 
 def test_metrics_summary_on_request(live) -> None:

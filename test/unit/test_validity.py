@@ -154,7 +154,36 @@ def test_a_dead_floor_voids_seat_only() -> None:
 def test_mean_checks_of_the_api() -> None:
     a = _ride()
     assert _codes(evaluate(a + 1.0, FS).findings) == ["ACC_UNIT"]
+    assert _codes(evaluate(a + 1.0 - G, FS).findings) == ["ACC_UNIT"]  # g units, then g [m/s²] subtracted
     assert _codes(evaluate(a + G, FS).findings) == ["GRAVITY_MEAN"]
+
+
+def test_a_mean_left_in_is_judged_by_what_its_transient_does() -> None:
+    """The truth is the same signal without the offset: how much the offset's start transient changed a_w
+    and VDV. Under 1 % of both: no finding; gravity left in (+g) or removed twice (-g): invalid, the verdicts
+    withheld, the same in the streaming accumulator; the estimated share of a_w is within 25 % of the true
+    one."""
+    from compactor_ros.comfort.checks import mean_transient
+    from compactor_ros.comfort.weightings import weighting as wt
+
+    a = _ride()
+    r0 = evaluate(a, FS)
+    for m in (0.2, 0.5, -0.5):
+        r = evaluate(a + m, FS)
+        assert abs(r.vdv / r0.vdv - 1) < 0.01 and abs(r.a_w / r0.a_w - 1) < 0.01
+        assert r.findings == []
+    for m in (G, -G, 3.0):
+        r = evaluate(a + m, FS)
+        true_share = 1 - r0.a_w / r.a_w
+        est, _ = mean_transient(m, r.a_w, r.vdv, a.size / FS, wt("Wk"), FS)
+        assert est == pytest.approx(true_share, rel=0.25), (m, est, true_share)
+        assert _codes(r.findings) == ["GRAVITY_MEAN"] and r.findings[0].severity == "invalid", m
+        d = r.to_dict()
+        assert d["comfort"].startswith("not evaluated: GRAVITY_MEAN") and d["valid"] is False
+    acc = ComfortAccumulator(FS)
+    acc.add_block(a + G)
+    assert [(f.code, f.message) for f in acc.result().findings] == [
+        (f.code, f.message) for f in evaluate(a + G, FS).findings]
 
 
 @pytest.mark.parametrize("cut", [1, 7, 2048, 5000])
