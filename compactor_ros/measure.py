@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from compactor_ros.errors import BagError, ConfigError
-from compactor_ros.validity import Finding, finding, gate, merge
+from compactor_ros.validity import Finding, ValidityError, finding, gate, merge
 
 __all__ = [
     "AXES",
@@ -159,6 +159,15 @@ def _grid(seat: Any, floor: Any, name: str, floor_name: str | None, skip: float,
         notes.append(f"seat {' and '.join(missing)} zero in every sample: not measured (vertical only)")
     sig = {a: u.channels[f"a{a}"][n0:] for a in axes}
     sig["z"] = u.channels["az"][n0:] - sub   # REP-145: z includes +g
+    for a in axes:  # ISO 2631-1 4.1 (basicentric axes): gravity acts along z alone
+        m = float(np.mean(sig[a]))
+        if abs(m) > 0.5 * g:
+            raise ValidityError(
+                "AXIS_ORIENTATION",
+                f"{name}: mean of the {a} axis {m:.4g} m/s² (> g/2): gravity lies along {a}, so the sensor's "
+                f"vertical is its {a} axis, not z (ISO 2631-1 4.1: z vertical through the seat); its z "
+                f"(mean {float(np.mean(u.channels['az'][n0:])):.3g} m/s²) would be read as the vertical. "
+                "Re-orient the record into the seat's axes (or, for a CSV, choose the vertical column)")
     fl = None
     if floor is not None:
         t_seat = seat.stamp0_ns * 1e-9 + np.arange(u.n) / u.fs_hz
@@ -427,7 +436,11 @@ def evaluate_measurement(m: Measurement, cfg: Any = None, *, exposure_hours: flo
                 continue
             w_name = settings.weighting if a == "z" else HORIZONTAL_WEIGHTING
             fl = None if m.floor is None else m.floor.get(a)
-            axes[a] = _axis_result(m.seat[a], m.fs_hz, fl, settings, w_name, K_HEALTH[i], K_COMFORT[i],
+            sig = m.seat[a]
+            if a != "z":  # a tilt's g·sin(tilt) removed as the mean, as for a_v (comfort/metrics.py)
+                sig = sig - float(np.mean(sig))
+                fl = None if fl is None else fl - float(np.mean(fl))
+            axes[a] = _axis_result(sig, m.fs_hz, fl, settings, w_name, K_HEALTH[i], K_COMFORT[i],
                                    exposure_hours)
         dom = max(axes, key=lambda a: axes[a]["k_health"] * axes[a]["a_w"])
         d["dominant_axis"] = dom

@@ -79,6 +79,8 @@ CODES: dict[str, CodeInfo] = {
     "ACC_UNIT": CodeInfo("invalid", _ALL_EXPOSURE, "acceleration unit contradicts the values (g vs m/s²)"),
     "GRAVITY_MEAN": CodeInfo("warning", (), "mean acceleration far from 0 after gravity handling"),
     "GRAVITY_STATE": CodeInfo("invalid", _ALL_EXPOSURE, "gravity said included/removed against the values"),
+    "AXIS_ORIENTATION": CodeInfo("invalid", _ALL_EXPOSURE, "gravity on a horizontal axis: the sensor's "
+                                 "vertical is not its z"),
     "GAPS": CodeInfo("warning", (), "gaps in the time stamps, bridged by interpolation"),
     "JITTER": CodeInfo("warning", (), "irregular sample intervals, resampled"),
     "STAMP_ORDER": CodeInfo("warning", (), "out-of-order or duplicate time stamps"),

@@ -217,7 +217,7 @@ def mean_findings(mean: float, g: float, source: str = "seat", *, a_w: float = m
                             value=mean, unit="m/s²", source=source)]
     big = abs(mean) > 0.5 * g
     why = ("gravity still included, or removed twice (an IMU that already removed it, against REP-145)?"
-           if big else "a tilted or offset sensor?")
+           if big else "an offset sensor?")
     if weighting is None or not (math.isfinite(a_w) and duration_s > 0 and fs > 0):
         if not big:
             return []

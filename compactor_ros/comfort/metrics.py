@@ -561,7 +561,9 @@ def _horizontal(x: Any, y: Any, fs: float, mask: np.ndarray | None, sel: np.ndar
             axis = name[-1]
             raw = _masked_signal(ch, f"{axis} acceleration", sel.size, mask)
             found += channel_findings(raw[sel], fs, axis, invalidates=("comfort", "health", "eu"))
-            h = weight_signal(raw, fs, wd)[sel]
+            # a tilted seat puts g·sin(tilt) on x or y: a constant W_d removes in the steady state but whose
+            # step into the filter (started at rest) would stay in a_w and VDV; removed here as the mean
+            h = weight_signal(raw - float(np.mean(raw[sel])), fs, wd)[sel]
             out[name] = float(np.sqrt(np.mean(h * h)))
     return out, found
 

@@ -370,3 +370,15 @@ def test_three_axes_and_units_of_a_bag_by_another_writer(tmp_path: Path) -> None
         analyze_file(g_bag, cfg=load_config())
     rec_g = analyze_file(g_bag, units="g", cfg=load_config())
     assert rec_g["a_w"] == pytest.approx(rec["a_w"], rel=1e-9) and rec_g["warnings"] == []
+    # the same sensor mounted on its side (its x vertical: gravity on x, z mean 0): refused, not read as a
+    # driver that removed gravity with the fore-aft channel as the vertical
+    side = _rosbags_bag(tmp_path / "side", {"x": a + G, "y": seat["y"], "z": seat["x"] - G}, 0.8 * a)
+    with pytest.raises(ValidityError, match=r"AXIS_ORIENTATION") as e:
+        analyze_file(side, cfg=load_config())
+    assert "vertical is its x axis" in str(e.value)
+    # a 10° slope: g sin 10° on x is out of W_d's band; the x numbers and a_v are those without it
+    tilt = _rosbags_bag(tmp_path / "tilt", {**seat, "x": seat["x"] + G * np.sin(np.radians(10.0))}, 0.8 * a)
+    rec_t = analyze_file(tilt, cfg=load_config())
+    assert rec_t["warnings"] == [] and rec_t["a_v_health"] == pytest.approx(rec["a_v_health"], rel=1e-9)
+    for key in ("a_w", "vdv", "mtvv"):
+        assert rec_t["axes"]["x"][key] == pytest.approx(rec["axes"]["x"][key], rel=1e-9), key
