@@ -54,6 +54,9 @@ EVALUATION_KEYS = ("gravity", "comfort")
 #: Gaps bridged by interpolation: invalid when they cover more than this fraction of the record, or when
 #: one is longer than one running-r.m.s. window τ (a straight line replaces a second of vibration).
 GAP_INVALID_FRACTION = 0.05
+#: Out-of-order or repeated stamps on more than this share of the messages: the stamps do not give the
+#: samples' times (a clock coarser than the sample interval, two publishers on one topic), no verdict.
+STAMP_INVALID_FRACTION = 0.01
 #: Sample-interval jitter (standard deviation) above this fraction of the median interval is reported: the
 #: resampling interpolates between irregular stamps, and timing error becomes amplitude error at high f.
 JITTER_WARN_FRACTION = 0.05
@@ -130,9 +133,21 @@ def timing_findings(u: Any, name: str, *, tau_s: float = 1.0, out_of_order: int 
             value=100 * u.jitter_std_s / u.median_dt_s, limit=100 * JITTER_WARN_FRACTION, unit="%",
             source=name))
     if out_of_order or duplicates:
+        share = (out_of_order + duplicates) / max(u.n + duplicates, 1)
+        bad = share > STAMP_INVALID_FRACTION
+        why = ""
+        if bad and duplicates:
+            per = (u.n + duplicates) / u.n
+            why = (f"; {100 * share:.3g} % of the messages: {per:.3g} messages per distinct stamp, so the "
+                   f"record was evaluated at {u.fs_hz:.4g} Hz from one message in {per:.3g} (a stamp clock "
+                   "coarser than the sample interval, or two publishers on one topic?): no verdict")
+        elif bad:
+            why = f"; {100 * share:.3g} % of the messages: no verdict"
         out.append(finding("STAMP_ORDER", f"{name}: {out_of_order} out-of-order stamp(s) (sorted), "
-                           f"{duplicates} duplicate(s) (first kept)", value=float(out_of_order + duplicates),
-                           source=name))
+                           f"{duplicates} duplicate(s) (first kept){why}", value=100 * share,
+                           limit=100 * STAMP_INVALID_FRACTION, unit="%", source=name,
+                           severity="invalid" if bad else "warning",
+                           invalidates=_ALL_EXPOSURE if bad else ()))
     return out
 
 

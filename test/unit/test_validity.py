@@ -325,9 +325,11 @@ def test_a_bag_of_the_project_is_warning_free(tmp_path: Path) -> None:
     assert rec["warnings"] == [] and rec["valid"] is True, rec["warnings"]
 
 
-def _rosbags_bag(path: Path, seat: dict[str, np.ndarray], floor: np.ndarray, scale: float = 1.0) -> Path:
+def _rosbags_bag(path: Path, seat: dict[str, np.ndarray], floor: np.ndarray, scale: float = 1.0,
+                 stamp_step: int = 1) -> Path:
     """A bag written by another library (rosbags): seat and floor IMUs at FS, gravity on z (REP-145),
-    every acceleration multiplied by ``scale`` (1/G: a driver that publishes g)."""
+    every acceleration multiplied by ``scale`` (1/G: a driver that publishes g), the header stamps on a
+    clock of ``stamp_step`` sample intervals (1: every sample its own stamp)."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from test.unit.test_bag_reader import IMU, TS
@@ -351,8 +353,9 @@ def _rosbags_bag(path: Path, seat: dict[str, np.ndarray], floor: np.ndarray, sca
         cs = w.add_connection("/seat/imu", IMU, typestore=TS)
         cf = w.add_connection("/cab_floor/imu", IMU, typestore=TS)
         for i, n in enumerate(ns.tolist()):
-            w.write(cs, n, msg(n, "seat", seat["x"][i], seat["y"][i], seat["z"][i] + G))
-            w.write(cf, n, msg(n, "cab_floor", 0.0, 0.0, floor[i] + G))
+            st = int(ns[i - i % stamp_step])
+            w.write(cs, n, msg(st, "seat", seat["x"][i], seat["y"][i], seat["z"][i] + G))
+            w.write(cf, n, msg(st, "cab_floor", 0.0, 0.0, floor[i] + G))
     return path
 
 
@@ -382,3 +385,16 @@ def test_three_axes_and_units_of_a_bag_by_another_writer(tmp_path: Path) -> None
     assert rec_t["warnings"] == [] and rec_t["a_v_health"] == pytest.approx(rec["a_v_health"], rel=1e-9)
     for key in ("a_w", "vdv", "mtvv"):
         assert rec_t["axes"]["x"][key] == pytest.approx(rec["axes"]["x"][key], rel=1e-9), key
+
+
+def test_stamps_coarser_than_the_samples_give_no_verdict(tmp_path: Path) -> None:
+    """A 1 kHz IMU stamped on a 10 ms clock: nine messages in ten repeat a stamp; keeping the first of each
+    would evaluate the record at 100 Hz from a tenth of it. STAMP_ORDER, invalid, naming the 10 per stamp."""
+    a = _ride(20.0)
+    seat = {"x": np.zeros(a.size), "y": np.zeros(a.size), "z": a}
+    rec = analyze_file(_rosbags_bag(tmp_path / "q", seat, 0.8 * a, stamp_step=10), cfg=load_config())
+    st = [w for w in rec["warnings"] if w["code"] == "STAMP_ORDER"]
+    assert len(st) == 1 and st[0]["severity"] == "invalid" and rec["valid"] is False
+    assert st[0]["value"] == pytest.approx(90.0, abs=0.1)
+    assert "10 messages per distinct stamp" in st[0]["message"]
+    assert str(rec["comfort"]).startswith("not evaluated")
