@@ -305,17 +305,24 @@ class MetricsNode(cv.ImuCallbacks, ManagedNode):
         self.get_logger().info(f"live: {self.seat_topic} resampled at {rate:g} Hz ({how}); "
                                + (f"floor IMU {self.floor_topic}" if with_floor else
                                   f"no floor IMU on {self.floor_topic}: seat only, SEAT not evaluated"))
-        self._warn_mean([z for s, _t, z, _rx in self._probe if s == 0])
+        self._warn_inputs(seat, [z for s, _t, z, _rx in self._probe if s == 0])
         probe, self._probe = self._probe, []
         for s, t, zz, rx in probe:
             out = self.inputs.seat(t / 1e9, zz, rx) if s == 0 else self.inputs.floor(t / 1e9, zz, rx)
             self._wall_samples(out)
 
-    def _warn_mean(self, seat_z: list[float]) -> None:
-        """A live IMU in g, or one that removed gravity (against REP-145), said at once from the first
-        samples, not only in the final summary (which withholds the verdicts: ACC_UNIT, GRAVITY_MEAN)."""
+    def _warn_inputs(self, seat_ns: list[int], seat_z: list[float]) -> None:
+        """What the first samples of a live IMU already show, said at once rather than only in the final
+        summary: stamps on a clock coarser than the samples (each repeat is a sensor fault, its samples
+        excluded), values in g or with gravity removed against REP-145 (ACC_UNIT, GRAVITY_MEAN)."""
         from compactor_ros.comfort.checks import mean_findings
 
+        repeats = sum(1 for a, b in itertools.pairwise(seat_ns) if b <= a)
+        if repeats > 0.01 * len(seat_ns):
+            self.get_logger().warning(
+                f"{self.seat_topic}: {repeats} of the first {len(seat_ns)} stamps repeat or go back: a stamp "
+                "clock coarser than the sample interval (or two publishers on the topic)? Every such sample "
+                "is a sensor fault and excluded, and the rate is read from the distinct stamps only")
         finite = [z for z in seat_z if math.isfinite(z)]
         for f in mean_findings(statistics.fmean(finite) - self.g, self.g, self.seat_topic) if finite else ():
             self.get_logger().warning(f"{f.code}: {f.message} (the first {LIVE_PROBE_S:g} s; the summary "

@@ -70,6 +70,7 @@ def live(tmp_path_factory) -> dict:
     pubs = {"be": node.create_publisher(Imu, "/be_seat/imu", qos_profile_sensor_data),
             "rel": node.create_publisher(Imu, "/rel_seat/imu", reliable),
             "g": node.create_publisher(Imu, "/g_seat/imu", qos_profile_sensor_data),  # a driver in g
+            "q": node.create_publisher(Imu, "/q_seat/imu", qos_profile_sensor_data),  # a 10 ms stamp clock
             "ctl_seat": node.create_publisher(Imu, "/ctl/seat_imu", reliable),
             "ctl_floor": node.create_publisher(Imu, "/ctl/floor_imu", reliable)}
     cmds: list[int] = []
@@ -96,6 +97,9 @@ def live(tmp_path_factory) -> dict:
         "metrics_g": NodeProc("metrics", ["--ros-args", "-r", "__node:=metrics_g", "-r",
                                           "/seat/imu:=/g_seat/imu", "-p", f"summary_path:={d / 'g.json'}"],
                               d, "metrics_g"),
+        "metrics_q": NodeProc("metrics", ["--ros-args", "-r", "__node:=metrics_q", "-r",
+                                          "/seat/imu:=/q_seat/imu", "-p", f"summary_path:={d / 'q.json'}"],
+                              d, "metrics_q"),
         "controller": NodeProc("controller", [
             "--ros-args", "-p", "use_sim_time:=false", "-p", "deflection_source:=estimate",
             "-p", "overrides:=[run.seat=sac+nss]", "-p", "sensor_qos:=reliable",
@@ -123,6 +127,7 @@ def live(tmp_path_factory) -> dict:
             pubs["be"].publish(_imu(t_ns, z, "seat"))
             pubs["rel"].publish(_imu(t_ns, z, "seat"))
             pubs["g"].publish(_imu(t_ns, z / G, "seat"))
+            pubs["q"].publish(_imu(t0_wall + (t_ns - t0_wall) // 10_000_000 * 10_000_000, z, "seat"))
             # the controller's pair: the floor first (it is held until the seat sample at that stamp)
             pubs["ctl_floor"].publish(_imu(t_ns, G + 0.3 * math.sin(2 * math.pi * 7.0 * tau), "cab_floor"))
             pubs["ctl_seat"].publish(_imu(t_ns, z, "seat"))
@@ -141,6 +146,7 @@ def live(tmp_path_factory) -> dict:
         procs["metrics_be"].signal(signal.SIGINT)
         procs["metrics_rel"].signal(signal.SIGTERM)
         procs["metrics_g"].signal(signal.SIGINT)
+        procs["metrics_q"].signal(signal.SIGINT)
         procs["controller"].signal(signal.SIGINT)
         out["codes"] = {k: p.wait(30.0) for k, p in procs.items()}
         out["stop_s"] = time.monotonic() - t_stop
@@ -191,6 +197,21 @@ def test_an_imu_publishing_g_gets_no_verdict(live) -> None:
     s = json.loads((live["dir"] / "g.json").read_text())
     assert "ACC_UNIT" in {w["code"] for w in s["warnings"]} and s["valid"] is False
     assert s["comfort"].startswith("not evaluated") and s["health_zone"].startswith("not evaluated")
+
+
+def test_stamps_on_a_coarser_clock_are_said_at_once(live) -> None:
+    """A 500 Hz IMU stamped on a 10 ms clock: four stamps in five repeat. The node says so from its first
+    0.5 s (every repeat is a sensor fault and excluded), and gives no verdict from what is left."""
+    err = live["stderr"]["metrics_q"]
+    assert "Traceback" not in err, err
+    early = [ln for ln in err.splitlines() if "stamps repeat or go back" in ln]
+    assert early and "coarser than the sample interval" in early[0], err
+    path = live["dir"] / "q.json"
+    if path.exists():  # what is left may be a summary without a verdict, or none at all
+        s = json.loads(path.read_text())
+        assert s["valid"] is False and str(s["comfort"]).startswith("not evaluated"), s
+    else:
+        assert "nothing can be evaluated" in err or "no summary" in err, err
 
 
 def test_metrics_summary_on_request(live) -> None:
