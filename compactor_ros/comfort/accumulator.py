@@ -127,6 +127,7 @@ class ComfortAccumulator:
         self._check_floor = ChannelChecker(self.fs, "floor", ("seat",)) if with_floor else None
         self._sum_a = 0.0
         self._sum_a2 = 0.0
+        self._sum_f = 0.0           # the floor's plain sum: its mean for the offset check (GRAVITY_MEAN)
         self._last_a = 0.0          # last valid inputs: fed to the filter over an excluded stretch
         self._last_f = 0.0
         self._in_gap = False
@@ -179,6 +180,7 @@ class ComfortAccumulator:
             self._flush()
         if self._floor is not None:
             self._last_f = f
+            self._sum_f += f
             self._pending_floor.append(f)
             self._floor.add(f)
         return self._seat.add(a)
@@ -244,7 +246,7 @@ class ComfortAccumulator:
         fl = None
         if self._floor is not None:
             f = self._floor
-            fl = _Sums(f.n, 0.0, 0.0, f.sum2, f.sum4, f.max_abs, 0.0, 0.0)
+            fl = _Sums(f.n, self._sum_f, 0.0, f.sum2, f.sum4, f.max_abs, 0.0, 0.0)
         found = list(self._rate) + self._check.findings()
         if self._check_floor is not None:
             found += self._check_floor.findings()

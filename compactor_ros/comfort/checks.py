@@ -203,10 +203,11 @@ def _pct(share: float) -> str:
 
 def mean_findings(mean: float, g: float, source: str = "seat", *, a_w: float = math.nan,
                   vdv: float = math.nan, duration_s: float = math.nan, weighting: Any = None,
-                  fs: float = math.nan) -> list[Any]:
+                  fs: float = math.nan, invalidates: tuple[str, ...] | None = None) -> list[Any]:
     """The mean of a record said to be in m/s² with gravity removed: ≈ 1, or ≈ 1 − g (g subtracted from a
     record in g) → ACC_UNIT (invalid); a mean whose start transient is more than 1 % of a_w or VDV →
-    GRAVITY_MEAN (invalid above 5 %; without a_w, vdv, weighting: |mean| > g/2)."""
+    GRAVITY_MEAN (invalid above 5 %; without a_w, vdv, weighting: |mean| > g/2). ``invalidates``: the
+    verdicts an invalid finding withholds (default every one; the floor channel's: SEAT)."""
     for unit_mean, how in ((1.0, "that is a record in g with gravity included"),
                            (1.0 - g, f"that is a record in g with gravity included, from which g = {g:.4g} "
                                      "m/s² was subtracted: an IMU publishing g, not m/s²")):
@@ -214,7 +215,7 @@ def mean_findings(mean: float, g: float, source: str = "seat", *, a_w: float = m
             return [finding("ACC_UNIT",
                             f"{source}: mean {mean:.4g} m/s² with gravity removed: no vehicle seat averages "
                             f"{unit_mean:.3g} m/s² ({how}); convert to m/s² (REP-103) and remove gravity",
-                            value=mean, unit="m/s²", source=source)]
+                            value=mean, unit="m/s²", source=source, invalidates=invalidates)]
     big = abs(mean) > 0.5 * g
     why = ("gravity still included, or removed twice (an IMU that already removed it, against REP-145)?"
            if big else "an offset sensor?")
@@ -234,7 +235,7 @@ def mean_findings(mean: float, g: float, source: str = "seat", *, a_w: float = m
                     f"{_pct(share_a)} of a_w and {_pct(share_v)} of VDV"
                     + ("; no verdict (remove the offset)" if bad else ""),
                     severity="invalid" if bad else "warning",
-                    invalidates=_ALL_VERDICTS if bad else (),
+                    invalidates=(_ALL_VERDICTS if invalidates is None else invalidates) if bad else (),
                     value=share, limit=MEAN_TRANSIENT_INVALID if bad else MEAN_TRANSIENT_WARN, unit="",
                     source=source, mean=mean)]
 

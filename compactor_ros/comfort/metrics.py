@@ -418,6 +418,9 @@ def _finish(c: ComfortSettings, fs: float, w: Weighting, s: _Sums, psd: PsdResul
     hours = c.check_exposure_hours(c.exposure_hours if exposure_hours is None else exposure_hours)
     found = list(findings)
     found += mean_findings(s.sum_a / s.n, c.gravity, a_w=a_w, vdv=vdv, duration_s=T, weighting=w, fs=fs)
+    if floor is not None:  # the floor's offset inflates the floor a_w, and SEAT with it
+        found += mean_findings(floor.sum_a / floor.n, c.gravity, "floor", a_w=floor_a_w, vdv=floor_vdv,
+                               duration_s=T, weighting=w, fs=fs, invalidates=("seat",))
     found += duration_findings(T, c.running_tau_s, c.psd_segment_s, psd.averages, psd.df)
     found += level_findings(a_w)
     if extra.get("excluded_samples"):
@@ -633,7 +636,8 @@ def evaluate(
         fa = _masked_signal(floor, "floor acceleration", aw_all.size, mask)
         found += channel_findings(fa[sel], fs, "floor", invalidates=("seat",))
         fw = weight_signal(fa, fs, w)[sel]
-        floor_sums = _Sums(fw.size, 0.0, 0.0, float(np.sum(fw**2)), float(np.sum(fw**4)), 0.0, 0.0, 0.0)
+        floor_sums = _Sums(fw.size, float(np.sum(fa[sel])), 0.0, float(np.sum(fw**2)), float(np.sum(fw**4)),
+                           0.0, 0.0, 0.0)
     extra: dict[str, Any] = {}
     if n0:
         extra["filter_start"] = f"steady state: filter ran over the first {n0 / fs:g} s, excluded"

@@ -184,6 +184,18 @@ def test_a_mean_left_in_is_judged_by_what_its_transient_does() -> None:
     acc.add_block(a + G)
     assert [(f.code, f.message) for f in acc.result().findings] == [
         (f.code, f.message) for f in evaluate(a + G, FS).findings]
+    # the floor channel too: its offset inflates the floor a_w and so SEAT (only SEAT is withheld)
+    fl = 1.3 * a
+    ok = evaluate(a, FS, floor=fl)
+    r = evaluate(a, FS, floor=fl - G)  # a floor IMU that had gravity removed, then g subtracted again
+    assert r.findings and [(f.code, f.source, f.invalidates) for f in r.findings] == [
+        ("GRAVITY_MEAN", "floor", ("seat",))]
+    assert r.seat_value < 0.95 * ok.seat_value  # what the check is for: SEAT read low
+    d = r.to_dict()
+    assert d["comfort"] == ok.to_dict()["comfort"] and d["verdicts_withheld"] == {"seat": ["GRAVITY_MEAN"]}
+    acc = ComfortAccumulator(FS, with_floor=True)
+    acc.add_block(a, floor=fl - G)
+    assert [(f.code, f.message) for f in acc.result().findings] == [(f.code, f.message) for f in r.findings]
 
 
 @pytest.mark.parametrize("cut", [1, 7, 2048, 5000])
