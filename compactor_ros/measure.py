@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from compactor_ros.errors import BagError, ConfigError
-from compactor_ros.validity import Finding, ValidityError, finding, gate, merge
+from compactor_ros.validity import EXPOSURE_VERDICTS, Finding, ValidityError, finding, gate, merge
 
 __all__ = [
     "AXES",
@@ -60,9 +60,6 @@ STAMP_INVALID_FRACTION = 0.01
 #: Sample-interval jitter (standard deviation) above this fraction of the median interval is reported: the
 #: resampling interpolates between irregular stamps, and timing error becomes amplitude error at high f.
 JITTER_WARN_FRACTION = 0.05
-#: Horizontal channels that are exactly zero in every sample were not measured (a vertical-only IMU
-#: message, the simulated seat): they are left out, with a note, rather than reported as dead.
-_ALL_EXPOSURE = ("validity", "comfort", "health", "eu")
 
 
 @dataclass
@@ -120,7 +117,7 @@ def timing_findings(u: Any, name: str, *, tau_s: float = 1.0, out_of_order: int 
             f"record, longest {longest:.4g} s), bridged by linear interpolation (no vibration inside them)"
             + (f"; over {100 * GAP_INVALID_FRACTION:g} % or longer than tau = {tau_s:g} s: no verdict"
                if bad else ""),
-            severity="invalid" if bad else "warning", invalidates=_ALL_EXPOSURE if bad else (),
+            severity="invalid" if bad else "warning", invalidates=EXPOSURE_VERDICTS if bad else (),
             value=100 * frac, limit=100 * GAP_INVALID_FRACTION, unit="%", source=name,
             gaps=len(u.gaps), longest_gap_s=longest))
     if u.median_dt_s > 0 and u.jitter_std_s > JITTER_WARN_FRACTION * u.median_dt_s:
@@ -147,11 +144,13 @@ def timing_findings(u: Any, name: str, *, tau_s: float = 1.0, out_of_order: int 
                            f"{duplicates} duplicate(s) (first kept){why}", value=100 * share,
                            limit=100 * STAMP_INVALID_FRACTION, unit="%", source=name,
                            severity="invalid" if bad else "warning",
-                           invalidates=_ALL_EXPOSURE if bad else ()))
+                           invalidates=EXPOSURE_VERDICTS if bad else ()))
     return out
 
 
 def _measured(series: Any, axis: str) -> bool:
+    """Horizontal channels that are exactly zero in every sample were not measured (a vertical-only IMU
+    message, the simulated seat): they are left out, with a note, rather than reported as dead."""
     v = getattr(series, f"a{axis}")
     return bool(np.any(v != 0.0))
 

@@ -26,6 +26,7 @@ from compactor_ros.errors import CompactorError
 
 __all__ = [
     "CODES",
+    "EXPOSURE_VERDICTS",
     "SEVERITIES",
     "STRICT_EXIT",
     "VERDICTS",
@@ -60,7 +61,9 @@ VERDICT_FIELDS: dict[str, tuple[str, ...]] = {
     "design": (),
     "run": (),
 }
-_ALL_EXPOSURE = ("validity", "comfort", "health", "eu")
+#: The verdicts of an evaluation of exposure: what a finding that voids the record's meaning withholds.
+EXPOSURE_VERDICTS = ("validity", "comfort", "health", "eu")
+_ALL_EXPOSURE = EXPOSURE_VERDICTS  # short, for the table below
 
 
 @dataclass(frozen=True)

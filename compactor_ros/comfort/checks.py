@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from compactor_ros.validity import ValidityError, finding
+from compactor_ros.validity import EXPOSURE_VERDICTS, ValidityError, finding
 
 __all__ = [
     "AW_PLAUSIBLE_MAX",
@@ -70,7 +70,6 @@ CLIP_MIN_RUNS = 2
 CLIP_LONG_RUN = 5
 #: Entering steps kept per rail (more runs at one exact value than this: saturated whatever their steps).
 _MAX_RUNS_KEPT = 100_000
-_ALL_VERDICTS = ("validity", "comfort", "health", "eu")
 #: A weighted r.m.s. above this is no seated whole-body vibration [m/s²]: about 1 g r.m.s., whose peaks
 #: lift the body off the seat, and beyond ISO 2631-1 Annex B's guidance (its caution zone ends near
 #: 6 m/s² for 10 min); mm/s² or cm/s² read as m/s², or a peak given as an r.m.s., land here.
@@ -235,7 +234,7 @@ def mean_findings(mean: float, g: float, source: str = "seat", *, a_w: float = m
                     f"{_pct(share_a)} of a_w and {_pct(share_v)} of VDV"
                     + ("; no verdict (remove the offset)" if bad else ""),
                     severity="invalid" if bad else "warning",
-                    invalidates=(_ALL_VERDICTS if invalidates is None else invalidates) if bad else (),
+                    invalidates=(EXPOSURE_VERDICTS if invalidates is None else invalidates) if bad else (),
                     value=share, limit=MEAN_TRANSIENT_INVALID if bad else MEAN_TRANSIENT_WARN, unit="",
                     source=source, mean=mean)]
 
@@ -434,7 +433,7 @@ class ChannelChecker:
             sev = "invalid" if frac > STUCK_INVALID_FRACTION else "warning"
             kw2 = dict(kw)
             if sev == "invalid" and self.invalidates is None:
-                kw2["invalidates"] = ("validity", "comfort", "health", "eu", "seat")
+                kw2["invalidates"] = (*EXPOSURE_VERDICTS, "seat")
             out.append(finding("CHANNEL_STUCK",
                                f"{src}: stuck: {len(stuck)} stretch(es) of identical values >= "
                                f"{self._stuck_min / fs:.3g} s, {100 * frac:.2g} % of the record (longest "
