@@ -49,7 +49,9 @@ def _ci_label(n: int) -> str:
 #: The figure parts of a reproduction, in the report's order; write_reports hands them to its workers
 #: costliest first (:data:`COSTLIEST_FIRST`), one part per task, so no worker idles behind a whole report.
 PARTS = ("fig8c", "fig11b", "psd", "fig12", "sensitivity")
-COSTLIEST_FIRST = ("sensitivity", "psd", "fig12", "fig11b", "fig8c")
+#: Relative drawing time of the parts that take longer than one bar chart (a part not named costs 1).
+_COST = {"sensitivity": 4, "psd": 3, "fig12": 2}
+COSTLIEST_FIRST = tuple(sorted(PARTS, key=lambda p: -_COST.get(p, 1)))
 
 
 def figures(out: Path, comp: dict[str, Any], cases: Sequence[Any], results: Sequence[dict[str, Any]],
