@@ -15,7 +15,6 @@ Latency numbers are for benchmarks/bench_live.py and the issue note, not asserte
 from __future__ import annotations
 
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -29,8 +28,6 @@ from test.nodes._procs import wait_until
 from test.nodes.test_realtime_plant import _Listener
 
 pytestmark = pytest.mark.graph
-
-BIN = Path(sys.executable).parent
 
 
 def _lateness_ms(stamps_ns: np.ndarray, dt_ns: int) -> np.ndarray:
