@@ -39,6 +39,7 @@ import os
 import signal
 import statistics
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -76,6 +77,9 @@ RUNNING_KEYS = {
 
 #: Live mode: seat stamps buffered before the rate (and whether a floor IMU exists) is settled [s].
 LIVE_PROBE_S = 0.5
+#: Lock-step: how long after the plant's 'finished' status the last samples are waited for while the plant
+#: stays (it leaves within its ack_timeout; once it has left they are counted lost at once) [s].
+TAIL_WAIT_S = 30.0
 
 
 class MetricsNode(cv.ImuCallbacks, ManagedNode):
@@ -143,6 +147,9 @@ class MetricsNode(cv.ImuCallbacks, ManagedNode):
         self._finished_status = False
         self._ended_by: str | None = None  # why the run ended before its planned end (RUN_INTERRUPTED)
         self._stopped_step: int | None = None  # the plant's step at its 'interrupted' status
+        self._tail_timer: Any = None  # after 'finished': waiting for the last samples (_wait_tail)
+        self._tail_since = 0.0
+        self._tail_gone_ticks = 0
         da = "diagnostic_msgs/msg/DiagnosticArray"
         self._watch = PlantWatch(self, v["topics.status"], self._on_status, self._plant_gone)
         self._status_sub = self._watch.sub
@@ -441,6 +448,31 @@ class MetricsNode(cv.ImuCallbacks, ManagedNode):
                 self.done = self.exit_on_finish
                 return
             self._advance()
+            if self.summary is None and self._tail_timer is None:  # the last samples not in yet
+                self._tail_since = time.monotonic()
+                self._tail_timer = self.create_timer(0.5, self._wait_tail, clock=self._steady)
+
+    def _wait_tail(self) -> None:
+        """After the 'finished' status, the last samples still missing: they come while the plant is there
+        (reliable QoS). Once it has left (seen on two ticks) or after ``TAIL_WAIT_S``, nothing more can
+        come: the missing samples are counted lost (SAMPLES_LOST) and the summary made, never a wait for
+        ever (a plant that did not pace on this node need not wait for its delivery before it exits)."""
+        if self.summary is not None or self.done:
+            self._tail_timer.cancel()
+            return
+        gone = self._status_sub.get_publisher_count() == 0
+        self._tail_gone_ticks = self._tail_gone_ticks + 1 if gone else 0
+        if self._tail_gone_ticks < 2 and time.monotonic() - self._tail_since < TAIL_WAIT_S:
+            return
+        self._tail_timer.cancel()
+        tm = self.timing
+        missing = sum(1 for t in range(self._next, tm.last_ns + 1, tm.dt_ns)
+                      if t not in self._seat or t not in self._floor)
+        why = "the plant has left" if gone else f"none came for {TAIL_WAIT_S:g} s"
+        self.get_logger().warning(f"{missing} samples of the run's end never arrived ({why}): counted in "
+                                  "lost_samples")
+        self._last_seat = self._last_floor = tm.final_ns + tm.dt_ns  # both streams are over
+        self._advance()
 
     def _plant_gone(self, reason: str) -> None:
         if self._finished_status or self.mode is None or self._conflict is not None:
@@ -598,8 +630,8 @@ class MetricsNode(cv.ImuCallbacks, ManagedNode):
         if not self.wall and self.lost_samples:
             out.append(finding(
                 "SAMPLES_LOST", f"{self.lost_samples} of {tm.n_record} lock-step samples of "
-                f"{self.seat_topic} or its floor were lost on the way (a reader queue overflowed): the "
-                "record has gaps",
+                f"{self.seat_topic} or its floor were lost on the way (a reader queue overflowed, or the "
+                "plant left before they were delivered): the record has gaps",
                 value=float(self.lost_samples), limit=0.0, unit="samples", source="metrics",
                 clause="docs/graph.md, QoS"))
         if self._ended_by is None or self.live or first is None or last is None:

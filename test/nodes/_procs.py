@@ -30,6 +30,12 @@ def with_autostart(args: list[str]) -> list[str]:
     return [*args, "--ros-args", "-p", "autostart:=true"]
 
 
+def logs(stderr: dict[str, str], tail: int = 4000) -> str:
+    """Each node's stderr (its last ``tail`` characters) under its name: an assertion message that pytest
+    shows whole (a dict of long strings is cut short in the middle, where the reason usually is)."""
+    return "\n".join(f"----- {n} -----\n{e[-tail:]}" for n, e in stderr.items())
+
+
 class NodeProc:
     """One node process (console script ``name`` in the venv's bin) with its stderr in a file."""
 

@@ -1,7 +1,8 @@
 """The metrics node's own findings in its final summary and /metrics message (docs/validity.md, docs/graph.md
 "Findings"), in-process on hand-made lock-step samples: a run interrupted at a known step (RUN_INTERRUPTED
 with that stop time and the planned end; the final message stamped at the last sample, not the planned
-end), and a run with one stamp missing from both streams (SAMPLES_LOST, 1 sample)."""
+end), a run with one stamp missing from both streams (SAMPLES_LOST, 1 sample), and a plant that says
+'finished' and leaves before its last samples arrived (counted lost, never a wait for ever)."""
 
 from __future__ import annotations
 
@@ -89,3 +90,24 @@ def test_lost_sample_is_a_finding(ctx, tmp_path: Path) -> None:
     t_pub, kv = _final(ctx, b)
     assert t_pub == final and "SAMPLES_LOST" in kv["findings"].split(",")
     del node
+
+
+def test_plant_leaving_without_its_last_samples(ctx, tmp_path: Path) -> None:
+    """A plant that did not pace on this node may exit before its last samples were delivered: once it has
+    left after its 'finished' status, nothing more can come. The missing tail is counted lost and the
+    summary made (SAMPLES_LOST), the node ends; it does not wait for samples that cannot arrive."""
+    node, b, summary = _setup(ctx, tmp_path)
+    tail = 7
+    _feed(ctx, b, N_W + N_R - tail)
+    final = (N_W + N_R - 1) * 1_000_000
+    b.status.publish(cv.diagnostic_array(final, "plant", {"state": "finished"}, message="finished"))
+    ctx.spin_for(1.5)  # the plant is still there: its samples may still come, so none is counted yet
+    assert not summary.exists() and not node.done and node.lost_samples == 0
+    b.destroy_publisher(b.status)  # the plant leaves
+    assert ctx.spin_until(lambda: summary.exists() and node.done, 5.0)
+    s = json.loads(summary.read_text())
+    assert s["lost_samples"] == tail and s["samples"] == N_R - tail and s["complete"] is False
+    (f,) = [w for w in s["warnings"] if w["code"] == "SAMPLES_LOST"]
+    assert f["value"] == tail and f"{tail} of {N_R}" in f["message"]
+    # the final ack: a plant still waiting for it is released
+    assert ctx.spin_until(lambda: b.acks.get("metrics") == final, 5.0), b.acks

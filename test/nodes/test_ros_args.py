@@ -34,7 +34,7 @@ from compactor_ros.nodes._rosargs import (  # noqa: E402
     split_ros_args,
     use_ros_args,
 )
-from test.nodes._procs import MANAGED, NodeProc, with_autostart  # noqa: E402
+from test.nodes._procs import MANAGED, NodeProc, logs, with_autostart  # noqa: E402
 
 BIN = Path(sys.executable).parent
 NODES = ("plant", "controller", "metrics", "recorder")
@@ -188,7 +188,7 @@ def test_one_wildcard_params_file_for_the_whole_graph(tmp_path: Path) -> None:
     finally:
         for p in procs.values():
             p.stop()
-    assert codes == {"plant": 0, "metrics": 0, "recorder": 0}, err
+    assert codes == {"plant": 0, "metrics": 0, "recorder": 0}, (codes, logs(err))
     for n, e in err.items():
         assert "Traceback" not in e and ": error:" not in e and "[ERROR]" not in e, (n, e)
     for n in ("metrics", "recorder"):  # the plant discovered them (and paced on them)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import rclpy
 
-from test.nodes._procs import NodeProc
+from test.nodes._procs import NodeProc, logs
 
 pytestmark = pytest.mark.graph
 
@@ -53,7 +53,8 @@ def test_plant_sigterm_mid_run_stops_the_graph_in_order(tmp_path: Path) -> None:
         time.sleep(1.5)  # some steps in every consumer (a summary needs samples)
         procs["plant"].signal(signal.SIGTERM)
         codes = {n: p.wait(20.0) for n, p in procs.items()}
-        assert codes == {"metrics": 0, "controller": 0, "plant": 143}, {n: p.stderr for n, p in procs.items()}
+        assert codes == {"metrics": 0, "controller": 0, "plant": 143}, logs(
+            {n: p.stderr for n, p in procs.items()})
         for p in procs.values():
             _clean(p)
         assert "interrupted by signal 15" in procs["plant"].stderr
@@ -97,8 +98,8 @@ def test_plant_killed_mid_run_consumers_say_so_and_stop(tmp_path: Path) -> None:
         t_kill = time.monotonic()
         codes = {n: p.wait(30.0) for n, p in procs.items()}
         took = time.monotonic() - t_kill
-        err = {n: p.stderr for n, p in procs.items()}
-        assert codes == {"metrics": 1, "controller": 1, "recorder": 1, "plant": -signal.SIGKILL}, err
+        err = logs({n: p.stderr for n, p in procs.items()})
+        assert codes == {"metrics": 1, "controller": 1, "recorder": 1, "plant": -signal.SIGKILL}, logs(err)
         for n, p in procs.items():
             if n == "plant":
                 continue
