@@ -80,6 +80,9 @@ def save(fig: Any, path: str | Path) -> Path:
     fmt, dpi = output()
     p = Path(path).with_suffix(f".{fmt}")
     p.parent.mkdir(parents=True, exist_ok=True)
+    for ax in fig.get_axes():
+        plain_log_labels(ax.xaxis)
+        plain_log_labels(ax.yaxis)
     fig.tight_layout()
     fig.savefig(p, format=fmt, dpi=dpi, bbox_inches="tight",  # keeps legends placed outside the axes
                 metadata=_METADATA[fmt])
@@ -110,6 +113,32 @@ def legend_right(ax: Any, handles: Sequence[Any] | None = None, labels: Sequence
 
 def _tick_text(v: float, _: Any = None) -> str:
     return f"{v:g}"
+
+
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _decade_text(v: float, _: Any = None) -> str:
+    """10⁻³ for a decade (unicode superscripts: plain text, no mathtext parse), else the number."""
+    if v > 0:
+        e = round(math.log10(v))
+        if abs(v - 10.0**e) <= 1e-9 * v:
+            return "10" + str(e).translate(_SUPERSCRIPT)
+    return f"{v:g}"
+
+
+def plain_log_labels(axis: Any) -> None:
+    """A log axis still on matplotlib's default labels (10^k set in mathtext, a parse per label and
+    figure: a fifth of a report's drawing time) labelled the same way in plain text."""
+    ticker = matplotlib.ticker
+    if axis.get_scale() != "log":
+        return
+    major, minor = axis.get_major_formatter(), axis.get_minor_formatter()
+    if type(major) is ticker.LogFormatterSciNotation:
+        axis.set_major_formatter(ticker.FuncFormatter(_decade_text))
+    if type(minor) is ticker.LogFormatterSciNotation:
+        axis.set_minor_formatter(ticker.LogFormatter(labelOnlyBase=minor.labelOnlyBase,
+                                                     minor_thresholds=minor.minor_thresholds))
 
 
 def log_ticks(axis: Any) -> None:

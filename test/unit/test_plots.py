@@ -384,3 +384,23 @@ def test_optimize_tradeoff_has_error_bars_on_the_seed_mean(tmp_path: Path, captu
     assert bx.get_xlabel() == "Seat spring stiffness k_s [N/m]"
     assert bx.get_ylabel() == "Seat damping c_s [N s/m]"
     assert _legend_clear_of(rec, ax) and _legend_clear_of(rec, bx)
+
+
+def test_log_axes_are_labelled_in_plain_text(tmp_path: Path) -> None:
+    """A log axis on matplotlib's default labels (10^k in mathtext) gets the same labels as plain text when
+    saved (unicode superscripts): each decade tick reads 10 with its exponent, and nothing is set in
+    mathtext. An axis with its own formatter (log_ticks: 0.5, 1, 2, 5) keeps it."""
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(6.0, 3.0))
+    a.semilogy([1.0, 2.0, 3.0], [1e-12, 1e-6, 1.0])
+    b.semilogx([0.5, 80.0], [1.0, 2.0])
+    plots.log_ticks(b.xaxis)
+    own = b.xaxis.get_major_formatter()
+    plots.save(fig, tmp_path / "log.png")
+    fmt = a.yaxis.get_major_formatter()
+    assert [fmt(10.0**e) for e in (-12, -3, 0, 2)] == ["10⁻¹²", "10⁻³", "10⁰", "10²"]
+    assert fmt(2e-3) == "0.002"  # not a decade: the number
+    drawn = [t.get_text() for t in a.get_yticklabels() if t.get_text()]
+    assert drawn and all("$" not in t for t in drawn) and any(t.startswith("10") for t in drawn)
+    assert b.xaxis.get_major_formatter() is own
