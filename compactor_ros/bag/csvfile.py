@@ -20,11 +20,14 @@ Format rules (docs/comfort.md, "Your own data: CSV"):
   detected when the choice is unambiguous (two columns; one name containing ``seat``, or the one of several
   whose axis is z: ``Seat Z``, ``seat_z``), the floor column when one name contains ``floor`` (otherwise
   none); horizontal seat (and floor) columns by their x / y axis the same way, or by option.
-- Units, as loggers write them in the header (``Time [ms]``, ``Seat Z [g]``, ``floor (m/s^2)``): time
-  ``s``, ``ms``, ``us``/``µs``, ``ns``; acceleration ``g``, ``m/s2``/``m/s^2``/``m/s²``, ``mm/s2``; or stated
-  by ``time_unit`` / ``units`` (an option that contradicts the header is an error). No unit: seconds and
-  m/s², checked against the numbers: a time step that makes a record of under 10 Hz is refused with the
-  unit it more likely is (TIME_UNIT), a mean near 1 in "m/s²" is refused as a record in g (ACC_UNIT).
+- Units, as loggers write them in the header (``Time [ms]``, ``Seat Z [g]``, ``floor (m/s^2)``) or in a
+  second header row of units only: time ``s``, ``ms``, ``us``/``µs``, ``ns``; acceleration ``g``,
+  ``m/s2``/``m/s^2``/``m/s²``, ``mm/s2``; a time column's unit also as its name's last token (``time_ms``,
+  checked like an assumed one); or stated by ``time_unit`` / ``units`` (an option that contradicts a
+  bracketed header unit is an error). ISO 8601 date-times in the time column are read as such (µs). No
+  unit: seconds and m/s², checked against the numbers: a time step that makes a record of under 10 Hz is
+  refused with the unit it more likely is (TIME_UNIT), a mean near 1 in "m/s²" is refused as a record in g
+  (ACC_UNIT).
 - Gravity: ``included`` | ``removed``, or detected from the seat column's mean in m/s² (within 15 % of g of
   g: included; within 5 % of g of 0: removed; anything else is refused: wrong unit or axis). A stated
   choice the mean contradicts (≈ g "removed", ≈ 0 "included") is refused (GRAVITY_STATE).
@@ -37,6 +40,7 @@ column where it applies. Pure: numpy and the standard library, no rclpy.
 from __future__ import annotations
 
 import csv
+import datetime
 import math
 import re
 from dataclasses import dataclass, field
@@ -83,6 +87,8 @@ TIME_MAX_PLAUSIBLE_HZ = 1e6
 #: A mean within this of 1 in a column read as m/s² is a record in g with gravity included.
 G_UNIT_TOL = 0.15
 _UNIT_RE = re.compile(r"^(.*?)\s*[\[(]\s*([^\])]*?)\s*[\])]\s*$")
+#: A time column's unit as the last token of its name (``time_ms``, ``t-us``, ``Timestamp ns``).
+_TIME_SUFFIX = re.compile(r"[_\s.-](s|sec|secs|ms|msec|us|usec|µs|μs|ns|nsec)$", re.IGNORECASE)
 _AXIS_PREFIXES = ("", "a", "acc", "accel", "seat", "floor", "cab", "cabfloor")
 #: Leading bytes of the storage files a bag can be (MCAP, sqlite3, zstd): such a file is never a CSV.
 _BINARY_MAGIC = (b"\x89MCAP", b"SQLite format 3\x00", b"\x28\xb5\x2f\xfd")
@@ -303,6 +309,32 @@ def _header(path: str, lines: list[tuple[int, str]]) -> tuple[str | None, list[s
     return delim, names
 
 
+def _units_row(lines: list[tuple[int, str]], delim: str | None, names: list[str]) -> list[str] | None:
+    """A second header row of units (``s, m/s^2, g`` under the names, as many loggers export): every field
+    a known unit, in brackets or bare, or empty, and at least one given; None when the row is not one."""
+    if len(lines) < 2:
+        return None
+    cells = [c.strip().strip('"').strip("'").strip() for c in _split(lines[1][1], delim)]
+    if len(cells) != len(names) or not any(cells):
+        return None
+    units = []
+    for c in cells:
+        u = c[1:-1].strip() if c[:1] in "[(" and c[-1:] in "])" else c
+        u = u.replace(" ", "").replace("**", "^")
+        u = _UNIT_ALIASES.get(u.lower() if u != "G" else "g", u.lower()) if u else ""
+        if u and u not in TIME_UNITS and u not in ACC_UNITS:
+            return None
+        units.append(u)
+    return units
+
+
+def _with_units(names: list[str], units: list[str]) -> list[str]:
+    """Each name with the units row's unit appended (``Seat Z`` + ``g`` → ``Seat Z [g]``); a name that names
+    a unit of its own keeps it (a contradiction is left to the unit check, which names it)."""
+    return [n if not u or split_unit(n)[1] is not None else f"{n} [{u}]" for n, u in zip(names, units,
+                                                                                          strict=True)]
+
+
 def _detect(names: list[str], pool: list[int], axis: str, allow_plain: bool) -> list[int]:
     """Columns of ``pool`` whose name says ``axis`` (or, with ``allow_plain``, no axis when none says it)."""
     on = [i for i in pool if axis_of(names[i]) == axis]
@@ -369,17 +401,24 @@ def _unit(path: str, name: str, option: str | None, option_name: str, table: dic
     """(unit, 'header' | 'option' | 'assumed') of a column: its header unit, else the option, else the
     default; an option that contradicts the header, or a unit of another kind, is a BagError."""
     _, head = split_unit(name)
+    source = "header"
+    if head is None and kind == "time":  # time_ms, t_us, timestamp_ns: a unit as the name's last token
+        m = _TIME_SUFFIX.search(name)
+        head = _UNIT_ALIASES.get(m.group(1).lower(), m.group(1).lower()) if m else None
+        source = "name"  # weaker than a bracketed unit: still checked against the numbers
     opt = _UNIT_ALIASES.get(option, option) if option else None
     if opt is not None and opt not in table:
         raise BagError(f"{option_name}: {option!r} is not a {kind} unit ({', '.join(table)})")
     if head is not None and head not in table:
         raise BagError(f"{path}: column {name!r}: unit {head!r} is not a {kind} unit "
                        f"({', '.join(table)}); rename the column or choose another one")
-    if head is not None and opt is not None and head != opt:
+    if head is not None and opt is not None and head != opt and source == "header":
         raise BagError(f"{path}: {option_name} {option} contradicts column {name!r}, whose header says "
                        f"{head}")
+    if head is not None and opt is not None:
+        return opt, "option"  # confirms the name's unit, or corrects it (a name is no bracketed unit)
     if head is not None:
-        return head, "header"
+        return head, source
     if opt is not None:
         return opt, "option"
     return default, "assumed"
@@ -392,22 +431,57 @@ def _check_time_unit(path: str, name: str, t_s: np.ndarray, unit: str, how: str)
     if dt.size == 0:
         return
     fs = 1.0 / float(np.median(dt))
-    if how == "assumed" and fs < TIME_MIN_PLAUSIBLE_HZ:
+    if how in ("assumed", "name") and fs < TIME_MIN_PLAUSIBLE_HZ:
+        read = "seconds" if unit == "s" else unit
         for cand in ("ms", "us", "ns"):
-            f2 = fs / TIME_UNITS[cand]
-            if TIME_MIN_PLAUSIBLE_HZ <= f2 <= TIME_MAX_PLAUSIBLE_HZ:
+            f2 = fs * TIME_UNITS[unit] / TIME_UNITS[cand]  # the same numbers read in cand
+            if TIME_UNITS[cand] < TIME_UNITS[unit] and TIME_MIN_PLAUSIBLE_HZ <= f2 <= TIME_MAX_PLAUSIBLE_HZ:
                 raise ValidityError(
                     "TIME_UNIT",
-                    f"{path}: column {name!r}: a median time step of {1 / fs:.6g} read as seconds makes a "
-                    f"{fs:.3g} Hz record (no vibration logger samples below {TIME_MIN_PLAUSIBLE_HZ:g} Hz); "
-                    f"in {cand} it is {f2:.6g} Hz: give --time-unit {cand} (or name the unit in the header, "
-                    f"'{split_unit(name)[0]} [{cand}]'); --time-unit s to insist")
+                    f"{path}: column {name!r}: a median time step of {1 / fs / TIME_UNITS[unit]:.6g} read "
+                    f"as {read} makes a {fs:.3g} Hz record (no vibration logger samples below "
+                    f"{TIME_MIN_PLAUSIBLE_HZ:g} Hz); in {cand} it is {f2:.6g} Hz: give --time-unit {cand} "
+                    f"(or name the unit in the header, '{split_unit(name)[0]} [{cand}]'); --time-unit {unit} "
+                    "to insist")
     if fs > TIME_MAX_PLAUSIBLE_HZ:
         raise ValidityError(
             "TIME_UNIT",
             f"{path}: column {name!r}: time in {unit} ({how}) makes a {fs:.3g} Hz record (above "
             f"{TIME_MAX_PLAUSIBLE_HZ:.0e} Hz): the time is not in {unit}; state its unit with --time-unit "
             "or in the header")
+
+
+def _datetime(s: str) -> datetime.datetime | None:
+    """An ISO 8601 date and time (``2026-12-01T08:00:00.125``, ``2026-12-01 08:00:00,125Z``), or None."""
+    s = s.strip().strip('"')
+    if len(s) < 16 or not s[:4].isdigit() or s[4:5] != "-":
+        return None
+    try:
+        return datetime.datetime.fromisoformat(s.replace(",", ".") if s.count(",") == 1 else s)
+    except ValueError:
+        return None
+
+
+def _datetime_ns(path: str, rows: list[tuple[int, str]], delim: str | None, j: int, name: str) -> np.ndarray:
+    """A time column of ISO 8601 date-times as integer nanoseconds from the first (microsecond
+    resolution: ``datetime``'s); a row that is not one, or that mixes time zones, is a BagError."""
+    first = None
+    out = np.empty(len(rows), dtype=np.int64)
+    us = datetime.timedelta(microseconds=1)
+    for r, (lineno, line) in enumerate(rows):
+        parts = _split(line, delim)
+        v = _datetime(parts[j]) if j < len(parts) else None
+        if v is None:
+            raise BagError(f"{path}:{lineno}: column {name!r}: {parts[j] if j < len(parts) else ''!r} is not "
+                           "an ISO 8601 date and time like the first row's")
+        if first is None:
+            first = v
+        try:
+            out[r] = ((v - first) // us) * 1000
+        except TypeError:
+            raise BagError(f"{path}:{lineno}: column {name!r}: time zone given in some rows, not in others") \
+                from None
+    return out
 
 
 def _stamps_ns(path: str, rows: list[tuple[int, str]], name: str, t: np.ndarray) -> np.ndarray:
@@ -417,8 +491,8 @@ def _stamps_ns(path: str, rows: list[tuple[int, str]], name: str, t: np.ndarray)
     back = np.flatnonzero(np.diff(t_ns) <= 0)
     if back.size:
         r = int(back[0]) + 1
-        raise BagError(f"{path}:{rows[r][0]}: column {name!r}: time {float(t[r])!r} s is not "
-                       f"after the previous row's {float(t[r - 1])!r} s (time must increase)")
+        raise BagError(f"{path}:{rows[r][0]}: column {name!r}: time {float(t[r]):.9g} s is not "
+                       f"after the previous row's {float(t[r - 1]):.9g} s (time must increase)")
     return t_ns
 
 
@@ -513,32 +587,53 @@ def read_csv(path: str | Path, *, time_column: str | None = None, seat_column: s
     lines = _read_lines(path)
     delim, names = _header(path, lines)
     notes: list[str] = []
+    units_row = _units_row(lines, delim, names)
+    if units_row is not None:  # a second header row of units: the names take them, the row is not data
+        names = _with_units(names, units_row)
+        notes.append(f"units from the header's second row (line {lines[1][0]})")
+        lines = [lines[0], *lines[2:]]
     given = {"t": time_column, "z": seat_column, "fz": floor_column, "x": seat_x_column, "y": seat_y_column,
              "fx": floor_x_column, "fy": floor_y_column}
     idx = _columns(path, names, given, need_floor, notes)
     roles = [r for r in ("t", "z", "fz", "x", "y", "fx", "fy") if idx[r] is not None]
     decimal_comma = delim == ";"
-    want = [(int(idx[r]), names[int(idx[r])]) for r in roles]  # type: ignore[arg-type]
     n = len(lines) - 1
     if n < 2:
         raise BagError(f"{path}: {n} data row(s); need at least 2")
+    name = {r: names[int(idx[r])] for r in roles}  # type: ignore[arg-type]
+    first = _split(lines[1][1], delim)
+    dated = int(idx["t"]) < len(first) and _datetime(first[int(idx["t"])]) is not None  # type: ignore[arg-type]
+    if dated:  # date-times (a logger's wall clock): parsed apart, the other columns as numbers
+        if time_unit is not None:
+            raise BagError(f"--time-unit: column {name['t']!r} holds date-times, not numbers in a unit")
+        roles.remove("t")
+    want = [(int(idx[r]), names[int(idx[r])]) for r in roles]  # type: ignore[arg-type]
     cols = _parse_fast(lines[1:], delim, [j for j, _ in want]) if not decimal_comma else None
     if cols is None:  # a bad row somewhere (or decimal commas): row by row, naming the first bad line
         ncol = max(i for i, _ in want) + 1
         cols = _parse_rows(path, lines[1:], delim, want, ncol, names, decimal_comma)
     col = dict(zip(roles, cols, strict=True))
-    name = {r: names[int(idx[r])] for r in roles}  # type: ignore[arg-type]
     unit_of: dict[str, tuple[str, str]] = {}
-    tu = unit_of[name["t"]] = _unit(path, name["t"], time_unit, "--time-unit", TIME_UNITS, "s", "time")
-    t_s = col["t"] * TIME_UNITS[tu[0]]
-    t_ns = _stamps_ns(path, lines[1:], name["t"], t_s)
-    _check_time_unit(path, name["t"], t_s, *tu)
+    if dated:
+        tu = unit_of[name["t"]] = ("ISO 8601", "values")
+        t_ns = _datetime_ns(path, lines[1:], delim, int(idx["t"]), name["t"])  # type: ignore[arg-type]
+        _stamps_ns(path, lines[1:], name["t"], t_ns * 1e-9)  # increasing, or the line named
+        _check_time_unit(path, name["t"], t_ns * 1e-9, "s", "values")
+        notes.append(f"time column {name['t']!r}: ISO 8601 date-times, taken from the first "
+                     f"({_datetime(first[int(idx['t'])])}; microsecond resolution)")  # type: ignore[arg-type]
+        roles.insert(0, "t")
+    else:
+        tu = unit_of[name["t"]] = _unit(path, name["t"], time_unit, "--time-unit", TIME_UNITS, "s", "time")
+        t_s = col["t"] * TIME_UNITS[tu[0]]
+        t_ns = _stamps_ns(path, lines[1:], name["t"], t_s)
+        _check_time_unit(path, name["t"], t_s, *tu)
     acc = {}
     for r in roles[1:]:
         u = unit_of[name[r]] = _unit(path, name[r], units, "--units", ACC_UNITS, "m/s2", "acceleration")
         acc[r] = col[r] * (g if u[0] == "g" else ACC_UNITS[u[0]])
-    if tu[1] == "header":
-        notes.append(f"time column {name['t']!r} in {tu[0]} (from the header)")
+    if tu[1] in ("header", "name"):
+        where = "header" if tu[1] == "header" else "name"
+        notes.append(f"time column {name['t']!r} in {tu[0]} (from the {where})")
     declared = {u for (u, how) in (unit_of[name[r]] for r in roles[1:]) if how == "header"}
     if declared:
         notes.append(f"accelerations in {', '.join(sorted(declared))} (from the header), converted to m/s²")

@@ -184,7 +184,7 @@ def test_text_table_has_units_and_the_source(tmp_path: Path, capsys: pytest.Capt
     assert main(["analyze", str(a), "--baseline", str(a)]) == 0
     out = capsys.readouterr().out
     assert "[column seat_z]" in out
-    assert "time 'time_s' [s, assumed], seat 'seat_z' [m/s², assumed], floor 'floor_z' [m/s², assumed]" in out
+    assert "time 'time_s' [s], seat 'seat_z' [m/s², assumed], floor 'floor_z' [m/s², assumed]" in out
     assert "SEAT                " in out and " %  (a_w seat / a_w floor" in out
     assert "validity            basic method (a_w) adequate" in out
     assert "a_w [m/s^2]" in out and "VDV [m/s^1.75]" in out   # the comparison table's header has units
@@ -274,3 +274,75 @@ def test_read_csv_gives_the_bag_readers_series(tmp_path: Path) -> None:
     u_c, u_b = rec.seat.uniform(), imu.uniform()
     assert u_c.report() == u_b.report()
     assert rec.floor is not None and rec.floor_column == "floor_z" and rec.gravity == "removed"
+
+
+# --- what other tools write: a units row, a unit in the time column's name, ISO 8601 date-times ----------
+def _rows(ns, seat, floor, time_text) -> list[str]:
+    return [f"{time_text(n)},{a + G!r},{b + G!r}" for n, a, b in zip(ns.tolist(), seat.tolist(),
+                                                                      floor.tolist(), strict=True)]
+
+
+def test_units_row_time_suffix_and_iso_datetimes_give_the_same_numbers(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The same samples as a logger writes them in other layouts give the numbers of the plain file: a
+    second header row of units (time in ms, accelerations in g), the unit as the time column's last name
+    token (``time_us``), and ISO 8601 date-times (the logger's wall clock)."""
+    import datetime
+
+    ns, seat, floor = _samples(T=12.0)
+    ns = ns - ns[0] + 1_000_000  # 1 ms from the origin: every row's time exact in µs and ms text
+    (ref,), _ = _analyze(capsys, str(_write_csv(tmp_path / "ref.csv", ns, seat, floor)))
+    ur = tmp_path / "units_row.csv"
+    ur.write_text("Time,Seat Z,Floor Z\nms,g,g\n" + "\n".join(
+        f"{n / 1e6!r},{(a + G) / G!r},{(b + G) / G!r}" for n, a, b in zip(ns.tolist(), seat.tolist(),
+                                                                          floor.tolist(), strict=True)))
+    (u,), err = _analyze(capsys, str(ur))
+    _same_metrics(u, ref)
+    assert "units from the header's second row (line 2)" in err
+    assert u["csv"]["units"]["Time [ms]"] == {"unit": "ms", "from": "header"}
+    us = tmp_path / "us.csv"
+    us.write_text("time_us,seat_z,floor_z\n" + "\n".join(_rows(ns, seat, floor, lambda n: str(n // 1000))))
+    (s,), err = _analyze(capsys, str(us))
+    _same_metrics(s, ref)
+    assert "time column 'time_us' in us (from the name)" in err
+    t0 = datetime.datetime(2026, 12, 1, 7, 59, 59, 999000, tzinfo=datetime.timezone.utc)
+    iso = tmp_path / "iso.csv"
+    iso.write_text("timestamp,seat_z,floor_z\n" + "\n".join(_rows(
+        ns, seat, floor, lambda n: (t0 + datetime.timedelta(microseconds=n // 1000)).isoformat(sep=" "))))
+    (d,), err = _analyze(capsys, str(iso))
+    _same_metrics(d, ref)
+    assert "ISO 8601 date-times" in err and d["csv"]["units"]["timestamp"]["unit"] == "ISO 8601"
+
+
+def test_a_unit_in_the_name_is_still_checked_and_an_option_corrects_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``time_ms`` holding µs makes a 1 Hz record: refused (TIME_UNIT) with the unit it more likely is, as an
+    unnamed column is; ``--time-unit us`` corrects a name (not a bracketed header unit, which it may not
+    contradict). A second row that is not units is data, refused as a bad number."""
+    ns, seat, floor = _samples(T=12.0)
+    ns = ns - ns[0]
+    (ref,), _ = _analyze(capsys, str(_write_csv(tmp_path / "ref.csv", ns, seat, floor)))
+    bad = tmp_path / "ms.csv"
+    bad.write_text("time_ms,seat_z,floor_z\n" + "\n".join(_rows(ns, seat, floor, lambda n: str(n // 1000))))
+    assert main(["analyze", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "TIME_UNIT" in err and "read as ms" in err and "give --time-unit us" in err
+    (c,), _ = _analyze(capsys, str(bad), "--time-unit", "us")
+    _same_metrics(c, ref)
+    notunits = tmp_path / "notunits.csv"
+    notunits.write_text("t,seat\nfirst,run\n0,9.8\n0.01,9.8\n")
+    assert main(["analyze", str(notunits)]) == 2
+    assert ":2: column 't': 'first' is not a number" in capsys.readouterr().err
+
+
+def test_iso_datetimes_going_back_are_refused_naming_the_line(tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    p = tmp_path / "back.csv"
+    p.write_text("timestamp,seat\n2026-12-01T08:00:00.000,9.8\n2026-12-01T08:00:00.010,9.8\n"
+                 "2026-12-01T08:00:00.005,9.8\n")
+    assert main(["analyze", str(p)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and ":4: column 'timestamp': time 0.005 s is not after" in err, err
+    p.write_text("timestamp,seat\n2026-12-01T08:00:00.000,9.8\n2026-12-01T08:00:00.010Z,9.8\n")
+    assert main(["analyze", str(p)]) == 2
+    assert "time zone given in some rows, not in others" in capsys.readouterr().err
