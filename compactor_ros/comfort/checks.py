@@ -218,6 +218,9 @@ def mean_findings(mean: float, g: float, source: str = "seat", *, a_w: float = m
     big = abs(mean) > 0.5 * g
     why = ("gravity still included, or removed twice (an IMU that already removed it, against REP-145)?"
            if big else "an offset sensor?")
+    if abs(mean + 2.0 * g) <= 0.15 * g:  # -g read at rest, g subtracted (15 %: tilt and offset)
+        why = ("the IMU reads -g at rest: mounted upside down, or its z axis points down (REP-103: z up); "
+               "flip the sign of z")
     if weighting is None or not (math.isfinite(a_w) and duration_s > 0 and fs > 0):
         if not big:
             return []

@@ -184,6 +184,10 @@ def test_a_mean_left_in_is_judged_by_what_its_transient_does() -> None:
     acc.add_block(a + G)
     assert [(f.code, f.message) for f in acc.result().findings] == [
         (f.code, f.message) for f in evaluate(a + G, FS).findings]
+    # an IMU upside down reads -g at rest: after g is subtracted the mean is -2g, and the finding says why
+    (f,) = evaluate(-a - 2 * G, FS).findings
+    assert f.code == "GRAVITY_MEAN" and "upside down" in f.message and f.severity == "invalid"
+    assert "upside down" not in evaluate(a - G, FS).findings[0].message  # -g: removed twice, not flipped
     # the floor channel too: its offset inflates the floor a_w and so SEAT (only SEAT is withheld)
     fl = 1.3 * a
     ok = evaluate(a, FS, floor=fl)
