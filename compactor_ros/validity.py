@@ -48,7 +48,7 @@ __all__ = [
 STRICT_EXIT = 5
 SEVERITIES = ("warning", "invalid")
 #: The verdicts a finding can withhold.
-VERDICTS = ("validity", "comfort", "health", "eu", "seat", "transmissibility", "design", "run")
+VERDICTS = ("validity", "comfort", "health", "eu", "seat", "transmissibility", "design", "run", "fit")
 #: Fields of an evaluation dict (ComfortResult.to_dict) that carry each verdict: withheld ones are
 #: replaced by ``not evaluated: ...`` (text fields) or None (yes/no fields).
 VERDICT_FIELDS: dict[str, tuple[str, ...]] = {
@@ -60,6 +60,7 @@ VERDICT_FIELDS: dict[str, tuple[str, ...]] = {
     "transmissibility": (),
     "design": (),
     "run": (),
+    "fit": (),
 }
 #: The verdicts of an evaluation of exposure: what a finding that voids the record's meaning withholds.
 EXPOSURE_VERDICTS = ("validity", "comfort", "health", "eu")
@@ -112,6 +113,9 @@ CODES: dict[str, CodeInfo] = {
     "OPTIMUM_AT_BOUND": CodeInfo("warning", (), "design optimum on a range bound"),
     "STATIC_SAG": CodeInfo("invalid", ("design",), "static deflection exceeds the clearance"),
     "DESIGN_INFEASIBLE": CodeInfo("invalid", ("design",), "design violates a constraint"),
+    # --- calibration (study/calibration/calibrate.py) ------------------------------------------------
+    "FIT_POOR": CodeInfo("warning", (), "the fitted model explains little of the record"),
+    "FIT_AT_BOUND": CodeInfo("warning", (), "a fitted parameter on a bound of its range"),
     # --- seat laboratory test (study/seattest.py) -----------------------------------------------------
     "RIG_INPUT_TOLERANCE": CodeInfo("invalid", ("seat",), "seat-rig input outside its class tolerance"),
     "RESONANCE_AT_BAND_EDGE": CodeInfo("invalid", ("transmissibility",),

@@ -172,7 +172,11 @@ def main(args: argparse.Namespace) -> int:
         global_search=args.maxiter > 0,
     )
     res = _run_targets(args, cfg, keys, common) if args.targets else _run_record(args, cfg, keys, common)
-    if args.out:
+    withheld = [w["code"] for w in res.get("warnings") or [] if "fit" in (w.get("invalidates") or ())]
+    if args.out and withheld:  # a fit whose values mean nothing is not made loadable as a configuration
+        print(f"compactor calibrate: --out {args.out}: not written: the fit is not valid "
+              f"({', '.join(withheld)})", file=sys.stderr)
+    elif args.out:
         _write_out(args.out, cfg, res)
         res["out"] = args.out
     if not args.no_report:
@@ -184,6 +188,8 @@ def main(args: argparse.Namespace) -> int:
     else:
         print(_human(res))
     sys.stdout.flush()
+    if args.out and withheld:
+        return 2  # refused: the --out asked for was not written (the report and the output say why)
     return exit_code(res.get("warnings") or [], args.strict)
 
 
@@ -284,9 +290,13 @@ def _human(res: dict[str, Any]) -> str:
         )
     found = res.get("warnings") or []
     if found:
-        bad = [w["code"] for w in found if w["severity"] == "invalid"]
-        lines.append("  findings (docs/validity.md)" + (f": the record is NOT valid ({', '.join(bad)}): the "
-                                                        "fit describes a faulty record" if bad else ""))
+        bad = [w["code"] for w in found if w["severity"] == "invalid" and w["code"] != "FIT_POOR"]
+        head = "  findings (docs/validity.md)"
+        if any(w["code"] == "FIT_POOR" and w["severity"] == "invalid" for w in found):
+            head += ": the fit is NOT valid (FIT_POOR): the fitted values mean nothing"
+        elif bad:
+            head += f": the record is NOT valid ({', '.join(bad)}): the fit describes a faulty record"
+        lines.append(head)
         lines += findings_lines(found, indent="    ")
     if res.get("out"):
         lines.append(f"  wrote {res['out']}")

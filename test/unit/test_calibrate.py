@@ -681,3 +681,38 @@ def test_report_warns_when_the_transmissibility_has_too_few_averages() -> None:
     tr["method"]["averages"] = 21
     assert not any("coherence is 1 by construction" in ln for ln in transmissibility_lines(tr))
     assert transmissibility_lines({}) == []
+
+
+def test_a_fit_to_swapped_channels_is_not_valid_and_its_out_not_written(tmp_path, capsys):
+    """Independent truth: the 1-DOF seat of scipy's solve_ivp (as above). Its record fits (R² > 0.95, no
+    fit finding); the same record with the seat and floor channels swapped cannot be a seat's response to
+    its floor: the fit is FIT_POOR (invalid: R² < 0), a parameter lands on its range bound (FIT_AT_BOUND),
+    and the --out asked for is refused (exit 2) rather than made a loadable configuration."""
+    from compactor_ros.study.calibration.calibrate import FIT_R2_INVALID
+
+    cfg = load_config()
+    m, g = float(cfg.get("seat.mass")), float(cfg.get("gravity"))
+    sheet = tmp_path / "rig.csv"
+    _synthetic_bag(sheet, 12500.0, 520.0, m, g, storage="csv", duration=16.0)
+    swapped = tmp_path / "swapped.csv"
+    lines = sheet.read_text().splitlines()
+    swapped.write_text("t [s],seat_acc,floor_acc\n" + "\n".join(lines[1:]) + "\n")  # same columns, renamed
+    common = ["--params", "seat.passive.k_s,seat.passive.c_s", "--set", "seat.friction.force=0",
+              "--maxiter", "2", "--popsize", "4", "--workers", "1", "--no-report", "--no-progress", "--json"]
+    assert cli_main(["calibrate", "--csv", str(sheet), *common]) == 0
+    ok = json.loads(capsys.readouterr().out)
+    assert ok["r2"]["fitted"] > 0.95 and not [w for w in ok["warnings"] if w["code"].startswith("FIT_")]
+    out = tmp_path / "fit.yaml"
+    rc = cli_main(["calibrate", "--csv", str(swapped), *common, "--out", str(out)])
+    captured = capsys.readouterr()
+    res = json.loads(captured.out)
+    assert rc == 2 and not out.exists() and f"--out {out}: not written: the fit is not valid (FIT_POOR)" \
+        in captured.err
+    assert res["r2"]["fitted"] < FIT_R2_INVALID and res["valid"] is False
+    poor = [w for w in res["warnings"] if w["code"] == "FIT_POOR"]
+    assert poor and poor[0]["severity"] == "invalid" and "swapped" in poor[0]["message"]
+    at = [w for w in res["warnings"] if w["code"] == "FIT_AT_BOUND"]
+    for w in at:  # each names a fitted value that is a bound of its range
+        lo, hi = res["bounds"][w["source"]]
+        assert res["params"][w["source"]] == pytest.approx(lo if w["bound"] == "lower" else hi, rel=0.02)
+    assert at

@@ -184,6 +184,43 @@ def _summary(specs: Sequence[ParamSpec], fr: FitResult, ident: dict[str, Any]) -
     }
 
 
+#: FIT_AT_BOUND: a fitted value closer to a bound than this fraction of its range (as OPTIMUM_AT_BOUND).
+FIT_BOUND_FRACTION = 0.01
+#: FIT_POOR: R² of the fitted seat acceleration below which a time-domain fit is a warning, and below which
+#: it is invalid (the fitted model predicts the record worse than zero does) (docs/validity.md).
+FIT_R2_WARN = 0.5
+FIT_R2_INVALID = 0.0
+
+
+def fit_findings(res: dict[str, Any], r2: float | None = None) -> list[dict[str, Any]]:
+    """Findings on the fit itself (docs/validity.md): FIT_AT_BOUND per fitted parameter within
+    :data:`FIT_BOUND_FRACTION` of a bound of its range, and, for a time-domain fit (``r2``), FIT_POOR below
+    :data:`FIT_R2_WARN` (invalid, the fit withheld, below :data:`FIT_R2_INVALID`)."""
+    from compactor_ros.validity import finding
+
+    out = []
+    for k, x in res["params"].items():
+        lo, hi = res["bounds"][k]
+        for side, b in (("lower", lo), ("upper", hi)):
+            if abs(x - b) <= FIT_BOUND_FRACTION * (hi - lo):
+                out.append(finding(
+                    "FIT_AT_BOUND", f"{k} = {x:.6g} {res['units'][k]} is on the {side} bound {b:g} of its "
+                    f"range [{lo:g}, {hi:g}]: the record wants a value outside what the configuration calls "
+                    "plausible, or the model does not describe it (another seat, swapped channels)",
+                    value=x, limit=b, unit=res["units"][k] or None, source=k, bound=side))
+    if r2 is not None and math.isfinite(r2) and r2 < FIT_R2_WARN:
+        bad = r2 < FIT_R2_INVALID
+        out.append(finding(
+            "FIT_POOR", f"the fitted seat explains {100 * max(r2, 0.0):.0f} % of the recorded seat "
+            f"acceleration's variance (R² {r2:.3g} < {FIT_R2_WARN:g})"
+            + (": it predicts the record worse than zero does, so the fitted values mean nothing: seat and "
+               "floor channels swapped, another seat type (--seat), or a floor measured elsewhere?" if bad
+               else ": the model reproduces the record only in part (noise, friction, another seat type?)"),
+            severity="invalid" if bad else "warning", invalidates=("fit",) if bad else (),
+            value=r2, limit=FIT_R2_INVALID if bad else FIT_R2_WARN, unit="", source="fit"))
+    return [f.to_dict() for f in out]
+
+
 def calibrate_targets(
     cfg: Config,
     targets: Targets,
@@ -264,6 +301,7 @@ def calibrate_targets(
            # the runs at the fitted values: what `compactor sim` of each case would report (docs/validity.md)
            "warnings": [f.to_dict() for f in found[1]],
            "valid": not any(f.severity == "invalid" for f in found[1])}
+    out["warnings"] += fit_findings(out)
     if transmissibility:
         out["transmissibility"] = _vehicle_transmissibility(cfg, targets, specs, fr, n_seeds, workers, dask)
     out["wall_s"] = time.perf_counter() - t0
@@ -485,7 +523,8 @@ def calibrate_bag(
            "csv": csv_source, **_summary(specs, fr, ident), "targets": rows,
            "r2": {"initial": 1 - nmse[0], "fitted": 1 - nmse[1]}, "seed": seed, "runs": fr.evaluations + 2,
            "config_source": cfg.source, "recording": rec.describe(), "compared_s": float(meas.size / fs),
-           "transmissibility": sysid.transmissibility_h1(floor, meas, sims, fs), "warnings": findings,
-           "valid": not any(w["severity"] == "invalid" for w in findings)}
+           "transmissibility": sysid.transmissibility_h1(floor, meas, sims, fs), "warnings": findings}
+    out["warnings"] = [*findings, *fit_findings(out, r2=1 - nmse[1])]
+    out["valid"] = not any(w["severity"] == "invalid" for w in out["warnings"])
     out["wall_s"] = time.perf_counter() - t0
     return out
