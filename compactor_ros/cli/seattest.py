@@ -160,6 +160,10 @@ def main(args: argparse.Namespace) -> int:
     for v, opt in ((args.seat_limit, "--seat-limit"), (args.damping_limit, "--damping-limit"),
                    (args.damping_amplitude, "--damping-amplitude"), (args.duration, "--duration")):
         _check_positive(v, opt)
+    from compactor_ros.study.seattest import check_limit
+
+    check_limit(args.seat_limit, "seat", "--seat-limit")
+    check_limit(args.damping_limit, "damping", "--damping-limit")
     if args.plot:
         check_output_path(args.plot, "--plot", directory=True)
     from compactor_ros.study.seattest import (

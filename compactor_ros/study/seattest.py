@@ -63,6 +63,20 @@ class Limits:
     source: str | None = None
 
 
+#: Largest plausible limit of each kind: a SEAT factor is a ratio (0.9 = 90 %) and no seat standard accepts
+#: a seat that multiplies the platform's weighted vibration threefold; a transmissibility at resonance above
+#: 10 is an undamped seat. A larger number is most likely a percentage.
+LIMIT_MAX = {"seat": 3.0, "damping": 10.0}
+
+
+def check_limit(value: float | None, kind: str, where: str) -> None:
+    """A limit that cannot be a ratio (e.g. 90 meant as 90 %) is refused with the ratio it likely means."""
+    if value is not None and value > LIMIT_MAX[kind]:
+        what = "a SEAT limit" if kind == "seat" else "a limit of the transmissibility at resonance"
+        raise ConfigError(f"{where}: {value:g} cannot be {what}, a ratio (0.9 = 90 %; at most "
+                          f"{LIMIT_MAX[kind]:g}): a percentage? give {value / 100:g} for {value:g} %")
+
+
 # --- classes and limits -------------------------------------------------------------------------------------
 
 def _float(v: Any, what: str) -> float:
@@ -129,6 +143,7 @@ def load_class_file(path: str | Path) -> tuple[dict[str, InputClass], dict[str, 
         for key, v in (("seat_limit", seat), ("damping_limit", damp)):
             if v is not None and not v > 0:
                 raise ConfigError(f"{w}: {key} must be > 0, got {v}")
+            check_limit(v, key.split("_")[0], f"{w}: {key}")
         limits[name] = Limits(seat, damp, csrc)
         shape = {k: d[k] for k in ("highpass", "lowpass", "psd", "a_rms", "band_hz") if k in d}
         if not shape:
@@ -286,6 +301,10 @@ def seat_runs(cfg: Any, cls: InputClass, masses: Sequence[float], *, repeats: in
             chk = input_check(res.floor_acc, res.fs, cls)
             where = f"{mass:g} kg, repeat {r + 1}"
             found += _end_stop_findings(res, "SEAT test", "seat", where)
+            # the trial record's own invalid findings (too short, a blow-up, ...): its a_w, so the SEAT too
+            found += [replace(f, message=f"SEAT test: {f.message}", source="SEAT test",
+                              invalidates=tuple(dict.fromkeys((*f.invalidates, "seat"))))
+                      for f in ev.findings if f.severity == "invalid"]
             if not chk["within"]:
                 found.append(finding(
                     "RIG_INPUT_TOLERANCE",

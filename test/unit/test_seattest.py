@@ -228,3 +228,28 @@ def test_controlled_seat_says_which_damping_test_it_got():
     r = run_seat_test(cfg, CLASSES["EM5"], Limits(), repeats=1, duration_s=20.0,
                       damping={"f_lo_hz": 0.1, "points": 12, "refine": 4})
     assert any("5.5.3" in n for n in r["notes"])
+
+
+def test_a_too_short_trial_withholds_the_seat_verdict():
+    """A 4 s trial is shorter than the product's shortest evaluable record (10 τ = 10 s, docs/validity.md):
+    its a_w, and so the SEAT, gets no verdict (RECORD_TOO_SHORT, said once for all trials), while the
+    number stands and the same test at 20 s gives a verdict."""
+    cfg = load_config(None, {"run.seat": "passive"})
+    lim = Limits(seat=1.0, damping=2.5)
+    dmp = {"points": 12, "refine": 4, "f_lo_hz": 0.5, "f_hi_hz": 6.0}
+    short = run_seat_test(cfg, CLASSES["EM5"], lim, repeats=2, duration_s=4.0, damping=dmp)
+    assert short["seat_test"]["verdict"] == "not evaluated: RECORD_TOO_SHORT"
+    assert [w["code"] for w in short["warnings"]] == ["RECORD_TOO_SHORT"] and short["valid"] is False
+    assert short["damping_test"]["verdict"] == "pass" and short["seat_test"]["seat_ratio"] > 0
+    ok = run_seat_test(cfg, CLASSES["EM5"], lim, repeats=1, duration_s=20.0, damping=dmp)
+    assert ok["seat_test"]["verdict"] == "pass" and ok["warnings"] == []
+
+
+@pytest.mark.parametrize(("opt", "value", "hint"), [("--seat-limit", "90", "give 0.9 for 90 %"),
+                                                     ("--damping-limit", "150", "give 1.5 for 150 %")])
+def test_a_limit_given_as_a_percentage_is_refused(capsys, opt, value, hint):
+    """A SEAT limit of 90 (meant as 90 %) would pass every seat (9000 %): refused, naming the ratio."""
+    assert main(["seattest", "--class", "EM5", opt, value]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith(f"compactor seattest: error: {opt}: {value} cannot be")
+    assert hint in err
