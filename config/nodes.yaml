@@ -350,5 +350,9 @@ exit_codes:  # what each node's --help says (docs/graph.md, "Shutdown")
     (SIGINT/SIGTERM/SIGHUP); 1 = the plant vanished mid-run; 2 = bad parameter, ROS argument or configuration;
     3 = another graph writes in this node's namespace (a second plant or controller, or the run was already
     under way: named on stderr; docs/graph.md, 'Many graphs on one network')"
-  metrics: *consumer
+  metrics: "0 = the plant's run finished (or interrupted) and the summary is out, or a stop signal
+    (SIGINT/SIGTERM/SIGHUP); 1 = the plant vanished mid-run, or its run finished with nothing this node could
+    evaluate (no summary); 2 = bad parameter, ROS argument or configuration; 3 = another graph writes in this
+    node's namespace (a second plant or controller, or the run was already under way: named on stderr;
+    docs/graph.md, 'Many graphs on one network')"
   recorder: *consumer

@@ -444,7 +444,7 @@ class MetricsNode(cv.ImuCallbacks, ManagedNode):
             self._finished_status = True
             if self.wall:
                 if self.summary is None:
-                    self._finalise(complete=True)
+                    self._final_of_run()
                 self.done = self.exit_on_finish
                 return
             self._advance()
@@ -520,13 +520,22 @@ class MetricsNode(cv.ImuCallbacks, ManagedNode):
                 self._next_pub += self._period_ns
         if self._next > tm.last_ns:  # every recorded sample evaluated
             if self.summary is None and self._finished_status:
-                self._finalise(complete=True)
+                self._final_of_run()
                 self.done = self.exit_on_finish
             done = tm.final_ns if self._finished_status else tm.final_ns - 1
         else:
             done = min(self._last_seat, self._last_floor, self._next - dt)
         if done != self._acked and (done >= tm.final_ns - 1 or done - self._acked >= self._ack_every_ns):
             self._ack(done)
+
+    def _final_of_run(self) -> None:
+        """The summary at the run's finish; a run that ended with nothing to evaluate (every sample lost or
+        excluded as a fault, or none arrived) is this node's failure, exit 1, not a quiet success."""
+        if self._finalise(complete=True) is None and self.exit_code == 0:
+            self.exit_code = 1
+            print(error_line(self.get_name(), f"the run finished and nothing on {self.seat_topic} could be "
+                             "evaluated (no samples, or all lost or excluded as sensor faults): no summary"),
+                  file=sys.stderr, flush=True)
 
     def _publish_running(self, t_ns: int) -> None:
         snap = self.acc.snapshot()

@@ -111,3 +111,18 @@ def test_plant_leaving_without_its_last_samples(ctx, tmp_path: Path) -> None:
     assert f["value"] == tail and f"{tail} of {N_R}" in f["message"]
     # the final ack: a plant still waiting for it is released
     assert ctx.spin_until(lambda: b.acks.get("metrics") == final, 5.0), b.acks
+
+
+def test_a_run_with_nothing_to_evaluate_is_a_failure_not_a_summary(ctx, tmp_path: Path, capfd) -> None:
+    """No sample of the run reached the node (the plant paced on it not, its data went elsewhere): at the
+    run's finish there is nothing to evaluate. No summary, no number, and the node's exit code 1 with one
+    line saying why (before, exit 0 and a warning only)."""
+    node, b, summary = _setup(ctx, tmp_path)
+    final = (N_W + N_R - 1) * 1_000_000
+    b.status.publish(cv.diagnostic_array(final, "plant", {"state": "finished"}, message="finished"))
+    ctx.spin_for(0.3)
+    b.destroy_publisher(b.status)
+    assert ctx.spin_until(lambda: node.done, 8.0)
+    assert node.exit_code == 1 and node.summary is None and not summary.exists()
+    err = capfd.readouterr().err
+    assert "metrics: error: the run finished and nothing on /seat/imu could be evaluated" in err, err
