@@ -55,7 +55,9 @@ VERDICT_FIELDS: dict[str, tuple[str, ...]] = {
     "validity": ("validity", "basic_method_adequate"),
     "comfort": ("comfort",),
     "health": ("health_zone", "vdv_zone"),
-    "eu": ("eu_action_exceeded", "eu_limit_exceeded", "eu_vdv_action_exceeded", "eu_vdv_limit_exceeded"),
+    "eu": ("eu_action_exceeded", "eu_limit_exceeded", "eu_vdv_action_exceeded", "eu_vdv_limit_exceeded",
+           # the daily exposure's times to reach the action and limit values are the same verdicts in hours
+           "hours_to_a8_action", "hours_to_a8_limit", "hours_to_vdv_action", "hours_to_vdv_limit"),
     "seat": (),
     "transmissibility": (),
     "design": (),

@@ -237,7 +237,9 @@ def _fmt(v: Any, spec: str = "6.3f") -> str:
     return format(v, spec)
 
 
-def _hours(v: float | None) -> str:
+def _hours(v: float | str | None) -> str:
+    if isinstance(v, str):  # withheld: "not evaluated: CODES"
+        return v
     if v is None:
         return "never (no vibration)"
     if v >= 24.0:
@@ -290,6 +292,10 @@ def _human(d: dict[str, Any]) -> str:
         f"value: {_hours(d['hours_to_vdv_limit'])}",
     ]
     for t in d["tasks"]:
+        if isinstance(t["hours_to_a8_action"], str):  # withheld
+            lines.append(f"  {t['name']} alone: times to the action and limit values "
+                         f"{t['hours_to_a8_action']}")
+            continue
         lines.append(f"  {t['name']} alone (axis {d['dominant_axis_a8']}): A(8) action value in "
                      f"{_hours(t['hours_to_a8_action'])}, limit value in {_hours(t['hours_to_a8_limit'])}; "
                      f"VDV action value in {_hours(t['hours_to_vdv_action'])}")
@@ -306,7 +312,7 @@ def main(args: argparse.Namespace) -> int:
     """Entry of ``compactor exposure``; returns the exit code."""
     from compactor_ros.comfort.exposure import daily_exposure
     from compactor_ros.jsonutil import json_safe
-    from compactor_ros.validity import exit_code, gate
+    from compactor_ros.validity import VERDICT_FIELDS, exit_code, gate, not_evaluated
 
     specs = [parse_task(list(t)) for t in args.tasks]
     if args.task_file:
@@ -319,6 +325,10 @@ def main(args: argparse.Namespace) -> int:
     d = day.to_dict()
     d["inputs"] = records
     gate(d, found)
+    for row in d["tasks"] if d["verdicts_withheld"].get("eu") else ():  # each task's times: withheld too
+        for key in VERDICT_FIELDS["eu"]:
+            if key in row:
+                row[key] = not_evaluated(d["verdicts_withheld"]["eu"])
     if args.json:
         print(json.dumps(json_safe(d), sort_keys=True, allow_nan=False))
     else:

@@ -188,8 +188,13 @@ def test_an_invalid_input_withholds_the_days_eu_verdicts(tmp_path, capsys):
     d = json.loads(capsys.readouterr().out)
     assert d["valid"] is False and "SATURATED" in d["verdicts_withheld"]["eu"]
     assert d["eu_action_exceeded"] is None and d["a8"] > 0          # the number stays, the verdict goes
+    # the times to reach the action and limit values are those verdicts in hours: withheld too, day and task
+    times = ("hours_to_a8_action", "hours_to_a8_limit", "hours_to_vdv_action", "hours_to_vdv_limit")
+    for where in (d, d["tasks"][0]):
+        assert all(str(where[k]).startswith("not evaluated: SATURATED") for k in times), where
     assert main(["exposure", "--task", "c", "5h", str(p)]) == 0
-    assert "not evaluated: SATURATED" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "not evaluated: SATURATED" in out and " h (> a day)" not in out and " min" not in out
 
 
 def test_given_values_get_the_checks_a_record_gets(capsys: pytest.CaptureFixture[str]) -> None:
