@@ -282,6 +282,8 @@ class PlantNode(ManagedNode):
         self._answered = 0  # replies received in time
         self._first_timeout: float | None = None
         self._gone_at: float | None = None
+        self._nonfinite = 0  # commands that were NaN or infinite: never applied
+        self._nonfinite_at: float | None = None  # the stamp of the first [s]
         self.wait_for = list(v["wait_for"])
         self.pace = list(v["pace"])
         self._auto_wait, self._auto_pace = not self.wait_for, not self.pace
@@ -328,6 +330,17 @@ class PlantNode(ManagedNode):
         got = cv.command_from_cdr(data)
         if got is None:
             return
+        if not math.isfinite(got[1]):  # a controller's NaN/inf: never into the model (it would diverge)
+            self._nonfinite += 1
+            if self._nonfinite_at is None:
+                self._nonfinite_at = got[0] / 1e9
+                what = ("the safe state (zero force) until a finite command" if self.realtime else
+                        f"the fallback ({self.params['fallback']}) for that step")
+                self.get_logger().error(f"the controller sent a non-finite command ({got[1]!r} N) "
+                                        f"{self._nonfinite_when()}: not applied, {what}; every such step "
+                                        "counted")
+            if self.realtime:
+                return  # as if it never came: the command watch sees no fresh command
         if self.realtime:
             self._rt_stamp, self._rt_u, self._rt_rx = got[0], got[1], rx
             self._rt_received += 1
@@ -597,6 +610,9 @@ class PlantNode(ManagedNode):
                 self._off_steps += 1
                 return last_u if self.params["fallback"] == "hold" else 0.0
         self._answered += 1
+        if not math.isfinite(self._cmd):  # refused in _on_command's terms: the fallback for this step
+            self.misses += 1
+            return last_u if self.params["fallback"] == "hold" else 0.0
         return self._cmd
 
     def _status(self, t_ns: int, state: str, k: int, wall: float, stamp_ns: int | None = None) -> None:
@@ -841,7 +857,9 @@ class PlantNode(ManagedNode):
             return 0, "", []
         found = watch.findings(self._cmd_sub.topic_name)
         stale = [f for f in found if f.code == "COMMAND_STALE"]
-        return (FALLBACK_EXIT, stale[0].message, found) if stale else (0, "", found)
+        why = (f"; the controller sent {self._nonfinite} non-finite command(s), never applied, the first "
+               f"{self._nonfinite_when()}" if self._nonfinite else "")
+        return (FALLBACK_EXIT, stale[0].message + why, found) if stale else (0, "", found)
 
     def _rt_finish(self, t0: int, u_lo: float, u_hi: float) -> int:
         """The end of the last step's period, the final status and the summary (log, JSON); the exit code
@@ -879,6 +897,7 @@ class PlantNode(ManagedNode):
                 "applied_command_min_n": u_lo if u_lo <= u_hi else None,
                 "applied_command_max_n": u_hi if u_lo <= u_hi else None,
                 "applied_command_last_n": self._rt_u, "fallback_reason": reason,
+                "nonfinite_commands": self._nonfinite,
                 "fallback_steps": timing_values.get("stale_steps", 0) if code else 0,
                 "warnings": [f.to_dict() for f in found],
                 "valid": not any(f.severity == "invalid" for f in found),
@@ -971,7 +990,8 @@ class PlantNode(ManagedNode):
         found = self._lockstep_findings(tm.n_total)
         summary = {"steps": tm.n_total, "sim_s": sim, "wall_s": wall, "real_time_factor": sim / wall,
                    "misses": self.misses, "fallback_steps": self.misses, "fallback_reason": reason,
-                   "dropped_pace": self.dropped_pace, "cpu_s": cpu, "cpu_us_per_step": 1e6 * cpu / tm.n_total,
+                   "dropped_pace": self.dropped_pace, "nonfinite_commands": self._nonfinite,
+                   "cpu_s": cpu, "cpu_us_per_step": 1e6 * cpu / tm.n_total,
                    "warnings": [f.to_dict() for f in found],
                    "valid": not any(f.severity == "invalid" for f in found),
                    "run_id": self.identity.run_id, "namespace": self.get_namespace(), "exit_code": code}
@@ -983,6 +1003,11 @@ class PlantNode(ManagedNode):
         self.done = True
         return code
 
+    def _nonfinite_when(self) -> str:
+        """When the first non-finite command was for: the run's time, or (real time) its system-time stamp."""
+        t = self._nonfinite_at or 0.0
+        return f"stamped {t:.3f} s (system time)" if self.realtime else f"for t = {t:.3f} s"
+
     def fallback_reason(self) -> str:
         """Why steps ran on the fallback command ('' when none did)."""
         if not self.misses:
@@ -990,6 +1015,9 @@ class PlantNode(ManagedNode):
         if not self._answered and not self._off_log:
             return "no controller ever answered"
         parts = list(self._off_log)
+        if self._nonfinite:
+            parts.append(f"the controller sent {self._nonfinite} non-finite command(s), the first "
+                         f"{self._nonfinite_when()}")
         if self._gone_at is not None:
             parts.append(f"the controller went away at t = {self._gone_at:.3f} s")
         if self._first_timeout is not None:

@@ -19,6 +19,7 @@ Wall-clock bounds have generous margins (a loaded, shared 2-core machine).
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import signal
@@ -241,3 +242,24 @@ def test_by_hand_plant_exits_4_and_says_latency_unknown(tmp_path: Path) -> None:
     assert s["command_latency_p50_ms"] is None and s["command_latency_samples"] == 0
     assert s["command_latency_unknown_steps"] == s["steps_with_command"] > 0
     assert s["warnings"][0]["code"] == "COMMAND_STALE" and s["valid"] is False
+
+
+def test_a_controller_sending_nan_gets_the_safe_state(tmp_path: Path) -> None:
+    """A user's controller that answers every sample with NaN (a bug in its law): no command is applied, the
+    seat gets zero force (the safe state) on every step, and the run says why: exit 4, COMMAND_STALE, the
+    count of non-finite commands in the summary and in the last line. Before, the model integrated the NaN
+    and the plant died with 'the state became non-finite (integration diverged)'."""
+    ns = f"/hiln_{os.getpid()}"
+    proc = _run(tmp_path, ns, "--duration", "2", "--controller", "external")
+    ctl = _Controller(tmp_path, ns, math.nan, "--ready-after", "1")
+    try:
+        out, err = _communicate(proc, 120.0)
+    finally:
+        ctl.close()
+    assert proc.returncode == 4, err[-3000:]
+    rep = json.loads(out)
+    pl = rep["plant"]
+    assert pl["nonfinite_commands"] > 0 and pl["applied_command_min_n"] is None  # none ever applied
+    assert pl["steps_without_command"] == pl["steps"] and pl["commands_received"] == 0
+    assert "COMMAND_STALE" in [w["code"] for w in rep["warnings"]] and rep["valid"] is False
+    assert "non-finite" in err.strip().splitlines()[-1] and "integration diverged" not in err

@@ -52,13 +52,14 @@ class FakeController(Node):
     """Replies u = 1000 * e to every suspension sample, except the stamps in ``silent``."""
 
     def __init__(self, context, silent: set[int] = frozenset(), reply: str = "cdr",
-                 inactive: tuple[int, int] | None = None) -> None:
+                 inactive: tuple[int, int] | None = None, values: dict[int, float] | None = None) -> None:
         # named as the plant's wait_for entry: an unmanaged node counts as ready once it is there
         super().__init__("controller", context=context)
         self.silent = silent
         # (from, to) stamps: deactivated at the first (its transition event instead of a reply), silent
         # until the second, then active again (the event, and replies)
         self.inactive = inactive
+        self.values = values or {}  # stamp -> the value sent instead of the law's (a NaN, an inf)
         self.events = self.create_publisher(TransitionEvent, "/controller/transition_event", 10)
         self.reply = reply
         self.pub = self.create_publisher(JointState, "/seat/command", _qos.COMMAND_QOS)
@@ -85,7 +86,7 @@ class FakeController(Node):
                 return
             if t >= on and t - 1_000_000 < on:
                 self._event("activating", "active")
-        u = 1000.0 * msg.position[0]
+        u = self.values.get(t, 1000.0 * msg.position[0])
         if self.reply == "cdr":  # the controller's own bytes
             self.pub.publish(cv.command_cdr(t, u))
         else:  # another controller's layout (rclpy's serializer): the plant finds the actuator by name
@@ -160,6 +161,22 @@ def test_timeout_falls_back_counts_and_goes_on(ctx, fallback: str, expect: float
     assert plant.fallback_reason() == "replies timed out (0.05 s), the first at t = 0.005 s"
     assert fake.applied[5] == expect and fake.applied[6] == expect
     assert fake.applied[7] == pytest.approx(1000.0 * 1e-4 * 7)  # back in lock-step; stale replies dropped
+
+
+@pytest.mark.parametrize("fallback,expect", [("zero", 0.0), ("hold", 1000.0 * 1e-4 * 4)])
+def test_a_non_finite_command_is_never_applied(ctx, fallback: str, expect: float) -> None:
+    """A controller that answers NaN or inf (a division by zero in a user's law): the model never gets it
+    (it would diverge and end the run with a wrong cause); the step runs on the fallback, counted and named,
+    and the run goes on in lock-step."""
+    fake = FakePlant(0, 1000)
+    plant = ctx.add(PlantNode(plant=fake, context=ctx.context, parameter_overrides=_params(
+        "sac", fallback=fallback, wait_for=["controller"], start_timeout=10.0)))
+    ctx.add(FakeController(ctx.context, values={5_000_000: math.nan, 6_000_000: math.inf}))
+    assert plant.run(ctx.executor) == 4
+    assert plant.misses == 2 and all(math.isfinite(u) for u in fake.applied)
+    assert fake.applied[5] == expect and fake.applied[6] == expect
+    assert fake.applied[7] == pytest.approx(1000.0 * 1e-4 * 7)
+    assert plant.fallback_reason() == "the controller sent 2 non-finite command(s), the first for t = 0.005 s"
 
 
 def test_controller_deactivated_mid_lockstep_run_falls_back_without_waiting(ctx) -> None:
