@@ -25,6 +25,7 @@ from typing import Any
 from compactor_ros.errors import CompactorError
 
 __all__ = [
+    "BOUND_FRACTION",
     "CODES",
     "EXPOSURE_VERDICTS",
     "SEVERITIES",
@@ -34,6 +35,7 @@ __all__ = [
     "CodeInfo",
     "Finding",
     "ValidityError",
+    "bound_sides",
     "exit_code",
     "finding",
     "findings_from",
@@ -263,6 +265,17 @@ def findings_lines(findings: Iterable[Finding | Mapping[str, Any]], indent: str 
         else:
             out.append(f"{indent}{f['code']} ({f.get('severity', 'warning')}): {f['message']}")
     return out
+
+
+#: OPTIMUM_AT_BOUND and FIT_AT_BOUND: a searched value closer to a bound than this fraction of its range.
+BOUND_FRACTION = 0.01
+
+
+def bound_sides(x: float, lo: float, hi: float) -> list[tuple[str, float]]:
+    """The bounds of [lo, hi] that ``x`` lies on, within :data:`BOUND_FRACTION` of the range: ``[('lower',
+    lo)]``, ``[('upper', hi)]``, both for a very narrow range, or none (OPTIMUM_AT_BOUND, FIT_AT_BOUND)."""
+    tol = BOUND_FRACTION * (hi - lo)
+    return [(side, b) for side, b in (("lower", lo), ("upper", hi)) if abs(x - b) <= tol]
 
 
 def exit_code(findings: Iterable[Finding | Mapping[str, Any]], strict: bool, ok: int = 0) -> int:

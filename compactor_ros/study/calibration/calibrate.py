@@ -184,8 +184,6 @@ def _summary(specs: Sequence[ParamSpec], fr: FitResult, ident: dict[str, Any]) -
     }
 
 
-#: FIT_AT_BOUND: a fitted value closer to a bound than this fraction of its range (as OPTIMUM_AT_BOUND).
-FIT_BOUND_FRACTION = 0.01
 #: FIT_POOR: R² of the fitted seat acceleration below which a time-domain fit is a warning, and below which
 #: it is invalid (the fitted model predicts the record worse than zero does) (docs/validity.md).
 FIT_R2_WARN = 0.5
@@ -193,21 +191,20 @@ FIT_R2_INVALID = 0.0
 
 
 def fit_findings(res: dict[str, Any], r2: float | None = None) -> list[dict[str, Any]]:
-    """Findings on the fit itself (docs/validity.md): FIT_AT_BOUND per fitted parameter within
-    :data:`FIT_BOUND_FRACTION` of a bound of its range, and, for a time-domain fit (``r2``), FIT_POOR below
-    :data:`FIT_R2_WARN` (invalid, the fit withheld, below :data:`FIT_R2_INVALID`)."""
-    from compactor_ros.validity import finding
+    """Findings on the fit itself (docs/validity.md): FIT_AT_BOUND per fitted parameter on a bound of its
+    range (:func:`~compactor_ros.validity.bound_sides`, as OPTIMUM_AT_BOUND), and, for a time-domain fit
+    (``r2``), FIT_POOR below :data:`FIT_R2_WARN` (invalid, the fit withheld, below :data:`FIT_R2_INVALID`)."""
+    from compactor_ros.validity import bound_sides, finding
 
     out = []
     for k, x in res["params"].items():
         lo, hi = res["bounds"][k]
-        for side, b in (("lower", lo), ("upper", hi)):
-            if abs(x - b) <= FIT_BOUND_FRACTION * (hi - lo):
-                out.append(finding(
-                    "FIT_AT_BOUND", f"{k} = {x:.6g} {res['units'][k]} is on the {side} bound {b:g} of its "
-                    f"range [{lo:g}, {hi:g}]: the record wants a value outside what the configuration calls "
-                    "plausible, or the model does not describe it (another seat, swapped channels)",
-                    value=x, limit=b, unit=res["units"][k] or None, source=k, bound=side))
+        for side, b in bound_sides(x, lo, hi):
+            out.append(finding(
+                "FIT_AT_BOUND", f"{k} = {x:.6g} {res['units'][k]} is on the {side} bound {b:g} of its "
+                f"range [{lo:g}, {hi:g}]: the record wants a value outside what the configuration calls "
+                "plausible, or the model does not describe it (another seat, swapped channels)",
+                value=x, limit=b, unit=res["units"][k] or None, source=k, bound=side))
     if r2 is not None and math.isfinite(r2) and r2 < FIT_R2_WARN:
         bad = r2 < FIT_R2_INVALID
         out.append(finding(

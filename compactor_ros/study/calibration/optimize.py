@@ -44,7 +44,7 @@ from compactor_ros.config import Config, load_config, nest
 from compactor_ros.errors import CompactorError, ConfigError, did_you_mean
 from compactor_ros.study.runner import Progress, SimTask, run_tasks, warm_jit
 from compactor_ros.study.stats import summarize
-from compactor_ros.validity import Finding, finding, findings_from, merge
+from compactor_ros.validity import BOUND_FRACTION, Finding, bound_sides, finding, findings_from, merge
 
 __all__ = [
     "OBJECTIVES",
@@ -715,10 +715,6 @@ def _pareto_indices(points: Sequence[dict[str, Any]], lim: Limits) -> list[int]:
                                                         [p["travel_rms_m"] for p in others_ok])]
 
 
-#: OPTIMUM_AT_BOUND: an optimum closer to a bound than this fraction of the range (docs/validity.md).
-BOUND_FRACTION = 0.01
-
-
 def design_findings(res: Mapping[str, Any], specs: Sequence[DesignSpec], lim: Limits) -> list[Finding]:
     """The findings of a search (docs/validity.md): the optimum's run findings (over its seeds),
     OPTIMUM_AT_BOUND per parameter within :data:`BOUND_FRACTION` of a bound of its searched range,
@@ -729,19 +725,17 @@ def design_findings(res: Mapping[str, Any], specs: Sequence[DesignSpec], lim: Li
     out: list[Finding] = findings_from(opt.get("warnings") or ())  # each with the seeds it fired on
     for s in specs:
         x = float(opt["x"][s.key])
-        tol = BOUND_FRACTION * (s.hi - s.lo)
-        for side, b in (("lower", s.lo), ("upper", s.hi)):
-            if abs(x - b) <= tol:
-                declared = s.declared is not None and b == s.declared[0 if side == "lower" else 1]
-                how = (f"its declared range in config/compactor.yaml ends there ({s.declared[0]:g} .. "
-                       f"{s.declared[1]:g}): the optimum lies past what the configuration calls plausible"
-                       if declared else f"widen it with --range {s.key}=LO:HI")
-                out.append(finding(
-                    "OPTIMUM_AT_BOUND",
-                    f"{s.key} = {x:.6g} {s.unit} is on the {side} bound {b:g} of its searched range "
-                    f"[{s.lo:g}, {s.hi:g}] (within {100 * BOUND_FRACTION:g} % of the range): the true "
-                    f"optimum may lie beyond it; {how}", value=x, limit=b, unit=s.unit or None, source=s.key,
-                    clause="product rule: optimum inside its range", bound=side))
+        for side, b in bound_sides(x, s.lo, s.hi):
+            declared = s.declared is not None and b == s.declared[0 if side == "lower" else 1]
+            how = (f"its declared range in config/compactor.yaml ends there ({s.declared[0]:g} .. "
+                   f"{s.declared[1]:g}): the optimum lies past what the configuration calls plausible"
+                   if declared else f"widen it with --range {s.key}=LO:HI")
+            out.append(finding(
+                "OPTIMUM_AT_BOUND",
+                f"{s.key} = {x:.6g} {s.unit} is on the {side} bound {b:g} of its searched range "
+                f"[{s.lo:g}, {s.hi:g}] (within {100 * BOUND_FRACTION:g} % of the range): the true "
+                f"optimum may lie beyond it; {how}", value=x, limit=b, unit=s.unit or None, source=s.key,
+                clause="product rule: optimum inside its range", bound=side))
     if lim.static_sag_m is not None and opt.get("static_sag_m") is not None \
             and opt["static_sag_m"] > lim.static_sag_m:
         out.append(finding(
