@@ -323,9 +323,10 @@ class MetricsNode(cv.ImuCallbacks, ManagedNode):
         summary: stamps on a clock coarser than the samples (each repeat is a sensor fault, its samples
         excluded), values in g or with gravity removed against REP-145 (ACC_UNIT, GRAVITY_MEAN)."""
         from compactor_ros.comfort.checks import mean_findings
+        from compactor_ros.measure import STAMP_INVALID_FRACTION  # the offline STAMP_ORDER threshold
 
         repeats = sum(1 for a, b in itertools.pairwise(seat_ns) if b <= a)
-        if repeats > 0.01 * len(seat_ns):
+        if repeats > STAMP_INVALID_FRACTION * len(seat_ns):
             self.get_logger().warning(
                 f"{self.seat_topic}: {repeats} of the first {len(seat_ns)} stamps repeat or go back: a stamp "
                 "clock coarser than the sample interval (or two publishers on the topic)? Every such sample "
