@@ -200,16 +200,20 @@ def _pick(path: str, names: list[str], want: str, option: str) -> int:
     raise BagError(f"{path}: {option} {want!r}: no such column; columns: {', '.join(names)}")
 
 
+def _norm_unit(unit: str) -> str:
+    """A unit as written (``m/s^2``, ``m/s ** 2``, ``µs``, ``G``) in the tables' spelling (``m/s2``, ``us``,
+    ``g``); '' stays ''."""
+    u = unit.strip().replace(" ", "").replace("**", "^")
+    return _UNIT_ALIASES.get(u.lower() if u != "G" else "g", u.lower()) if u else ""
+
+
 def split_unit(name: str) -> tuple[str, str | None]:
     """``'Seat Z [m/s2]'`` → ``('Seat Z', 'm/s2')``: the unit in brackets or parentheses at the end of a
     column name, normalised (``m/s^2``, ``m/s²`` → ``m/s2``; ``µs`` → ``us``), or None."""
     m = _UNIT_RE.match(name)
     if not m:
         return name, None
-    unit = m.group(2).strip().replace(" ", "").replace("**", "^")
-    if not unit:
-        return m.group(1), None
-    return m.group(1), _UNIT_ALIASES.get(unit.lower() if unit != "G" else "g", unit.lower())
+    return m.group(1), _norm_unit(m.group(2)) or None
 
 
 def axis_of(name: str) -> str | None:
@@ -319,9 +323,7 @@ def _units_row(lines: list[tuple[int, str]], delim: str | None, names: list[str]
         return None
     units = []
     for c in cells:
-        u = c[1:-1].strip() if c[:1] in "[(" and c[-1:] in "])" else c
-        u = u.replace(" ", "").replace("**", "^")
-        u = _UNIT_ALIASES.get(u.lower() if u != "G" else "g", u.lower()) if u else ""
+        u = _norm_unit(c[1:-1] if c[:1] in "[(" and c[-1:] in "])" else c)
         if u and u not in TIME_UNITS and u not in ACC_UNITS:
             return None
         units.append(u)
@@ -404,7 +406,7 @@ def _unit(path: str, name: str, option: str | None, option_name: str, table: dic
     source = "header"
     if head is None and kind == "time":  # time_ms, t_us, timestamp_ns: a unit as the name's last token
         m = _TIME_SUFFIX.search(name)
-        head = _UNIT_ALIASES.get(m.group(1).lower(), m.group(1).lower()) if m else None
+        head = _norm_unit(m.group(1)) if m else None
         source = "name"  # weaker than a bracketed unit: still checked against the numbers
     opt = _UNIT_ALIASES.get(option, option) if option else None
     if opt is not None and opt not in table:
@@ -632,8 +634,7 @@ def read_csv(path: str | Path, *, time_column: str | None = None, seat_column: s
         u = unit_of[name[r]] = _unit(path, name[r], units, "--units", ACC_UNITS, "m/s2", "acceleration")
         acc[r] = col[r] * (g if u[0] == "g" else ACC_UNITS[u[0]])
     if tu[1] in ("header", "name"):
-        where = "header" if tu[1] == "header" else "name"
-        notes.append(f"time column {name['t']!r} in {tu[0]} (from the {where})")
+        notes.append(f"time column {name['t']!r} in {tu[0]} (from the {tu[1]})")
     declared = {u for (u, how) in (unit_of[name[r]] for r in roles[1:]) if how == "header"}
     if declared:
         notes.append(f"accelerations in {', '.join(sorted(declared))} (from the header), converted to m/s²")
