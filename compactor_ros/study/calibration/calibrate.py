@@ -520,8 +520,8 @@ def calibrate_bag(
            "csv": csv_source, **_summary(specs, fr, ident), "targets": rows,
            "r2": {"initial": 1 - nmse[0], "fitted": 1 - nmse[1]}, "seed": seed, "runs": fr.evaluations + 2,
            "config_source": cfg.source, "recording": rec.describe(), "compared_s": float(meas.size / fs),
-           "transmissibility": sysid.transmissibility_h1(floor, meas, sims, fs), "warnings": findings}
-    out["warnings"] = [*findings, *fit_findings(out, r2=1 - nmse[1])]
+           "transmissibility": sysid.transmissibility_h1(floor, meas, sims, fs)}
+    out["warnings"] = [*findings, *fit_findings(out, r2=1 - nmse[1])]  # the record's, then the fit's
     out["valid"] = not any(w["severity"] == "invalid" for w in out["warnings"])
     out["wall_s"] = time.perf_counter() - t0
     return out
