@@ -27,6 +27,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -81,6 +82,21 @@ def _communicate(proc: subprocess.Popen[str], timeout: float) -> tuple[str, str]
             proc.communicate(timeout=10)
 
 
+def _run_with(tmp: Path, ns: str, force: float, run_args: list[str], ctl_args: tuple[str, ...] = (),
+              during: Any = None) -> tuple[int, str, str, Any]:
+    """``compactor run --realtime`` (run_args) against the test's own controller (``force``, ctl_args);
+    ``during(controller)`` runs meanwhile (e.g. kills it) and its result is returned. Returns the run's exit
+    code, stdout, stderr and that result; the controller is always stopped."""
+    proc = _run(tmp, ns, *run_args)
+    ctl = _Controller(tmp, ns, force, *ctl_args)
+    try:
+        got = during(ctl) if during is not None else None
+        out, err = _communicate(proc, 120.0)
+    finally:
+        ctl.close()
+    return int(proc.returncode), out, err, got
+
+
 def _seat_in_process(cfg, n_warmup: int, n: int, j: int, stale: list[tuple[int, int]],
                      force: float) -> np.ndarray:
     """The real-time plant's stepping in process: zero force before step j (no command yet), ``force`` from
@@ -124,16 +140,15 @@ def test_killed_controller_zero_force_within_the_timeout(tmp_path: Path) -> None
 
     force, duration = -5.3, 4.0
     ns = f"/hilk_{os.getpid()}"
-    proc = _run(tmp_path, ns, "--duration", str(duration), "--controller", "external")
-    ctl = _Controller(tmp_path, ns, force)
-    try:
+
+    def kill_mid_run(ctl: _Controller) -> int:
         ctl.wait_ready()
         time.sleep(1.0)
-        t_kill = ctl.kill()
-        out, err = _communicate(proc, 120.0)
-    finally:
-        ctl.close()
-    assert proc.returncode == 4, err[-3000:]
+        return ctl.kill()
+
+    code, out, err, t_kill = _run_with(tmp_path, ns, force, ["--duration", str(duration), "--controller",
+                                                            "external"], during=kill_mid_run)
+    assert code == 4, err[-3000:]
     rep = json.loads(out)
     pl = rep["plant"]
     n, j = pl["steps"], pl["steps_without_command"]
@@ -180,16 +195,12 @@ def test_slow_controller_fresh_fraction_low_and_latency_from_the_stamp(tmp_path:
     ns = f"/hils_{os.getpid()}"
     # a long timeout: what is tested here is freshness, not a stall of the loaded machine
     params = _params_file(tmp_path, command_timeout_ms=2000.0)
-    proc = _run(tmp_path, ns, "--duration", str(duration), "--controller", "external", "--strict",
-                "--params-file", str(params))
-    ctl = _Controller(tmp_path, ns, 10.0, "--sleep-ms", str(sleep_ms), "--ready-after", "1")
-    try:
-        out, err = _communicate(proc, 120.0)
-    finally:
-        ctl.close()
+    run = ["--duration", str(duration), "--controller", "external", "--strict", "--params-file", str(params)]
+    slow = ("--sleep-ms", str(sleep_ms), "--ready-after", "1")
+    code, out, err, _ = _run_with(tmp_path, ns, 10.0, run, slow)
     rep = json.loads(out)
     pl = rep["plant"]
-    assert proc.returncode == 5, err[-3000:]  # --strict: exit 0 but a finding
+    assert code == 5, err[-3000:]  # --strict: exit 0 but a finding
     assert pl["stale_steps"] == 0 and pl["exit_code"] == 0 and pl["command_timeout_ms"] == 2000.0
     # one command per sleep at most: fresh on no more than 1/5 of the steps
     n = pl["steps"]
@@ -250,13 +261,9 @@ def test_a_controller_sending_nan_gets_the_safe_state(tmp_path: Path) -> None:
     count of non-finite commands in the summary and in the last line. Before, the model integrated the NaN
     and the plant died with 'the state became non-finite (integration diverged)'."""
     ns = f"/hiln_{os.getpid()}"
-    proc = _run(tmp_path, ns, "--duration", "2", "--controller", "external")
-    ctl = _Controller(tmp_path, ns, math.nan, "--ready-after", "1")
-    try:
-        out, err = _communicate(proc, 120.0)
-    finally:
-        ctl.close()
-    assert proc.returncode == 4, err[-3000:]
+    code, out, err, _ = _run_with(tmp_path, ns, math.nan, ["--duration", "2", "--controller", "external"],
+                                  ("--ready-after", "1"))
+    assert code == 4, err[-3000:]
     rep = json.loads(out)
     pl = rep["plant"]
     assert pl["nonfinite_commands"] > 0 and pl["applied_command_min_n"] is None  # none ever applied
